@@ -1,0 +1,86 @@
+"""Physical parameters of the planar two-link arm."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+__all__ = ["PlantParams"]
+
+
+@dataclass(frozen=True, slots=True)
+class PlantParams:
+    """Masses, lengths and inertias of the two links (NOTES section 1).
+
+    Each link's centre of mass lies at half its length, and ``J_i`` is its
+    moment of inertia about that centre of mass (for a slender rod,
+    ``m_i L_i**2 / 12``).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Link masses in kg.
+    L1, L2 : float
+        Link lengths in m.
+    J1, J2 : float
+        Moments of inertia about each link's centre of mass, in kg m^2.
+
+    Raises
+    ------
+    ValueError
+        If any value is not a finite number greater than zero; the message
+        names the field and the value.
+
+    Examples
+    --------
+    >>> from plant import PlantParams
+    >>> p = PlantParams(m1=0.2, m2=0.5, L1=0.5, L2=0.8, J1=0.0042, J2=0.0267)
+    >>> p.l2
+    0.4
+    """
+
+    m1: float
+    m2: float
+    L1: float
+    L2: float
+    J1: float
+    J2: float
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(
+                    f"PlantParams.{field.name} must be a number, got {value!r}"
+                )
+            if not math.isfinite(value) or value <= 0.0:
+                raise ValueError(
+                    f"PlantParams.{field.name} must be finite and > 0, got {value!r}"
+                )
+            object.__setattr__(self, field.name, float(value))
+
+    @property
+    def l1(self) -> float:
+        """Distance from joint 1 to link 1's centre of mass (m)."""
+        return 0.5 * self.L1
+
+    @property
+    def l2(self) -> float:
+        """Distance from joint 2 to link 2's centre of mass (m)."""
+        return 0.5 * self.L2
+
+    def as_dict(self) -> dict[str, float]:
+        """The six values keyed by field name."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> PlantParams:
+        """Build from a mapping with exactly the keys m1, m2, L1, L2, J1, J2."""
+        names = [f.name for f in fields(cls)]
+        missing = [n for n in names if n not in values]
+        unknown = [k for k in values if k not in names]
+        if missing:
+            raise ValueError(f"plant parameters: missing {', '.join(missing)}")
+        if unknown:
+            raise ValueError(f"plant parameters: unknown {', '.join(map(str, unknown))}")
+        return cls(**{n: values[n] for n in names})

@@ -1,0 +1,203 @@
+"""Fixed-step RK4 integration of the plant, the native twin of the FMU's solver.
+
+Over one communication interval ``h`` the commanded torque is held constant and
+the interval is split into ``n = ceil(h / max_step)`` equal substeps, so every
+communication point is landed exactly. The FMU (``fmu/src``) implements the
+same arithmetic, so the two agree to rounding; a test holds them equal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .dynamics import forward_dynamics
+from .params import PlantParams
+from .system import System
+
+__all__ = ["substeps", "actuated_torque", "state_derivative", "rk4_step", "NativePlant"]
+
+# ceil(h / max_step) with a guard against a quotient such as 0.003 / 0.001 =
+# 2.9999999999999996 or 3.0000000000000004: a ratio within 1e-9 of a whole
+# number counts as that number. The FMU uses the same rule.
+_WHOLE_TOLERANCE = 1e-9
+
+
+def substeps(h: float, max_step: float) -> int:
+    """Number of equal RK4 substeps for a communication interval ``h``.
+
+    Parameters
+    ----------
+    h : float
+        Communication interval (s), > 0.
+    max_step : float
+        Largest allowed internal step (s), > 0.
+
+    Returns
+    -------
+    int
+        ``ceil(h / max_step)``, at least 1, with quotients within 1e-9 of a
+        whole number rounded to it.
+    """
+    ratio = h / max_step
+    nearest = round(ratio)
+    if abs(ratio - nearest) <= _WHOLE_TOLERANCE * max(1.0, nearest):
+        return max(1, int(nearest))
+    return max(1, math.ceil(ratio))
+
+
+def actuated_torque(system: System | None, tau, tau_dist=None) -> np.ndarray:
+    """The torque the joints feel: the command with the passive entry forced to
+    zero, plus an external disturbance (which acts on any joint, passive or not).
+
+    Parameters
+    ----------
+    system : System or None
+        ``None`` means fully actuated (no entry is zeroed).
+    tau : array_like, shape (..., 2)
+        Commanded joint torques (N m).
+    tau_dist : array_like, shape (..., 2), optional
+        External disturbance torques (N m), added after the passive entry is zeroed.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+    """
+    applied = np.array(tau, dtype=float, copy=True)
+    if system is not None:
+        applied[..., system.passive] = 0.0
+    if tau_dist is not None:
+        applied = applied + np.asarray(tau_dist, dtype=float)
+    return applied
+
+
+def state_derivative(params: PlantParams, x, tau) -> np.ndarray:
+    """d/dt [q1, q2, dq1, dq2] for the torque ``tau`` that the joints feel.
+
+    Parameters
+    ----------
+    params : PlantParams
+    x : array_like, shape (..., 4)
+        State [q1, q2, dq1, dq2].
+    tau : array_like, shape (..., 2)
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    x = np.asarray(x, dtype=float)
+    q, dq = x[..., :2], x[..., 2:]
+    return np.concatenate([dq, forward_dynamics(params, q, dq, tau)], axis=-1)
+
+
+def rk4_step(params: PlantParams, system: System | None, x, tau, h: float,
+             max_step: float, tau_dist=None) -> np.ndarray:
+    """Advance the state by one communication interval with the torque held.
+
+    Parameters
+    ----------
+    params : PlantParams
+    system : System or None
+        Which joint is passive; its commanded torque is ignored.
+    x : array_like, shape (..., 4)
+        State at the start of the interval.
+    tau : array_like, shape (..., 2)
+        Commanded torque, held over the interval.
+    h : float
+        Communication interval (s).
+    max_step : float
+        Largest internal step (s).
+    tau_dist : array_like, shape (..., 2), optional
+        External disturbance torque, held over the interval.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        State at the end of the interval.
+    """
+    if not (h > 0.0 and math.isfinite(h)):
+        raise ValueError(f"communication interval h must be finite and > 0, got {h!r}")
+    if not (max_step > 0.0 and math.isfinite(max_step)):
+        raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    applied = actuated_torque(system, tau, tau_dist)
+    n = substeps(h, max_step)
+    dt = h / n
+    x = np.array(x, dtype=float, copy=True)
+    for _ in range(n):
+        k1 = state_derivative(params, x, applied)
+        k2 = state_derivative(params, x + 0.5 * dt * k1, applied)
+        k3 = state_derivative(params, x + 0.5 * dt * k2, applied)
+        k4 = state_derivative(params, x + dt * k3, applied)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+class NativePlant:
+    """The plant as a stateful stepper: the native implementation.
+
+    The FMU adapters in :mod:`fmu` have the same interface (``reset``,
+    ``step``, ``state``, ``time``, ``close``), so a co-simulation swaps one for
+    the other by a config value.
+
+    Parameters
+    ----------
+    params : PlantParams
+    system : System or None
+        Which joint is passive (``None``: fully actuated).
+    max_step : float, default 1e-3
+        Largest internal RK4 step (s).
+
+    Examples
+    --------
+    >>> from plant import NativePlant, presets
+    >>> case = presets["sim1_pp"]
+    >>> arm = NativePlant(case.params, case.system)
+    >>> arm.reset(case.q0)
+    >>> arm.step(1e-3, [0.1, 5.0]).shape   # the passive joint's 5.0 is ignored
+    (4,)
+    """
+
+    implementation = "native"
+
+    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3):
+        if not (max_step > 0.0 and math.isfinite(max_step)):
+            raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+        self.params = params
+        self.system = system
+        self.max_step = float(max_step)
+        self._x = np.zeros(4)
+        self._t = 0.0
+
+    def reset(self, q0, dq0=(0.0, 0.0), t0: float = 0.0) -> None:
+        """Set the initial state (angles in rad, velocities in rad/s) and time."""
+        x = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
+        if x.shape != (4,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"initial state must be 4 finite numbers, got {x.tolist()}")
+        self._x = x
+        self._t = float(t0)
+
+    def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
+        """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state."""
+        self._x = rk4_step(self.params, self.system, self._x, tau, h, self.max_step, tau_dist)
+        self._t += h
+        return self._x.copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """Current state [q1, q2, dq1, dq2]."""
+        return self._x.copy()
+
+    @property
+    def time(self) -> float:
+        """Current simulation time (s)."""
+        return self._t
+
+    def close(self) -> None:
+        """Release resources (nothing to release natively; kept for the interface)."""
+
+    def __enter__(self) -> NativePlant:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
