@@ -26,6 +26,7 @@ __all__ = [
     "velocity",
     "acceleration",
     "position",
+    "evaluate",
     "breakpoints",
     "check_parameters",
 ]
@@ -85,8 +86,9 @@ def _geometry(p: np.ndarray, tf: float):
     return start, end, ramp
 
 
-def _pieces(p, t, tf):
-    p = check_parameters(p, tf)
+def _pieces(p, t, tf, checked=False):
+    if not checked:
+        p = check_parameters(p, tf)
     t = np.asarray(t, dtype=float)
     start, end, ramp = _geometry(p, tf)
     # (..., 6, T): time since the segment started and since the down-ramp started.
@@ -124,20 +126,12 @@ def velocity(p, t, tf: float) -> np.ndarray:
     >>> velocity(presets["sim1_pp"].table3, [0.0, 3.0], 3.0)
     array([0., 0.])
     """
-    p, ramp, rel_up, rel_down, up, plateau, down, _ = _pieces(p, t, tf)
-    v = np.where(up, 0.5 * (1.0 - np.cos(np.pi * rel_up / ramp)), 0.0)
-    v = np.where(plateau, 1.0, v)
-    v = np.where(down, 0.5 * (1.0 + np.cos(np.pi * rel_down / ramp)), v)
-    return _combine(p, v)
+    return _velocity(_pieces(p, t, tf))
 
 
 def acceleration(p, t, tf: float) -> np.ndarray:
     """Active joint acceleration ddq_a(t) (rad/s^2); shapes as :func:`velocity`."""
-    p, ramp, rel_up, rel_down, up, _, down, _ = _pieces(p, t, tf)
-    rate = 0.5 * np.pi / ramp
-    a = np.where(up, rate * np.sin(np.pi * rel_up / ramp), 0.0)
-    a = np.where(down, -rate * np.sin(np.pi * rel_down / ramp), a)
-    return _combine(p, a)
+    return _acceleration(_pieces(p, t, tf))
 
 
 def position(p, t, tf: float, q0: float = 0.0) -> np.ndarray:
@@ -145,7 +139,47 @@ def position(p, t, tf: float, q0: float = 0.0) -> np.ndarray:
 
     Each V_ki integrates to (tf/k + rho_k)/2 over its segment.
     """
-    p, ramp, rel_up, rel_down, up, plateau, down, after = _pieces(p, t, tf)
+    return q0 + _displacement(_pieces(p, t, tf))
+
+
+def evaluate(p, t, tf: float, q0: float = 0.0, checked: bool = False):
+    """q_a, dq_a and ddq_a at once, sharing the piecewise bookkeeping.
+
+    Parameters
+    ----------
+    p : array_like, shape (..., 9)
+    t : array_like, shape (T,)
+    tf : float
+    q0 : float
+    checked : bool, default False
+        Skip validating ``p`` (the caller validated it once already).
+
+    Returns
+    -------
+    q, dq, ddq : ndarray, shape (..., T)
+    """
+    pieces = _pieces(p, t, tf, checked)
+    return q0 + _displacement(pieces), _velocity(pieces), _acceleration(pieces)
+
+
+def _velocity(pieces):
+    p, ramp, rel_up, rel_down, up, plateau, down, _ = pieces
+    v = np.where(up, 0.5 * (1.0 - np.cos(np.pi * rel_up / ramp)), 0.0)
+    v = np.where(plateau, 1.0, v)
+    v = np.where(down, 0.5 * (1.0 + np.cos(np.pi * rel_down / ramp)), v)
+    return _combine(p, v)
+
+
+def _acceleration(pieces):
+    p, ramp, rel_up, rel_down, up, _, down, _ = pieces
+    rate = 0.5 * np.pi / ramp
+    a = np.where(up, rate * np.sin(np.pi * rel_up / ramp), 0.0)
+    a = np.where(down, -rate * np.sin(np.pi * rel_down / ramp), a)
+    return _combine(p, a)
+
+
+def _displacement(pieces):
+    p, ramp, rel_up, rel_down, up, plateau, down, after = pieces
     half = 0.5 * ramp
     width = 1.0 / np.pi * ramp
     # Integral of each basis from its segment start to t, piece by piece.
@@ -159,7 +193,7 @@ def position(p, t, tf: float, q0: float = 0.0) -> np.ndarray:
     area = np.where(plateau, area_plateau, area)
     area = np.where(down, area_down, area)
     area = np.where(after, total, area)
-    return q0 + _combine(p, area)
+    return _combine(p, area)
 
 
 def breakpoints(p, tf: float) -> np.ndarray:

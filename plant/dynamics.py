@@ -30,6 +30,7 @@ __all__ = [
     "kinetic_energy",
     "momentum",
     "inertia_coefficients",
+    "model_entries",
 ]
 
 
@@ -51,10 +52,42 @@ def inertia_coefficients(params: PlantParams) -> tuple[float, float, float]:
     return a, b, d
 
 
+def model_entries(coefficients, q2, dq1, dq2, cos=np.cos, sin=np.sin):
+    """The entries m11, m12, m22, h1, h2 from the constants of :func:`inertia_coefficients`.
+
+    The one place the formulas of M and H are written. It takes plain floats
+    (with ``cos=math.cos, sin=math.sin``) as well as arrays, so that a
+    controller evaluated one sample at a time avoids numpy's per-call cost.
+
+    Parameters
+    ----------
+    coefficients : tuple of float
+        (a, b, d) of :func:`inertia_coefficients`.
+    q2, dq1, dq2 : float or ndarray
+    cos, sin : callable, default numpy's
+
+    Returns
+    -------
+    m11, m12, m22, h1, h2 : float or ndarray
+
+    Examples
+    --------
+    >>> import math
+    >>> from plant import presets
+    >>> c = inertia_coefficients(presets["sim1_pp"].params)
+    >>> m11, m12, m22, h1, h2 = model_entries(c, 0.0, 1.0, 0.0, math.cos, math.sin)
+    >>> h1 == h2 == 0.0
+    True
+    """
+    a, b, d = coefficients
+    c2, bs2 = cos(q2), b * sin(q2)
+    return (a + 2.0 * b * c2, d + b * c2, d + 0.0 * c2,
+            -bs2 * (dq2 * dq2 + 2.0 * dq1 * dq2), bs2 * dq1 * dq1)
+
+
 def _entries(params: PlantParams, q: np.ndarray):
-    a, b, d = inertia_coefficients(params)
-    c2 = np.cos(q[..., 1])
-    return a + 2.0 * b * c2, d + b * c2, np.full_like(c2, d)
+    m11, m12, m22, _, _ = model_entries(inertia_coefficients(params), q[..., 1], 0.0, 0.0)
+    return m11, m12, m22
 
 
 def mass_matrix(params: PlantParams, q) -> np.ndarray:
@@ -96,10 +129,9 @@ def bias(params: PlantParams, q, dq) -> np.ndarray:
     """
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
-    _, b, _ = inertia_coefficients(params)
-    bs = b * np.sin(q[..., 1])
-    dq1, dq2 = dq[..., 0], dq[..., 1]
-    return np.stack([-bs * (dq2 * dq2 + 2.0 * dq1 * dq2), bs * dq1 * dq1], -1)
+    _, _, _, h1, h2 = model_entries(inertia_coefficients(params), q[..., 1], dq[..., 0],
+                                    dq[..., 1])
+    return np.stack([h1, h2], -1)
 
 
 def forward_dynamics(params: PlantParams, q, dq, tau) -> np.ndarray:

@@ -52,10 +52,18 @@ def plant_system(params: PlantParams, system: System | None, name: str = "plant"
     >>> response = control.input_output_response(arm, [0, 1], np.zeros((2, 2)), [0, 0, 1, 0])
     """
     names = {f: prefix + f for f in _FIELDS}
+    cache: dict = {}
+
+    def model(p) -> PlantParams:
+        # Validating PlantParams on every right-hand side would dominate the cost.
+        key = tuple(p[k] for k in names.values())
+        if key not in cache:
+            cache.clear()
+            cache[key] = PlantParams(*key)
+        return cache[key]
 
     def updfcn(t, x, u, p):
-        model = PlantParams(**{f: p[key] for f, key in names.items()})
-        return state_derivative(model, x, actuated_torque(system, u))
+        return state_derivative(model(p), x, actuated_torque(system, u))
 
     def outfcn(t, x, u, p):
         return np.asarray(x, dtype=float)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .dynamics import forward_dynamics
+from .dynamics import forward_dynamics, inertia_coefficients, model_entries
 from .params import PlantParams
 from .system import System
 
@@ -124,12 +124,36 @@ def rk4_step(params: PlantParams, system: System | None, x, tau, h: float,
     n = substeps(h, max_step)
     dt = h / n
     x = np.array(x, dtype=float, copy=True)
+    if x.shape == (4,) and applied.shape == (2,):
+        return np.array(_rk4_single(inertia_coefficients(params), x.tolist(),
+                                    applied.tolist(), dt, n))
     for _ in range(n):
         k1 = state_derivative(params, x, applied)
         k2 = state_derivative(params, x + 0.5 * dt * k1, applied)
         k3 = state_derivative(params, x + 0.5 * dt * k2, applied)
         k4 = state_derivative(params, x + dt * k3, applied)
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def _derivative_single(coefficients, x, tau):
+    """state_derivative for one state on Python floats (numpy costs ~20x more per sample)."""
+    m11, m12, m22, h1, h2 = model_entries(coefficients, x[1], x[2], x[3], math.cos, math.sin)
+    r1, r2 = tau[0] - h1, tau[1] - h2
+    det = m11 * m22 - m12 * m12
+    return (x[2], x[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+
+
+def _rk4_single(coefficients, x, tau, dt, n):
+    """The RK4 substeps of :func:`rk4_step` for one state, in the FMU's arithmetic order."""
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for _ in range(n):
+        k1 = _derivative_single(coefficients, x, tau)
+        k2 = _derivative_single(coefficients, [x[i] + half * k1[i] for i in range(4)], tau)
+        k3 = _derivative_single(coefficients, [x[i] + half * k2[i] for i in range(4)], tau)
+        k4 = _derivative_single(coefficients, [x[i] + dt * k3[i] for i in range(4)], tau)
+        x = [x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
     return x
 
 

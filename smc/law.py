@@ -1,0 +1,117 @@
+"""The sliding-mode control law with an exponential reaching law (NOTES section 5).
+
+    e = q_a - q_a_ref,   de = dq_a - dq_a_ref,   S = mu e + de
+    dS/dt = -phi S - eps S / (|S| + zeta)                       (reaching law)
+    tau_a = [ (-phi S - eps S/(|S| + zeta) - mu de + ddq_a_ref) det M - f_a ] / m_pp
+
+with f1 = -m22 h1 + m12 h2 and f2 = m21 h1 - m11 h2, so that
+ddq_a = (f_a + m_pp tau_a) / det M when the passive torque is zero. (The paper
+prints lambda where 1/lambda = det M belongs; NOTES section 5.) The passive
+joint's torque is exactly zero.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from plant import PlantParams, SMCGains, System
+from plant.dynamics import inertia_coefficients, model_entries
+
+__all__ = ["ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
+
+
+class ControlOutput(NamedTuple):
+    """What the law returns: torque (..., 2) and the sliding variable with its parts."""
+
+    tau: np.ndarray
+    S: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+
+
+def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref,
+                       mu, phi, eps, zeta, cos=np.cos, sin=np.sin, absolute=np.abs):
+    """The law on raw numbers: (tau_a, S, e, de).
+
+    Works on plain floats (pass ``math.cos``, ``math.sin``, ``abs``) and on
+    arrays alike; :func:`sliding_mode_control` and the python-control system
+    both call it, so the law is written once.
+
+    Parameters
+    ----------
+    coefficients : tuple of float
+        (a, b, d) of :func:`plant.dynamics.inertia_coefficients` for the
+        controller's own model.
+    active : int
+        0-based index of the active joint.
+    q1, q2, dq1, dq2 : float or ndarray
+        Measured state.
+    q_ref, dq_ref, ddq_ref : float or ndarray
+        Reference angle, velocity and acceleration of the active joint.
+    mu, phi, eps, zeta : float
+        Gains.
+    cos, sin, absolute : callable
+
+    Returns
+    -------
+    tau_a, S, e, de : float or ndarray
+    """
+    m11, m12, m22, h1, h2 = model_entries(coefficients, q2, dq1, dq2, cos, sin)
+    det = m11 * m22 - m12 * m12
+    if active == 0:
+        e, de = q1 - q_ref, dq1 - dq_ref
+        f_active, m_passive = -m22 * h1 + m12 * h2, m22
+    else:
+        e, de = q2 - q_ref, dq2 - dq_ref
+        f_active, m_passive = m12 * h1 - m11 * h2, m11
+    s = mu * e + de
+    reaching = -phi * s - eps * s / (absolute(s) + zeta)
+    tau_a = ((reaching - mu * de + ddq_ref) * det - f_active) / m_passive
+    return tau_a, s, e, de
+
+
+def sliding_mode_control(system: System, gains: SMCGains, model: PlantParams, state,
+                         reference) -> ControlOutput:
+    """Evaluate the control law, vectorised over leading dimensions.
+
+    Parameters
+    ----------
+    system : System
+        Which joint is passive.
+    gains : SMCGains
+        mu, phi, eps, zeta.
+    model : PlantParams
+        The controller's own model of the arm (it may differ from the plant's:
+        that is how model error is studied).
+    state : array_like, shape (..., 4)
+        Measured [q1, q2, dq1, dq2].
+    reference : array_like, shape (..., 3)
+        [q_a_ref, dq_a_ref, ddq_a_ref] of the active joint.
+
+    Returns
+    -------
+    ControlOutput
+        ``tau`` of shape (..., 2) with the passive entry exactly 0, and S, e, de.
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> out = sliding_mode_control(case.system, case.gains, case.params,
+    ...                            [*case.q0, 0.0, 0.0], [case.q0[0], 0.0, 0.0])
+    >>> float(out.S), float(out.tau[1])
+    (0.0, 0.0)
+    """
+    state = np.asarray(state, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    if state.shape[-1:] != (4,) or reference.shape[-1:] != (3,):
+        raise ValueError("state must have shape (..., 4) and reference shape (..., 3)")
+    tau_a, s, e, de = sliding_mode_terms(
+        inertia_coefficients(model), system.active, *np.moveaxis(state, -1, 0),
+        *np.moveaxis(reference, -1, 0), gains.mu, gains.phi, gains.eps, gains.zeta)
+    tau = np.zeros(np.broadcast(tau_a).shape + (2,))
+    tau[..., system.active] = tau_a
+    return ControlOutput(tau, s, e, de)
+

@@ -1,0 +1,106 @@
+"""The planned reference as a signal: the active joint's trajectory, and the passive plan."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import control
+import numpy as np
+
+from plant import System
+from planner import basis
+
+from .iosys import REFERENCE_NAMES
+
+__all__ = ["Reference", "reference_system"]
+
+PassiveTrajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+class Reference:
+    """The active joint's reference from a parameter vector of the basis.
+
+    Before ``tf`` the reference is the basis motion (q_a, dq_a, ddq_a); from
+    ``tf`` on it holds q_a(tf) at rest. The planned passive trajectory, when
+    given, is carried along for plotting and logging; past ``tf`` it continues
+    with the velocity it has at ``tf`` (with the active joint at rest the
+    passive joint of a gravity-free arm moves at constant speed).
+
+    Parameters
+    ----------
+    system : System
+    parameters : array_like, shape (9,)
+        [rho1, rho2, rho3, b11, b21, b22, b31, b32, b33].
+    tf : float
+        Motion time (s).
+    q0 : array_like, shape (2,)
+        Initial angles; the active entry anchors q_a.
+    passive : callable, optional
+        ``passive(t) -> (q_p, dq_p)`` for times in [0, tf], e.g. the planner's
+        passive-joint trajectory.
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> ref = Reference(case.system, case.table3, case.tf, case.q0)
+    >>> q, dq, ddq = ref.active([0.0, 5.0])
+    >>> float(q[0]), float(dq[1]), float(ddq[1])
+    (2.8, 0.0, 0.0)
+    """
+
+    def __init__(self, system: System, parameters, tf: float, q0,
+                 passive: PassiveTrajectory | None = None):
+        self.system = system
+        self.parameters = basis.check_parameters(parameters, tf)
+        self.tf = float(tf)
+        self.q0 = np.asarray(q0, dtype=float)
+        self._passive = passive
+
+    def active(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_a_ref, dq_a_ref, ddq_a_ref at times ``t`` (shape (T,) each)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        held = np.minimum(t, self.tf)
+        moving = t < self.tf
+        q, dq, ddq = basis.evaluate(self.parameters, held, self.tf,
+                                    self.q0[self.system.active], checked=True)
+        return q, np.where(moving, dq, 0.0), np.where(moving, ddq, 0.0)
+
+    def passive(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Planned q_p, dq_p at times ``t``; NaN when no passive trajectory was given."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self._passive is None:
+            return np.full_like(t, np.nan), np.full_like(t, np.nan)
+        q, dq = self._passive(np.minimum(t, self.tf))
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        q = q + np.where(t > self.tf, dq * (t - self.tf), 0.0)
+        return q, dq
+
+
+def reference_system(reference: Reference, name: str = "reference") -> control.NonlinearIOSystem:
+    """The reference as a python-control signal source (no inputs, no states).
+
+    Outputs ``q_a_ref, dq_a_ref, ddq_a_ref`` as functions of time, for
+    ``control.interconnect`` with the controller and the plant.
+
+    Parameters
+    ----------
+    reference : Reference
+    name : str, default "reference"
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+    """
+
+    last: dict[float, np.ndarray] = {}
+
+    def outfcn(t, x, u, p):
+        # python-control evaluates static subsystems several times per
+        # right-hand side while it resolves the interconnection: remember the last t.
+        if t not in last:
+            last.clear()
+            last[t] = np.array([v[0] for v in reference.active(t)])
+        return last[t]
+
+    return control.nlsys(None, outfcn, name=name, inputs=0, outputs=list(REFERENCE_NAMES))

@@ -1,0 +1,137 @@
+"""The sliding-mode law, its python-control system and the reference signal."""
+
+import math
+
+import numpy as np
+import pytest
+
+from plant import NativePlant, SMCGains, System, dynamics, presets
+from smc import Reference, controller_system, sliding_mode_control
+from experiments.cosim import cosimulate
+
+
+def _hand_computed_torque(params, system, gains, state, reference):
+    """NOTES section 5 written out term by term, independently of smc.law."""
+    q1, q2, dq1, dq2 = state
+    l2 = params.L2 / 2
+    m11 = (params.J1 + params.J2 + params.m1 * (params.L1 / 2) ** 2
+           + params.m2 * (params.L1**2 + l2**2) + 2 * params.m2 * params.L1 * l2 * math.cos(q2))
+    m12 = params.J2 + params.m2 * (l2**2 + params.L1 * l2 * math.cos(q2))
+    m22 = params.J2 + params.m2 * l2**2
+    h1 = -params.m2 * params.L1 * l2 * math.sin(q2) * (dq2**2 + 2 * dq1 * dq2)
+    h2 = params.m2 * params.L1 * l2 * math.sin(q2) * dq1**2
+    lam = 1.0 / (m11 * m22 - m12 * m12)
+    f1, f2 = -m22 * h1 + m12 * h2, m12 * h1 - m11 * h2
+    q_ref, dq_ref, ddq_ref = reference
+    if system is System.PENDUBOT:
+        e, de, f_a, m_pp = q1 - q_ref, dq1 - dq_ref, f1, m22
+    else:
+        e, de, f_a, m_pp = q2 - q_ref, dq2 - dq_ref, f2, m11
+    s = gains.mu * e + de
+    reaching = -gains.phi * s - gains.eps * s / (abs(s) + gains.zeta)
+    return ((reaching - gains.mu * de + ddq_ref) / lam - f_a) / m_pp, s
+
+
+@pytest.mark.parametrize("name", ["sim1_pp", "sim2_pa"])
+def test_law_matches_hand_computation(name):
+    case = presets[name]
+    state = np.array([0.7, -1.1, 0.9, -2.3])
+    reference = np.array([0.65, 1.2, -3.0])
+    expected_tau, expected_s = _hand_computed_torque(case.params, case.system, case.gains,
+                                                     state, reference)
+    out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+    assert out.tau[case.system.active] == pytest.approx(expected_tau, rel=1e-13)
+    assert out.tau[case.system.passive] == 0.0
+    assert float(out.S) == pytest.approx(expected_s, rel=1e-14)
+
+
+@pytest.mark.parametrize("name", sorted(presets))
+def test_law_imposes_the_reaching_law(name):
+    # Applying tau to the controller's own model must give dS/dt = -phi S - eps S/(|S|+zeta).
+    case = presets[name]
+    rng = np.random.default_rng(5)
+    state = rng.uniform(-3, 3, size=(200, 4))
+    reference = rng.uniform(-3, 3, size=(200, 3))
+    out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+    ddq = dynamics.forward_dynamics(case.params, state[:, :2], state[:, 2:], out.tau)
+    a = case.system.active
+    s_rate = case.gains.mu * out.de + ddq[:, a] - reference[:, 2]
+    g = case.gains
+    expected = -g.phi * out.S - g.eps * out.S / (np.abs(out.S) + g.zeta)
+    assert np.max(np.abs(s_rate - expected)) <= 1e-9 * (1 + np.max(np.abs(expected)))
+
+
+def test_iosys_output_equals_vectorised_law_and_params_are_prefixed():
+    case = presets["sim3_pa"]
+    smc = controller_system(case.system, case.gains, case.params)
+    assert smc.input_labels == ["q_a_ref", "dq_a_ref", "ddq_a_ref", "q1", "q2", "dq1", "dq2"]
+    assert smc.output_labels == ["tau1", "tau2", "S", "e", "de"]
+    assert all(key.startswith("smc_") for key in smc.params)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        state, reference = rng.normal(size=4), rng.normal(size=3)
+        y = smc.output(0.0, [], np.concatenate([reference, state]))
+        out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+        assert np.allclose(y[:2], out.tau, rtol=1e-13, atol=1e-13)
+        assert y[case.system.passive] == 0.0
+    # The controller's model is a parameter: a heavier model changes the torque.
+    u = np.array([0.3, 0.1, 1.0, 0.36, 0.92, 0.0, 0.0])
+    heavier = smc.output(0.0, [], u, params={"smc_m2": 2.0})
+    assert heavier[1] != smc.output(0.0, [], u)[1]
+
+
+@pytest.mark.parametrize("name", sorted(presets))
+def test_sliding_variable_starts_at_zero_on_the_reference(name):
+    case = presets[name]
+    ref = Reference(case.system, case.table3, case.tf, case.q0)
+    q, dq, ddq = ref.active([0.0])
+    out = sliding_mode_control(case.system, case.gains, case.params, [*case.q0, 0.0, 0.0],
+                               [q[0], dq[0], ddq[0]])
+    assert float(out.S) == 0.0 and float(out.e) == 0.0
+
+
+def test_reference_holds_after_tf_and_continues_passive_plan():
+    case = presets["sim1_pp"]
+    ref = Reference(case.system, case.table3, case.tf, case.q0,
+                    passive=lambda t: (np.full_like(t, 0.9), np.full_like(t, 0.01)))
+    q, dq, ddq = ref.active([2.999999, 3.0, 4.0])
+    assert q[1] == q[2] and dq[1] == dq[2] == 0.0 and ddq[2] == 0.0
+    assert abs(q[0] - q[1]) < 1e-9
+    q_p, dq_p = ref.passive([3.0, 4.0])
+    assert q_p[1] == pytest.approx(0.9 + 0.01) and dq_p[1] == 0.01
+
+
+def _perturbed_run(gains):
+    case = presets["sim1_pp"]
+    ref = Reference(case.system, case.table3, case.tf, case.q0)
+    smc = controller_system(case.system, gains, case.params)
+    q0 = np.array(case.q0) + [0.05, 0.0]
+    return cosimulate(NativePlant(case.params, case.system), smc, ref, q0, duration=2.0)
+
+
+def test_perturbed_start_reaches_the_surface_then_slides_at_rate_mu():
+    # With the paper's gains the reaching law drives S into its boundary layer in
+    # a few hundredths of a second; on the surface S = 0 means de = -mu e, so the
+    # error then decays as exp(-mu t) with mu = 0.2 (time constant 5 s). That is
+    # the paper's design, and it is slow: 0.05 rad needs ln(50)/mu = 20 s to fall
+    # below 1e-3.
+    gains = presets["sim1_pp"].gains
+    run = _perturbed_run(gains)
+    t, s, e = run.time, run.control["S"], run.control["e"]
+    assert abs(s[0]) == pytest.approx(gains.mu * 0.05)
+    # Reaching is over by 0.1 s: what is left of S (<= 1e-3) is the residue of
+    # holding the torque over 1 ms while the reference accelerates.
+    assert np.all(np.abs(s[t >= 0.1]) < 0.1 * abs(s[0]))
+    late = t >= 0.5
+    slide = e[late][0] * np.exp(-gains.mu * (t[late] - t[late][0]))
+    assert np.max(np.abs(e[late] - slide)) < 2e-3 * 0.05
+
+
+def test_perturbed_start_is_driven_back_with_a_steeper_surface():
+    # The same law with mu = 4 (time constant 0.25 s) recovers 0.05 rad to 1e-3
+    # well before t = 2 s: |e| < 1e-3 from t = 1.5 s on.
+    paper = presets["sim1_pp"].gains
+    run = _perturbed_run(SMCGains(mu=4.0, phi=paper.phi, eps=paper.eps, zeta=paper.zeta))
+    e = run.control["e"]
+    assert abs(e[0]) == pytest.approx(0.05)
+    assert np.all(np.abs(e[run.time >= 1.5]) < 1e-3)
