@@ -1,0 +1,594 @@
+"""The plant FMU behind the interface of :class:`plant.NativePlant`.
+
+:class:`FMUPlantCS` runs the FMU as Co-Simulation (its own RK4, the native
+stepper's twin); :class:`FMUPlantME` runs it as Model Exchange, integrated by
+fmpy's CVODE. Both take ``(params, system, max_step, fmu_path)`` and offer
+``reset``, ``step``, ``state``, ``time``, ``close`` and the context-manager
+protocol, so a co-simulation swaps plants by a config value
+(``[plant] implementation = "native" | "fmu-cs" | "fmu-me"``, see :func:`make_plant`).
+
+The per-step path calls the FMU's C functions directly, with value references
+and ctypes buffers prepared once: fmpy's convenience wrappers build new ctypes
+arrays on every call, which would cost more than the physics. Each instance
+works on its own extracted copy of the FMU, freed (instance, library, folder)
+by :meth:`close`, by the context manager, or at garbage collection, whichever
+comes first, and also when construction fails half-way.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import functools
+import math
+import os
+import shutil
+import tempfile
+import weakref
+import zipfile
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Model,
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2EventInfo,
+)
+
+from experiments.errors import SimulationError, UsageError
+from plant.params import PlantParams
+from plant.stepper import NativePlant
+from plant.system import System
+
+from .build import MODEL_IDENTIFIER, ensure_fmu
+
+__all__ = ["FMUPlantCS", "FMUPlantME", "make_plant", "IMPLEMENTATIONS"]
+
+#: The values of ``[plant] implementation``.
+IMPLEMENTATIONS = ("native", "fmu-cs", "fmu-me")
+
+_STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_STATE_NAMES = ("q1", "q2", "dq1", "dq2")
+_INPUT_NAMES = ("tau1", "tau2", "tau1_dist", "tau2_dist")
+_PARAMETER_NAMES = ("m1", "m2", "L1", "L2", "J1", "J2", "max_step")
+_FMI_WARNING = 1
+_N_STATES = 4
+
+
+@functools.lru_cache(maxsize=16)
+def _describe(path: str, mtime_ns: int, size: int) -> tuple[str, dict[str, int]]:
+    """GUID and value references of an FMU file (cached per file version)."""
+    description = fmpy.read_model_description(path, validate=False)
+    identifiers = {kind.modelIdentifier for kind in (description.coSimulation,
+                                                      description.modelExchange) if kind}
+    if identifiers != {MODEL_IDENTIFIER}:
+        raise UsageError(f"{path} is not the ptlum plant FMU (model identifier "
+                         f"{', '.join(sorted(identifiers)) or 'missing'}, expected "
+                         f"{MODEL_IDENTIFIER})")
+    references = {v.name: v.valueReference for v in description.modelVariables}
+    needed = _STATE_NAMES + _INPUT_NAMES + _PARAMETER_NAMES + ("passive_joint",)
+    missing = [name for name in needed if name not in references]
+    if missing:
+        raise UsageError(f"{path} lacks the variables {', '.join(missing)}")
+    return description.guid, references
+
+
+def _c_function(dll, name: str, *argtypes):
+    # dll[name] is a fresh function object: setting its argtypes leaves fmpy's own
+    # (cached by attribute access) untouched.
+    function = dll[name]
+    function.argtypes = argtypes
+    function.restype = c_int
+    return function
+
+
+def _closed(*_args):
+    raise SimulationError("the FMU plant is closed")
+
+
+class _Resources:
+    """What one plant holds outside Python's heap; released once, on any path."""
+
+    def __init__(self) -> None:
+        self.unzipdir: str | None = None
+        self.fmu = None
+        self.instantiated = False
+        self.keep_alive: list = []      # ctypes callbacks the FMU may still call
+
+    def release(self) -> None:
+        fmu, self.fmu = self.fmu, None
+        try:
+            if fmu is not None:
+                if self.instantiated:
+                    fmu.fmi2FreeInstance(fmu.component)
+                    fmu.component = None
+                fmu.freeLibrary()
+        finally:
+            self.keep_alive.clear()
+            if self.unzipdir is not None:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)
+                self.unzipdir = None
+
+
+class _FMUPlant:
+    """Shared machinery of the two FMU plants; see :class:`FMUPlantCS`."""
+
+    implementation = "fmu"
+    _fmu_class: type = FMU2Slave
+
+    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3,
+                 fmu_path: str | os.PathLike | None = None):
+        if not (max_step > 0.0 and math.isfinite(max_step)):
+            raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+        self.params = params
+        self.system = system
+        self.max_step = float(max_step)
+        self._t = 0.0
+        self._messages: collections.deque[str] = collections.deque(maxlen=20)
+        self._resources = _Resources()
+        self._finalizer = weakref.finalize(self, self._resources.release)
+        self._fmu_initialized = False
+        try:
+            self.fmu_path = self._locate(fmu_path)
+            self._open()
+            self.reset((0.0, 0.0))
+        except BaseException:
+            self.close()
+            raise
+
+    # ----------------------------------------------------------- set-up
+    @staticmethod
+    def _locate(fmu_path) -> Path:
+        if fmu_path is None:
+            return ensure_fmu()
+        path = Path(fmu_path).expanduser().resolve()
+        if not path.is_file():
+            raise UsageError(f"FMU not found: {path} (build one with `ptlum fmu build "
+                             f"--out {path}`)")
+        return path
+
+    def _open(self) -> None:
+        stat = self.fmu_path.stat()
+        guid, self._vr = _describe(str(self.fmu_path), stat.st_mtime_ns, stat.st_size)
+        res = self._resources
+        res.unzipdir = tempfile.mkdtemp(prefix="ptlum-fmu-")
+        try:
+            with zipfile.ZipFile(self.fmu_path) as archive:
+                members = [m for m in archive.namelist()
+                           if m == "modelDescription.xml" or m.startswith("binaries/")]
+                archive.extractall(res.unzipdir, members)
+        except (OSError, zipfile.BadZipFile) as exc:
+            raise UsageError(f"cannot unpack the FMU {self.fmu_path}: {exc}") from None
+        try:
+            res.fmu = self._fmu_class(guid=guid, unzipDirectory=res.unzipdir,
+                                      modelIdentifier=MODEL_IDENTIFIER,
+                                      instanceName=f"ptlum-{self.implementation}")
+        except Exception as exc:  # fmpy raises bare Exception for a missing/bad binary
+            raise UsageError(f"cannot load the FMU {self.fmu_path}: {exc}") from None
+        messages = self._messages
+
+        def log(_env, _instance, status, category, message):
+            # The FMU escapes '%' so that the message needs no printf formatting.
+            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+            label = _STATUS_NAMES[status] if 0 <= status < len(_STATUS_NAMES) else status
+            messages.append(f"[{label}] {text}")
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        res.keep_alive.append(callbacks)
+        try:
+            res.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+        except Exception:
+            raise SimulationError(self._failure("fmi2Instantiate", None)) from None
+        res.instantiated = True
+        self._component = res.fmu.component
+        self._bind(res.fmu.dll)
+
+    def _bind(self, dll) -> None:
+        vr = self._vr
+        self._vr_inputs = (c_uint * 4)(*(vr[n] for n in _INPUT_NAMES))
+        self._vr_states = (c_uint * 4)(*(vr[n] for n in _STATE_NAMES))
+        self._vr_parameters = (c_uint * 7)(*(vr[n] for n in _PARAMETER_NAMES))
+        self._vr_passive = (c_uint * 1)(vr["passive_joint"])
+        self._inputs = (c_double * 4)()
+        self._out = np.zeros(_N_STATES)
+        self._out_pointer = self._out.ctypes.data_as(POINTER(c_double))
+        self._set_real = _c_function(dll, "fmi2SetReal", c_void_p, POINTER(c_uint), c_size_t,
+                                     POINTER(c_double))
+        self._get_real = _c_function(dll, "fmi2GetReal", c_void_p, POINTER(c_uint), c_size_t,
+                                     POINTER(c_double))
+        self._set_integer = _c_function(dll, "fmi2SetInteger", c_void_p, POINTER(c_uint),
+                                        c_size_t, POINTER(c_int))
+
+    # ------------------------------------------------------------ errors
+    def _failure(self, function: str, status: int | None) -> str:
+        label = "" if status is None else (
+            f" ({_STATUS_NAMES[status]})" if 0 <= status < len(_STATUS_NAMES) else f" ({status})")
+        logged = "; ".join(self._messages) or "the FMU logged no message"
+        self._messages.clear()
+        return f"{self.implementation} plant: {function} failed{label}: {logged}"
+
+    def _check(self, function: str, status: int) -> None:
+        if status > _FMI_WARNING:
+            raise SimulationError(self._failure(function, status))
+
+    def _call(self, function: str, *args) -> None:
+        """A set-up call through fmpy's wrappers, its failure as a SimulationError."""
+        try:
+            getattr(self._resources.fmu, function)(*args)
+        except FMICallException as exc:
+            raise SimulationError(self._failure(exc.function, exc.status)) from None
+
+    # --------------------------------------------------------- interface
+    def reset(self, q0, dq0=(0.0, 0.0), t0: float = 0.0) -> None:
+        """Set the initial state (angles in rad, velocities in rad/s) and time.
+
+        Parameters are (re)written to the FMU, which is then initialised anew.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (2,)
+        dq0 : array_like, shape (2,), default (0, 0)
+        t0 : float, default 0
+        """
+        x = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
+        if x.shape != (4,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"initial state must be 4 finite numbers, got {x.tolist()}")
+        if self._resources.fmu is None:
+            _closed()
+        if self._fmu_initialized:
+            self._call("reset")
+            self._fmu_initialized = False
+        p = self.params
+        values = (c_double * 7)(p.m1, p.m2, p.L1, p.L2, p.J1, p.J2, self.max_step)
+        self._check("fmi2SetReal(parameters)",
+                    self._set_real(self._component, self._vr_parameters, 7, values))
+        passive = (c_int * 1)(0 if self.system is None else self.system.passive_joint)
+        self._check("fmi2SetInteger(passive_joint)",
+                    self._set_integer(self._component, self._vr_passive, 1, passive))
+        start = (c_double * 4)(*x)
+        self._check("fmi2SetReal(start values)",
+                    self._set_real(self._component, self._vr_states, 4, start))
+        self._call("setupExperiment", None, float(t0))
+        self._call("enterInitializationMode")
+        self._call("exitInitializationMode")
+        self._fmu_initialized = True
+        self._after_initialization(float(t0))
+        self._check("fmi2GetReal(states)",
+                    self._get_real(self._component, self._vr_states, 4, self._out_pointer))
+        self._t = float(t0)
+
+    def _after_initialization(self, t0: float) -> None:
+        """Hook: what the interface type needs between initialisation and the first step."""
+
+    def _load_inputs(self, tau, tau_dist) -> None:
+        inputs = self._inputs
+        inputs[0], inputs[1] = tau
+        if tau_dist is None:
+            inputs[2] = inputs[3] = 0.0
+        else:
+            inputs[2], inputs[3] = tau_dist
+
+    @property
+    def state(self) -> np.ndarray:
+        """Current state [q1, q2, dq1, dq2]."""
+        return self._out.copy()
+
+    @property
+    def time(self) -> float:
+        """Current simulation time (s)."""
+        return self._t
+
+    def close(self) -> None:
+        """Free the FMU instance, unload its library and delete its unpacked copy.
+
+        Safe to call more than once; a closed plant's ``step`` raises SimulationError.
+        """
+        self._set_real = self._get_real = self._set_integer = _closed
+        self._finalizer()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}({self.params!r}, {self.system}, "
+                f"max_step={self.max_step!r}, fmu_path={str(getattr(self, 'fmu_path', ''))!r})")
+
+
+class FMUPlantCS(_FMUPlant):
+    """The plant FMU as Co-Simulation: the FMU's RK4 does the stepping.
+
+    Same arithmetic as :class:`plant.NativePlant` (``ceil(h / max_step)`` equal RK4
+    substeps per communication step, inputs held), so the two agree to rounding.
+
+    Parameters
+    ----------
+    params : PlantParams
+    system : System or None
+        Which joint is passive (``None``: fully actuated); sets ``passive_joint``.
+    max_step : float, default 1e-3
+        The FMU's ``max_step``: largest internal RK4 step (s).
+    fmu_path : path-like, optional
+        The FMU to run; default :func:`fmu.ensure_fmu` (built on first use).
+
+    Raises
+    ------
+    SimulationError
+        When the FMU refuses a call (a bad input, a diverged state); the message
+        carries what the FMU logged. ``reset`` makes the plant usable again.
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> with FMUPlantCS(case.params, case.system) as arm:
+    ...     arm.reset(case.q0)
+    ...     arm.step(1e-3, [0.1, 5.0]).shape   # the passive joint's 5.0 is ignored
+    (4,)
+    """
+
+    implementation = "fmu-cs"
+    _fmu_class = FMU2Slave
+
+    def _bind(self, dll) -> None:
+        super()._bind(dll)
+        self._do_step = _c_function(dll, "fmi2DoStep", c_void_p, c_double, c_double, c_int)
+
+    def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
+        """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state.
+
+        Parameters
+        ----------
+        h : float
+            Communication interval (s), > 0.
+        tau : array_like, shape (2,)
+            Commanded torque (N m); the passive joint's entry is ignored.
+        tau_dist : array_like, shape (2,), optional
+            External disturbance torque (N m), acting on both joints.
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            State [q1, q2, dq1, dq2] at ``time + h``.
+        """
+        self._load_inputs(tau, tau_dist)
+        component = self._component
+        status = self._set_real(component, self._vr_inputs, 4, self._inputs)
+        if status > _FMI_WARNING:
+            self._check("fmi2SetReal(inputs)", status)
+        status = self._do_step(component, self._t, h, 1)
+        if status > _FMI_WARNING:
+            self._check("fmi2DoStep", status)
+        status = self._get_real(component, self._vr_states, 4, self._out_pointer)
+        if status > _FMI_WARNING:
+            self._check("fmi2GetReal(states)", status)
+        self._t += h
+        return self._out.copy()
+
+    def close(self) -> None:
+        """Free the FMU instance, unload its library and delete its unpacked copy."""
+        self._do_step = _closed
+        super().close()
+
+
+class _Inputs:
+    """The ``input`` object fmpy's CVodeSolver wants; the plant sets inputs itself."""
+
+    @staticmethod
+    def apply(time, *args, **kwargs):
+        return None
+
+
+class FMUPlantME(_FMUPlant):
+    """The plant FMU as Model Exchange, integrated by fmpy's CVODE (BDF, tight tolerance).
+
+    Inputs are held over each step as in Co-Simulation; a change of input is a
+    discontinuity of the right-hand side, so the solver is restarted at that
+    communication point (and only then).
+
+    Parameters
+    ----------
+    params : PlantParams
+    system : System or None
+    max_step : float, default 1e-3
+        Largest step CVODE may take (s).
+    fmu_path : path-like, optional
+    rtol : float, default 1e-12
+        CVODE's relative tolerance; the absolute tolerance is ``rtol`` times the
+        states' nominal value (1).
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pa"]
+    >>> with FMUPlantME(case.params, case.system) as arm:
+    ...     arm.reset(case.q0)
+    ...     arm.step(1e-3, [0.0, 1.0]).shape
+    (4,)
+    """
+
+    implementation = "fmu-me"
+    _fmu_class = FMU2Model
+
+    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3,
+                 fmu_path: str | os.PathLike | None = None, *, rtol: float = 1e-12):
+        if not (0.0 < rtol < 1.0):
+            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+        self.rtol = float(rtol)
+        self._solver = None
+        super().__init__(params, system, max_step, fmu_path)
+
+    def _bind(self, dll) -> None:
+        super()._bind(dll)
+        self._set_time = _c_function(dll, "fmi2SetTime", c_void_p, c_double)
+        self._set_x = _c_function(dll, "fmi2SetContinuousStates", c_void_p, c_void_p, c_size_t)
+        self._get_x = _c_function(dll, "fmi2GetContinuousStates", c_void_p, c_void_p, c_size_t)
+        self._get_dx = _c_function(dll, "fmi2GetDerivatives", c_void_p, c_void_p, c_size_t)
+        self._get_nominals = _c_function(dll, "fmi2GetNominalsOfContinuousStates", c_void_p,
+                                         c_void_p, c_size_t)
+        self._completed_step = _c_function(dll, "fmi2CompletedIntegratorStep", c_void_p, c_int,
+                                           POINTER(c_int), POINTER(c_int))
+        self._enter_event_mode = (c_int(), c_int())
+
+    def _after_initialization(self, t0: float) -> None:
+        event_info = fmi2EventInfo()
+        event_info.newDiscreteStatesNeeded = 1
+        while event_info.newDiscreteStatesNeeded:
+            self._call("fmi2NewDiscreteStates", self._component, ctypes.byref(event_info))
+        self._call("enterContinuousTimeMode")
+        # One solver per instance: fmi2Reset keeps the component, and the first step
+        # after a reset restarts CVODE from the new state (fmpy never frees a solver's
+        # SUNDIALS context, so making one per reset would leak in long sweeps).
+        if self._solver is None:
+            self._solver = self._make_solver(t0)
+        self._held = None       # inputs of the last step: unknown, so the first step restarts
+
+    def _make_solver(self, t0: float):
+        from fmpy.sundials import NV_DATA_S, CVodeSolver
+
+        component = self._component
+        errors = self._rhs_errors = []
+        set_time, set_x, get_dx = self._set_time, self._set_x, self._get_dx
+        get_x, get_nominals = self._get_x, self._get_nominals
+
+        class _PlantCVode(CVodeSolver):
+            # fmpy's right-hand side ignores the FMU's status; this one tells CVODE
+            # that a step failed (1: recoverable, it retries smaller), and keeps why.
+            def f(self, t, y, ydot, user_data):
+                if (set_time(component, t) > _FMI_WARNING
+                        or set_x(component, NV_DATA_S(y), _N_STATES) > _FMI_WARNING
+                        or get_dx(component, NV_DATA_S(ydot), _N_STATES) > _FMI_WARNING):
+                    errors.append(t)
+                    return 1
+                return 0
+
+        def checked(function, name):
+            def call(pointer, n):
+                status = function(component, pointer, n)
+                if status > _FMI_WARNING:
+                    errors.append(name)
+                return status
+            return call
+
+        try:
+            return _PlantCVode(
+                nx=_N_STATES, nz=0, get_x=checked(get_x, "fmi2GetContinuousStates"),
+                set_x=checked(set_x, "fmi2SetContinuousStates"),
+                get_dx=checked(get_dx, "fmi2GetDerivatives"),
+                get_z=lambda pointer, n: 0,
+                get_nominals=checked(get_nominals, "fmi2GetNominalsOfContinuousStates"),
+                set_time=lambda t: set_time(component, t), input=_Inputs(), startTime=t0,
+                maxStep=self.max_step, relativeTolerance=self.rtol, maxNumSteps=1_000_000)
+        except Exception as exc:
+            raise SimulationError(f"{self.implementation} plant: CVODE set-up failed: "
+                                  f"{exc}") from None
+
+    def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
+        """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state.
+
+        Parameters
+        ----------
+        h : float
+            Communication interval (s), > 0.
+        tau : array_like, shape (2,)
+            Commanded torque (N m); the passive joint's entry is ignored.
+        tau_dist : array_like, shape (2,), optional
+            External disturbance torque (N m), acting on both joints.
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            State [q1, q2, dq1, dq2] at ``time + h``.
+        """
+        if not (h > 0.0 and math.isfinite(h)):
+            # CVODE would integrate backwards or forever; the FMU has no step to refuse.
+            raise SimulationError(f"{self.implementation} plant: communication interval h "
+                                  f"must be finite and > 0, got {h!r}")
+        if self._solver is None:
+            _closed()
+        self._load_inputs(tau, tau_dist)
+        component = self._component
+        self._check("fmi2SetReal(inputs)",
+                    self._set_real(component, self._vr_inputs, 4, self._inputs))
+        held = tuple(self._inputs)
+        if held != self._held:
+            self._solver.reset(self._t)     # a jump in the inputs: restart at this point
+            self._held = held
+        t_end = self._t + h
+        try:
+            self._solver.step(self._t, t_end)
+        except RuntimeError as exc:
+            raise SimulationError(self._failure(f"CVODE ({exc})", None)) from None
+        if self._rhs_errors:
+            self._rhs_errors.clear()
+            raise SimulationError(self._failure("CVODE's right-hand side", None))
+        self._check("fmi2SetTime", self._set_time(component, t_end))
+        enter, terminate = self._enter_event_mode
+        self._check("fmi2CompletedIntegratorStep",
+                    self._completed_step(component, 1, ctypes.byref(enter),
+                                         ctypes.byref(terminate)))
+        self._check("fmi2GetReal(states)",
+                    self._get_real(component, self._vr_states, 4, self._out_pointer))
+        self._t = t_end
+        return self._out.copy()
+
+    def close(self) -> None:
+        """Drop the solver, then free the FMU as :meth:`FMUPlantCS.close` does."""
+        self._solver = None
+        self._set_time = self._set_x = self._get_x = self._get_dx = _closed
+        self._get_nominals = self._completed_step = _closed
+        super().close()
+
+
+def make_plant(implementation: str, params: PlantParams, system: System | None,
+               max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None):
+    """The plant for a config's ``[plant] implementation``.
+
+    Parameters
+    ----------
+    implementation : {"native", "fmu-cs", "fmu-me"}
+    params : PlantParams
+    system : System or None
+        Which joint is passive (``None``: fully actuated).
+    max_step : float, default 1e-3
+        Largest internal step (s).
+    fmu_path : path-like, optional
+        FMU file for the FMU plants (default: :func:`fmu.ensure_fmu`); ignored by "native".
+
+    Returns
+    -------
+    NativePlant or FMUPlantCS or FMUPlantME
+        All with ``reset``, ``step``, ``state``, ``time``, ``close`` and ``with``.
+
+    Raises
+    ------
+    UsageError
+        For an unknown implementation name.
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> with make_plant("fmu-cs", case.params, case.system) as arm:
+    ...     arm.implementation
+    'fmu-cs'
+    """
+    classes = {"native": NativePlant, "fmu-cs": FMUPlantCS, "fmu-me": FMUPlantME}
+    if implementation not in classes:
+        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
+                         f"{', '.join(repr(name) for name in IMPLEMENTATIONS)}")
+    if implementation == "native":
+        return NativePlant(params, system, max_step)
+    return classes[implementation](params, system, max_step, fmu_path)
