@@ -83,10 +83,9 @@ def communication_points(step: float, duration: float) -> np.ndarray:
     return np.arange(n + 1) * step
 
 
-def _check_finite(values, what: str, k: int, t: float) -> None:
-    if not all(math.isfinite(v) for v in values):
-        raise SimulationError(f"non-finite {what} at t = {t:.6g} s (step {k}): "
-                              f"{[float(v) for v in values]}")
+def _raise_non_finite(values, what: str, k: int, t: float):
+    raise SimulationError(f"non-finite {what} at t = {t:.6g} s (step {k}): "
+                          f"{[float(v) for v in values]}")
 
 
 def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Reference, q0,
@@ -156,11 +155,14 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
     started = wallclock.perf_counter()
     for k in range(n + 1):
         t = time[k]
-        _check_finite(x, "plant state", k, t)
+        # A sum is finite only if every term is: one test per step instead of four.
+        if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
+            _raise_non_finite(x, "plant state", k, t)
         measured[:3] = references[k]
         measured[3:] = x
         y = controller.output(t, (), measured)
-        _check_finite(y[:2], "torque", k, t)
+        if not math.isfinite(y[0] + y[1]):
+            _raise_non_finite(y[:2], "torque", k, t)
         states[k] = x
         outputs[k] = y
         if k == n:
@@ -210,7 +212,8 @@ def continuous_response(params: PlantParams, system: System,
     connections += [["plant.tau1", "smc.tau1"], ["plant.tau2", "smc.tau2"]]
     loop = control.interconnect(
         [source, controller, arm], connections=connections, inplist=[],
-        outlist=[f"plant.{name}" for name in STATE_NAMES], name="closed_loop")
+        outlist=[f"plant.{name}" for name in STATE_NAMES], name="closed_loop",
+        ignore_outputs=[f"smc.{name}" for name in OUTPUT_NAMES[2:]])
     x0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
     response = control.input_output_response(
         loop, time, 0.0, x0, solve_ivp_method="DOP853",

@@ -56,25 +56,26 @@ def controller_system(system: System, gains: SMCGains, model: PlantParams,
     """
     gain_keys = [prefix + g for g in _GAINS]
     model_keys = [prefix + f for f in _MODEL]
+    keys = gain_keys + model_keys
     active = system.active
     cache: dict = {}
 
-    def coefficients(p) -> tuple[float, float, float]:
+    def constants(p) -> tuple:
         # Rebuilding (and validating) PlantParams on every call would cost more
         # than the law itself; the model only changes when the parameters do.
-        key = tuple(p[k] for k in model_keys)
+        key = tuple([p[k] for k in keys])
         if key not in cache:
             cache.clear()
-            cache[key] = inertia_coefficients(PlantParams(*key))
+            cache[key] = (inertia_coefficients(PlantParams(*key[4:])), *key[:4])
         return cache[key]
 
     def outfcn(t, x, u, p):
-        gains_now = [p[k] for k in gain_keys]
+        coefficients, mu, phi, eps, zeta = constants(p)
         tau_a, s, e, de = sliding_mode_terms(
-            coefficients(p), active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
-            float(u[0]), float(u[1]), float(u[2]), *gains_now,
+            coefficients, active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
+            float(u[0]), float(u[1]), float(u[2]), mu, phi, eps, zeta,
             cos=math.cos, sin=math.sin, absolute=abs)
-        out = np.array([0.0, 0.0, s, e, de])
+        out = [0.0, 0.0, s, e, de]
         out[active] = tau_a
         return out
 
