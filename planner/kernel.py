@@ -1,0 +1,609 @@
+"""Compiled passive-joint kernel: the fitness of a whole swarm in one call.
+
+Given the active joint's motion in closed form (:mod:`planner.basis`), the passive
+joint follows the underactuated constraint of NOTES section 2,
+
+    ddq_p = -(M_pa(q) ddq_a + H_p(q, dq)) / M_pp(q),
+
+a two-state ODE in (q_p, dq_p). The kernel integrates it with a fixed-step
+explicit Runge-Kutta method of order 6 (Butcher's seven-stage method) on a grid
+that contains every breakpoint of the basis (NOTES section 3: the jerk of the
+active joint jumps there, and a step straddling a jump would drop the method to
+order 2 or 3). Between breakpoints each interval is split into equal steps no
+longer than ``max_step``.
+
+Why numba: the work is a tight scalar loop per particle (a few hundred steps,
+seven stages, six basis functions) that numpy cannot vectorise across particles
+without losing the per-particle grid; compiled with ``cache=True`` the code is
+built once per machine and loaded from disk by later processes.
+
+Along the way the kernel also records the peak |tau_a| (inverse dynamics at every
+grid node) and the peak |dq| of both joints, so that the search can price the
+limits of issue 3 item 7 at no extra integration cost.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from . import basis
+from .task import Task
+
+__all__ = [
+    "DEFAULT_MAX_STEP",
+    "REFERENCE_MAX_STEP",
+    "DEFAULT_MAX_TURN",
+    "SwarmEvaluation",
+    "Trajectory",
+    "swarm_fitness",
+    "evaluate_swarm",
+    "passive_trajectory",
+    "warm_up",
+    "compile_seconds",
+]
+
+#: Largest step of the search grid (s). With the order-6 method and breakpoints on the
+#: grid this keeps |q_p(tf)| and |dq_p(tf)| within about 3e-8 of DOP853 at rtol 1e-12 on the
+#: paper's cases and on random vectors of the domain (tests/test_kernel.py holds 1e-7).
+DEFAULT_MAX_STEP = 0.0125
+#: Step used for the reported trajectory and its peak torque and velocities (s).
+REFERENCE_MAX_STEP = 1e-3
+#: Largest rotation of either joint per step (rad): the steps shrink where the arm is fast,
+#: so that the error stays near the same level on every particle.
+DEFAULT_MAX_TURN = 0.1
+
+# Butcher's seven-stage sixth-order explicit Runge-Kutta method (Butcher 1964).
+_C = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 0.5, 0.5, 1.0])
+_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0],
+    [-1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0],
+    [0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 0.5, 0.0],
+    [9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0],
+])
+_B = np.array([11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0,
+               11.0 / 120.0])
+# Distinct stage times of the method, and which of them each stage uses.
+_C_UNIQUE = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 0.5, 1.0])
+_STAGE_SOURCE = np.array([0, 1, 2, 1, 3, 3, 4])
+_ORDER = basis.BASIS_ORDER.astype(np.int64)
+_INDEX = basis.BASIS_INDEX.astype(np.int64)
+# Layout of Task.constants().
+_TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE = range(9)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _active(p, t, tf):
+    """Closed-form (q_a - q_a0, dq_a, ddq_a) at time t (NOTES section 3)."""
+    area_sum = 0.0
+    vel = 0.0
+    acc = 0.0
+    for j in range(6):
+        k = _ORDER[j]
+        seg = tf / k
+        s = (_INDEX[j] - 1) * seg
+        e = _INDEX[j] * seg
+        rho = p[k - 1]
+        ramp = 0.5 * (seg - rho)
+        beta = p[3 + j]
+        if t < s:
+            continue
+        if t <= s + ramp:
+            x = math.pi * (t - s) / ramp
+            sx = math.sin(x)
+            vel += beta * 0.5 * (1.0 - math.cos(x))
+            acc += beta * 0.5 * math.pi / ramp * sx
+            area_sum += beta * (0.5 * (t - s) - 0.5 * ramp / math.pi * sx)
+        elif t < e - ramp:
+            vel += beta
+            area_sum += beta * (0.5 * ramp + (t - s - ramp))
+        elif t <= e:
+            y = math.pi * (t - e + ramp) / ramp
+            sy = math.sin(y)
+            vel += beta * 0.5 * (1.0 + math.cos(y))
+            acc -= beta * 0.5 * math.pi / ramp * sy
+            area_sum += beta * (0.5 * ramp + rho + 0.5 * (t - e + ramp)
+                                + 0.5 * ramp / math.pi * sy)
+        else:
+            area_sum += beta * (ramp + rho)
+    return area_sum, vel, acc
+
+
+@numba.njit(cache=True)
+def _passive_accel(qa, dqa, ddqa, qp, dqp, a, b, d, passive):
+    """ddq_p from the underactuated constraint, and the active torque tau_a (NOTES 1-2)."""
+    if passive == 1:  # Pendubot: q1 active, q2 passive
+        c2 = math.cos(qp)
+        s2 = math.sin(qp)
+        m11 = a + 2.0 * b * c2
+        m12 = d + b * c2
+        ddqp = -(m12 * ddqa + b * s2 * dqa * dqa) / d
+        tau = m11 * ddqa + m12 * ddqp - b * s2 * (dqp * dqp + 2.0 * dqa * dqp)
+    else:  # Acrobot: q2 active, q1 passive
+        c2 = math.cos(qa)
+        s2 = math.sin(qa)
+        m11 = a + 2.0 * b * c2
+        m12 = d + b * c2
+        ddqp = -(m12 * ddqa - b * s2 * (dqa * dqa + 2.0 * dqp * dqa)) / m11
+        tau = m12 * ddqp + d * ddqa + b * s2 * dqp * dqp
+    return ddqp, tau
+
+
+@numba.njit(cache=True)
+def _grid_breakpoints(p, tf):
+    """Sorted breakpoints of one parameter vector (segment ends and ramp ends)."""
+    times = np.empty(26)
+    n = 0
+    for j in range(6):
+        k = _ORDER[j]
+        seg = tf / k
+        s = (_INDEX[j] - 1) * seg
+        e = _INDEX[j] * seg
+        ramp = 0.5 * (seg - p[k - 1])
+        times[n] = s
+        times[n + 1] = s + ramp
+        times[n + 2] = e - ramp
+        times[n + 3] = e
+        n += 4
+    times[24] = 0.0
+    times[25] = tf
+    for m in range(26):
+        times[m] = min(max(times[m], 0.0), tf)
+    return np.sort(times)
+
+
+@numba.njit(cache=True)
+def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn):
+    """Which piece of each basis covers the interval [t0, t1] (between two breakpoints
+    no basis changes piece), and cos/sin of each ramp's phase at t0."""
+    mid = 0.5 * (t0 + t1)
+    for j in range(6):
+        k = _ORDER[j]
+        seg = tf / k
+        s = (_INDEX[j] - 1) * seg
+        e = _INDEX[j] * seg
+        T = 0.5 * (seg - p[k - 1])
+        seg_start[j] = s
+        seg_end[j] = e
+        ramp[j] = T
+        if mid < s:
+            piece[j] = 0
+        elif mid <= s + T:
+            piece[j] = 1
+            x = math.pi * (t0 - s) / T
+            cs[j] = math.cos(x)
+            sn[j] = math.sin(x)
+        elif mid < e - T:
+            piece[j] = 2
+        elif mid <= e:
+            piece[j] = 3
+            y = math.pi * (t0 - e + T) / T
+            cs[j] = math.cos(y)
+            sn[j] = math.sin(y)
+        else:
+            piece[j] = 4
+
+
+@numba.njit(cache=True)
+def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, rot_s,
+                      last_dt, start, act):
+    """Active (offset, dq_a, ddq_a) at the method's distinct stage times into act (5, 3).
+
+    Row 0 (c = 0) is copied from ``start`` (the previous step's c = 1 row). The ramps'
+    phases grow linearly in time, so their cos/sin at the stage times follow from those
+    at t by rotation; the rotations are recomputed only when dt changes. On return
+    cs/sn hold the phases at t + dt. Returns the dt the rotations belong to.
+    """
+    act[0, 0] = start[0]
+    act[0, 1] = start[1]
+    act[0, 2] = start[2]
+    if dt != last_dt:
+        for j in range(6):
+            if piece[j] == 1 or piece[j] == 3:
+                for u in range(1, 5):
+                    delta = math.pi * _C_UNIQUE[u] * dt / ramp[j]
+                    rot_c[j, u] = math.cos(delta)
+                    rot_s[j, u] = math.sin(delta)
+    for u in range(1, 5):
+        tau = t + _C_UNIQUE[u] * dt
+        area_sum = 0.0
+        vel = 0.0
+        acc = 0.0
+        for j in range(6):
+            kind = piece[j]
+            if kind == 0:
+                continue
+            k = _ORDER[j]
+            beta = p[3 + j]
+            T = ramp[j]
+            if kind == 2:
+                vel += beta
+                area_sum += beta * (0.5 * T + (tau - seg_start[j] - T))
+            elif kind == 4:
+                area_sum += beta * (T + p[k - 1])
+            else:
+                c = cs[j] * rot_c[j, u] - sn[j] * rot_s[j, u]
+                s = sn[j] * rot_c[j, u] + cs[j] * rot_s[j, u]
+                if kind == 1:
+                    vel += beta * 0.5 * (1.0 - c)
+                    acc += beta * 0.5 * math.pi / T * s
+                    area_sum += beta * (0.5 * (tau - seg_start[j]) - 0.5 * T / math.pi * s)
+                else:
+                    vel += beta * 0.5 * (1.0 + c)
+                    acc -= beta * 0.5 * math.pi / T * s
+                    area_sum += beta * (0.5 * T + p[k - 1] + 0.5 * (tau - seg_end[j] + T)
+                                        + 0.5 * T / math.pi * s)
+        act[u, 0] = area_sum
+        act[u, 1] = vel
+        act[u, 2] = acc
+    for j in range(6):
+        if piece[j] == 1 or piece[j] == 3:
+            c = cs[j] * rot_c[j, 4] - sn[j] * rot_s[j, 4]
+            sn[j] = sn[j] * rot_c[j, 4] + cs[j] * rot_s[j, 4]
+            cs[j] = c
+    return dt
+
+
+@numba.njit(cache=True)
+def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq):
+    """One step of the order-6 method from (q_p, dq_p) with the active motion ``act``."""
+    a = consts[_A_COEF]
+    b = consts[_B_COEF]
+    d = consts[_D_COEF]
+    qa0 = consts[_QA0]
+    passive = int(consts[_PASSIVE])
+    for stage in range(7):
+        yq = qp
+        ydq = dqp
+        for m in range(stage):
+            yq += dt * _A[stage, m] * k_q[m]
+            ydq += dt * _A[stage, m] * k_dq[m]
+        u = _STAGE_SOURCE[stage]
+        ddqp, _ = _passive_accel(qa0 + act[u, 0], act[u, 1], act[u, 2], yq, ydq, a, b, d,
+                                 passive)
+        k_q[stage] = ydq
+        k_dq[stage] = ddqp
+    new_q = qp
+    new_dq = dqp
+    for stage in range(7):
+        new_q += dt * _B[stage] * k_q[stage]
+        new_dq += dt * _B[stage] * k_dq[stage]
+    return new_q, new_dq
+
+
+@numba.njit(cache=True)
+def _next_step(t, end, qp_speed, qa_speed, max_step, max_turn):
+    """Step length: at most ``max_step`` and at most ``max_turn`` rad of joint rotation
+    (the error of a fixed step grows with the speed), shortened to land on ``end``
+    without leaving a sliver of a last step."""
+    speed = abs(qp_speed) + abs(qa_speed)
+    dt = max_step
+    if speed * dt > max_turn:
+        dt = max_turn / speed
+    remaining = end - t
+    if remaining <= dt * (1.0 + 1e-9):
+        return remaining
+    if remaining < 2.0 * dt:
+        return 0.5 * remaining
+    return dt
+
+
+@numba.njit(cache=True)
+def _integrate(p, consts, nodes, max_step, max_turn, out):
+    """Integrate one particle from 0 through every node (breakpoints included).
+
+    Fills ``out`` (len(nodes), 4) with q_p, dq_p, ddq_p, tau_a at each node (unless
+    ``out`` has no rows) and returns (q_p(tf), dq_p(tf), peak |tau_a|, peak |dq_a|,
+    peak |dq_p|) over every step's end.
+    """
+    tf = consts[_TF]
+    a = consts[_A_COEF]
+    b = consts[_B_COEF]
+    d = consts[_D_COEF]
+    qa0 = consts[_QA0]
+    passive = int(consts[_PASSIVE])
+    record = out.shape[0] > 0
+    k_q = np.empty(7)
+    k_dq = np.empty(7)
+    act = np.empty((5, 3))
+    start = np.empty(3)
+    piece = np.empty(6, dtype=np.int64)
+    ramp = np.empty(6)
+    seg_start = np.empty(6)
+    seg_end = np.empty(6)
+    cs = np.zeros(6)
+    sn = np.zeros(6)
+    rot_c = np.zeros((6, 5))
+    rot_s = np.zeros((6, 5))
+    qp = consts[_QP0]
+    dqp = 0.0
+    offset, dqa, ddqa = _active(p, 0.0, tf)
+    start[0] = offset
+    start[1] = dqa
+    start[2] = ddqa
+    ddqp, tau = _passive_accel(qa0 + offset, dqa, ddqa, qp, dqp, a, b, d, passive)
+    top_tau = abs(tau)
+    top_dqa = abs(dqa)
+    top_dqp = 0.0
+    if record:
+        out[0, 0] = qp
+        out[0, 1] = dqp
+        out[0, 2] = ddqp
+        out[0, 3] = tau
+    for m in range(nodes.shape[0] - 1):
+        t = nodes[m]
+        end = nodes[m + 1]
+        if end - t > 1e-12:
+            _interval_setup(p, tf, t, end, piece, ramp, seg_start, seg_end, cs, sn)
+            last_dt = -1.0
+            while t < end:
+                dt = _next_step(t, end, dqp, start[1], max_step, max_turn)
+                last_dt = _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn,
+                                            rot_c, rot_s, last_dt, start, act)
+                qp, dqp = _rk_step(dt, qp, dqp, consts, act, k_q, k_dq)
+                t = end if end - (t + dt) <= 1e-12 else t + dt
+                start[0] = act[4, 0]
+                start[1] = act[4, 1]
+                start[2] = act[4, 2]
+                ddqp, tau = _passive_accel(qa0 + start[0], start[1], start[2], qp, dqp,
+                                           a, b, d, passive)
+                top_tau = max(top_tau, abs(tau))
+                top_dqa = max(top_dqa, abs(start[1]))
+                top_dqp = max(top_dqp, abs(dqp))
+        if record:
+            out[m + 1, 0] = qp
+            out[m + 1, 1] = dqp
+            out[m + 1, 2] = ddqp
+            out[m + 1, 3] = tau
+    return qp, dqp, top_tau, top_dqa, top_dqp
+
+
+@numba.njit(cache=True)
+def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq):
+    """Integrate every particle; fill residuals (N,3), h (N,), peaks (N,), (N,2)."""
+    tf = consts[_TF]
+    passive = int(consts[_PASSIVE])
+    active = 1 - passive
+    no_record = np.empty((0, 4))
+    for n in range(P.shape[0]):
+        p = P[n]
+        nodes = _grid_breakpoints(p, tf)
+        qp, dqp, top_tau, top_dqa, top_dqp = _integrate(p, consts, nodes, max_step, max_turn,
+                                                        no_record)
+        offset, _, _ = _active(p, tf, tf)
+        r0 = consts[_QA0] + offset - consts[_QAD]
+        r1 = qp - consts[_QPD]
+        residuals[n, 0] = r0
+        residuals[n, 1] = r1
+        residuals[n, 2] = dqp
+        h[n] = abs(r0) + abs(r1) + abs(dqp)
+        peak_tau[n] = top_tau
+        peak_dq[n, active] = top_dqa
+        peak_dq[n, passive] = top_dqp
+
+
+@dataclass(frozen=True)
+class SwarmEvaluation:
+    """What the kernel returns for a swarm of N parameter vectors.
+
+    Attributes
+    ----------
+    residuals : ndarray, shape (N, 3)
+        [q_a(tf) - q_ad, q_p(tf) - q_pd, dq_p(tf)].
+    h : ndarray, shape (N,)
+        Fitness, the sum of the absolute residuals (Eq. 13).
+    peak_abs_tau_a : ndarray, shape (N,)
+        Peak |tau_a| over the search grid's nodes (N m).
+    peak_abs_dq : ndarray, shape (N, 2)
+        Peak |dq1|, |dq2| over the nodes (rad/s).
+    """
+
+    residuals: np.ndarray
+    h: np.ndarray
+    peak_abs_tau_a: np.ndarray
+    peak_abs_dq: np.ndarray
+
+
+def _check_steps(max_step, max_turn) -> None:
+    for name, value in (("max_step", max_step), ("max_turn", max_turn)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+
+def _as_swarm(task: Task, P) -> np.ndarray:
+    P = basis.check_parameters(P, task.tf)
+    if P.ndim != 2:
+        raise ValueError(f"a swarm must have shape (N, 9), got {P.shape}")
+    return np.ascontiguousarray(P, dtype=np.float64)
+
+
+def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
+                   max_turn: float = DEFAULT_MAX_TURN) -> SwarmEvaluation:
+    """Integrate the passive joint for every parameter vector of a swarm.
+
+    Parameters
+    ----------
+    task : Task
+    P : array_like, shape (N, 9)
+        Parameter vectors [rho1..3, b11, b21, b22, b31, b32, b33].
+    max_step : float, default DEFAULT_MAX_STEP
+        Largest integration step between breakpoints (s).
+    max_turn : float, default DEFAULT_MAX_TURN
+        Largest joint rotation per step (rad): fast particles take shorter steps.
+
+    Returns
+    -------
+    SwarmEvaluation
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> result = evaluate_swarm(Task.from_preset(case), [case.table3])
+    >>> round(float(result.h[0]), 4)
+    0.0064
+    """
+    P = _as_swarm(task, P)
+    _check_steps(max_step, max_turn)
+    n = P.shape[0]
+    residuals = np.empty((n, 3))
+    h = np.empty(n)
+    peak_tau = np.empty(n)
+    peak_dq = np.empty((n, 2))
+    _swarm(P, task.constants(), float(max_step), float(max_turn), residuals, h, peak_tau, peak_dq)
+    return SwarmEvaluation(residuals, h, peak_tau, peak_dq)
+
+
+def swarm_fitness(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
+                  max_turn: float = DEFAULT_MAX_TURN):
+    """Residuals and fitness of a swarm in one compiled call.
+
+    Parameters
+    ----------
+    task : Task
+    P : array_like, shape (N, 9)
+    max_step : float, default DEFAULT_MAX_STEP
+    max_turn : float, default DEFAULT_MAX_TURN
+
+    Returns
+    -------
+    residuals : ndarray, shape (N, 3)
+    h : ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim3_pa"]
+    >>> residuals, h = swarm_fitness(Task.from_preset(case), [case.table3])
+    >>> residuals.shape, round(float(h[0]), 4)
+    ((1, 3), 0.0035)
+    """
+    result = evaluate_swarm(task, P, max_step, max_turn)
+    return result.residuals, result.h
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The planned motion of both joints on a time grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+    q, dq, ddq : ndarray, shape (T, 2)
+        Joint angles, velocities, accelerations [joint 1, joint 2].
+    tau_a : ndarray, shape (T,)
+        Active torque by inverse dynamics (N m); the passive torque is zero.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau_a: np.ndarray
+
+
+def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_STEP,
+                       max_turn: float = DEFAULT_MAX_TURN) -> Trajectory:
+    """Both joints' motion for one parameter vector, sampled at the times ``t``.
+
+    The integration grid is the union of ``t``, the breakpoints and a subdivision
+    no coarser than ``max_step``, so the samples are as accurate as the grid.
+
+    Parameters
+    ----------
+    task : Task
+    p : array_like, shape (9,)
+    t : array_like, shape (T,), optional
+        Sample times in [0, tf], increasing; default a grid of step ``max_step``.
+    max_step : float, default REFERENCE_MAX_STEP
+    max_turn : float, default DEFAULT_MAX_TURN
+        Largest joint rotation per integration step (rad).
+
+    Returns
+    -------
+    Trajectory
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> case = presets["sim1_pp"]
+    >>> motion = passive_trajectory(Task.from_preset(case), case.table3)
+    >>> round(float(motion.q[-1, 1]), 4)
+    0.9387
+    """
+    _check_steps(max_step, max_turn)
+    p = basis.check_parameters(p, task.tf)
+    if p.ndim != 1:
+        raise ValueError("passive_trajectory takes one parameter vector of shape (9,)")
+    tf = task.tf
+    if t is None:
+        t = np.linspace(0.0, tf, int(math.ceil(tf / max_step - 1e-9)) + 1)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError("sample times must be a finite, non-decreasing 1-D array")
+    if t.size and (t[0] < 0.0 or t[-1] > tf):
+        raise ValueError(f"sample times must lie in [0, tf = {tf}]")
+    anchors = np.unique(np.concatenate([[0.0], t, basis.breakpoints(p, tf)]))
+    pieces = [anchors[:1]]
+    for left, right in zip(anchors[:-1], anchors[1:], strict=True):
+        steps = max(1, int(math.ceil((right - left) / max_step - 1e-9)))
+        pieces.append(np.linspace(left, right, steps + 1)[1:])
+    nodes = np.concatenate(pieces)
+    out = np.empty((nodes.size, 4))
+    _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
+               float(max_turn), out)
+    pick = np.searchsorted(nodes, t)
+    sampled = out[pick]
+    active, passive = task.system.active, task.system.passive
+    q = np.empty((t.size, 2))
+    dq = np.empty((t.size, 2))
+    ddq = np.empty((t.size, 2))
+    q[:, active] = basis.position(p, t, tf, task.q_a0)
+    dq[:, active] = basis.velocity(p, t, tf)
+    ddq[:, active] = basis.acceleration(p, t, tf)
+    q[:, passive] = sampled[:, 0]
+    dq[:, passive] = sampled[:, 1]
+    ddq[:, passive] = sampled[:, 2]
+    return Trajectory(t, q, dq, ddq, sampled[:, 3].copy())
+
+
+_compile_seconds: float | None = None
+
+
+def warm_up() -> float:
+    """Compile (or load from the on-disk cache) every kernel; return the seconds it took.
+
+    Returns
+    -------
+    float
+        Wall time of the first calls; a later call in the same process returns the
+        time measured the first time.
+
+    Examples
+    --------
+    >>> warm_up() >= 0.0
+    True
+    """
+    global _compile_seconds
+    if _compile_seconds is None:
+        from plant import presets
+
+        start = time.perf_counter()
+        for name in ("sim1_pp", "sim1_pa"):
+            task = Task.from_preset(presets[name])
+            evaluate_swarm(task, [presets[name].table3])
+            passive_trajectory(task, presets[name].table3, [0.0, task.tf], max_step=0.5)
+        _compile_seconds = time.perf_counter() - start
+    return _compile_seconds
+
+
+def compile_seconds() -> float | None:
+    """Seconds :func:`warm_up` took in this process, or None if it has not run."""
+    return _compile_seconds

@@ -1,0 +1,524 @@
+"""Metaheuristic search for the nine trajectory parameters (NOTES section 4), one interface.
+
+Methods (the ``method`` of a config):
+
+``pso``
+    The paper's particle swarm exactly: positions uniform in the bounds, zero initial
+    velocities, ``v <- w v + c1 r1 (pbest - p) + c2 r2 (gbest - p)``, ``p <- p + v``
+    clipped to the bounds, N particles, G iterations, stop once the best h < h_min.
+``cmaes``
+    CMA-ES from the :mod:`cma` package, on coordinates scaled to the unit box; the
+    whole population is evaluated in one kernel call.
+``de``
+    scipy's differential evolution, vectorised over the population.
+``polish``
+    scipy ``least_squares`` (dogbox trust region, within the bounds) on the three
+    residuals, from random starting points; the Jacobian is a forward difference whose
+    ten evaluations go to the kernel as one swarm.
+``pso+polish``, ``cmaes+polish``, ``de+polish``
+    The global method, then the polish from its best points.
+``default``
+    The combination measured best (benchmarks/bench_planner.py): see :data:`DEFAULT_METHOD`.
+
+Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative excess
+(the kernel measures the peaks along its grid at no extra cost), and the polish sees the
+same excess as extra residuals. Every method is deterministic for a given seed: its
+randomness comes from one ``numpy.random.Generator`` seeded by the seed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import basis, kernel
+from .task import Task
+
+__all__ = [
+    "METHODS",
+    "DEFAULT_METHOD",
+    "DEFAULT_SETTINGS",
+    "Limits",
+    "SearchResult",
+    "Objective",
+    "Progress",
+    "optimize",
+    "resolve_method",
+    "check_settings",
+]
+
+#: The combination ``default`` stands for (measured in benchmarks/bench_planner.py).
+DEFAULT_METHOD = "polish"
+
+#: Every method's settings and their defaults. ``pso`` defaults are the paper's.
+DEFAULT_SETTINGS: dict[str, dict[str, object]] = {
+    "pso": {"particles": 100, "iterations": 100, "w": 0.8, "c1": 1.5, "c2": 1.5,
+            "h_min": 5e-4},
+    "cmaes": {"popsize": 16, "iterations": 300, "sigma0": 0.3, "h_min": 1e-3},
+    "de": {"popsize": 10, "iterations": 300, "mutation": 0.7, "recombination": 0.9,
+           "h_min": 1e-3},
+    "polish": {"starts": 40, "max_nfev": 20, "h_tol": 1e-9, "candidates": 8},
+}
+#: Settings shared by every method.
+COMMON_SETTINGS: dict[str, object] = {"search_max_step": 0.03}
+
+METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polish",
+           "de+polish")
+
+_INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates"}
+
+ProgressCallback = Callable[[int, float, int], None]
+
+
+def resolve_method(method: str) -> tuple[str | None, bool]:
+    """Split a method name into its global part and whether a polish follows.
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+
+    Returns
+    -------
+    global_method : str or None
+        "pso", "cmaes", "de" or None (polish only).
+    polish : bool
+
+    Examples
+    --------
+    >>> resolve_method("cmaes+polish")
+    ('cmaes', True)
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    if method == "default":
+        method = DEFAULT_METHOD
+    if method == "polish":
+        return None, True
+    head, _, tail = method.partition("+")
+    return head, tail == "polish"
+
+
+def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, object]:
+    """Validate optimiser settings for a method and fill in the defaults.
+
+    Parameters
+    ----------
+    method : str
+    settings : mapping
+        Any subset of the settings of the method's parts (see :data:`DEFAULT_SETTINGS`)
+        and of :data:`COMMON_SETTINGS`.
+
+    Returns
+    -------
+    dict
+        Every setting the method uses, defaults filled in.
+
+    Raises
+    ------
+    ValueError
+        Naming the setting that is unknown, of the wrong type or out of range.
+
+    Examples
+    --------
+    >>> check_settings("pso", {"particles": 20})["particles"]
+    20
+    """
+    global_method, polish = resolve_method(method)
+    parts = ([global_method] if global_method else []) + (["polish"] if polish else [])
+    # The parts' setting names are distinct, except none: a global method and the polish
+    # share no name, so the settings stay flat as in the config's [planner] table.
+    allowed: dict[str, object] = dict(COMMON_SETTINGS)
+    for part in parts:
+        allowed.update(DEFAULT_SETTINGS[part])
+    unknown = [k for k in settings if k not in allowed]
+    if unknown:
+        raise ValueError(f"unknown setting {unknown[0]!r} for method {method!r}; "
+                         f"allowed: {', '.join(sorted(allowed))}")
+    merged = dict(allowed)
+    for key, value in settings.items():
+        if key in _INTEGER_SETTINGS:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"setting {key!r} must be an integer >= 1, got {value!r}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not math.isfinite(value):
+                raise ValueError(f"setting {key!r} must be a finite number, got {value!r}")
+            if value < 0.0 or (value == 0.0 and key not in ("w", "c1", "c2", "h_min")):
+                raise ValueError(f"setting {key!r} must be > 0, got {value!r}")
+            value = float(value)
+        merged[key] = value
+    return merged
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on the planned motion, checked by inverse dynamics (issue 3 item 7).
+
+    Parameters
+    ----------
+    tau_max : float or None
+        Bound on the peak |tau_a| of the active joint (N m).
+    dq_max : float or None
+        Bound on the peak |dq| of both joints (rad/s).
+    margin : float, default 0.01
+        The search aims this fraction inside each bound, because it sees the peaks
+        on its coarser grid only; the final check uses the exact bound.
+
+    Examples
+    --------
+    >>> Limits(tau_max=3.0).excess(np.array([3.3]), np.zeros((1, 2)))
+    array([0.11111111])
+    """
+
+    tau_max: float | None = None
+    dq_max: float | None = None
+    margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("tau_max", "dq_max"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.tau_max is not None or self.dq_max is not None
+
+    def excess(self, peak_tau: np.ndarray, peak_dq: np.ndarray) -> np.ndarray:
+        """Relative excess over the search's (inset) bounds, summed; 0 when within."""
+        total = np.zeros(np.shape(peak_tau))
+        if self.tau_max is not None:
+            total += np.maximum(0.0, peak_tau / (self.tau_max * (1.0 - self.margin)) - 1.0)
+        if self.dq_max is not None:
+            inset = self.dq_max * (1.0 - self.margin)
+            total += np.maximum(0.0, peak_dq / inset - 1.0).sum(axis=-1)
+        return total
+
+    def excess_terms(self, peak_tau: np.ndarray, peak_dq: np.ndarray) -> np.ndarray:
+        """The excess per bound, shape (N, 3): tau, dq1, dq2 (for the polish residuals)."""
+        terms = np.zeros((np.shape(peak_tau)[0], 3))
+        if self.tau_max is not None:
+            terms[:, 0] = np.maximum(0.0, peak_tau / (self.tau_max * (1.0 - self.margin)) - 1.0)
+        if self.dq_max is not None:
+            terms[:, 1:] = np.maximum(0.0, peak_dq / (self.dq_max * (1.0 - self.margin)) - 1.0)
+        return terms
+
+
+class Progress:
+    """Evaluation count and progress history shared by every phase of one search.
+
+    Parameters
+    ----------
+    callback : callable, optional
+        ``callback(iteration, best_score, evaluations)`` at every :meth:`report`.
+    """
+
+    def __init__(self, callback: ProgressCallback | None = None):
+        self.callback = callback
+        self.evaluations = 0
+        self.iteration = 0
+        self.best_score = math.inf
+        self.history: list[tuple[int, float, int]] = []
+
+    def report(self) -> None:
+        """One progress step: record (iteration, best score, evaluations), call back."""
+        self.iteration += 1
+        entry = (self.iteration, self.best_score, self.evaluations)
+        self.history.append(entry)
+        if self.callback is not None:
+            self.callback(*entry)
+
+
+class Objective:
+    """The search's view of the kernel on one grid: counts evaluations, keeps the best.
+
+    Parameters
+    ----------
+    task : Task
+    limits : Limits
+    max_step : float
+        Largest kernel step for this phase (s).
+    progress : Progress, optional
+        Shared with the other phases of the same search.
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> objective = Objective(Task.from_preset(presets["sim1_pp"]), Limits(), 0.03)
+    >>> score = objective(np.array([presets["sim1_pp"].table3]))
+    >>> objective.progress.evaluations
+    1
+    """
+
+    def __init__(self, task: Task, limits: Limits, max_step: float,
+                 progress: Progress | None = None):
+        self.task = task
+        self.limits = limits
+        self.max_step = max_step
+        self.progress = progress or Progress()
+        self.best_score = math.inf
+        self.best_h = math.inf
+        self.best_p: np.ndarray | None = None
+
+    def evaluate(self, P: np.ndarray) -> kernel.SwarmEvaluation:
+        """Kernel evaluation of a swarm (counted), best point updated."""
+        P = np.atleast_2d(P)
+        result = kernel.evaluate_swarm(self.task, P, self.max_step)
+        self.progress.evaluations += P.shape[0]
+        score = self.score(result)
+        best = int(np.argmin(score))
+        if score[best] < self.best_score:
+            self.best_score = float(score[best])
+            self.best_h = float(result.h[best])
+            self.best_p = P[best].copy()
+            self.progress.best_score = min(self.progress.best_score, self.best_score)
+        return result
+
+    def score(self, result: kernel.SwarmEvaluation) -> np.ndarray:
+        """Fitness h plus the limits' excess (a violated bound costs its relative excess)."""
+        if not self.limits.active:
+            return result.h
+        return result.h + self.limits.excess(result.peak_abs_tau_a, result.peak_abs_dq)
+
+    def __call__(self, P: np.ndarray) -> np.ndarray:
+        return self.score(self.evaluate(P))
+
+    def report(self) -> None:
+        """One progress step of the shared :class:`Progress`."""
+        self.progress.report()
+
+
+@dataclass
+class SearchResult:
+    """What a search returns.
+
+    Attributes
+    ----------
+    p : ndarray, shape (9,)
+        Best parameter vector (its score is the lowest seen).
+    score : float
+        Its h plus the limits' excess.
+    evaluations : int
+        Kernel evaluations spent (one per particle per call).
+    history : list of (iteration, best score, evaluations)
+    """
+
+    p: np.ndarray
+    score: float
+    evaluations: int
+    history: list[tuple[int, float, int]] = field(default_factory=list)
+
+
+def _pso(objective: Objective, rng: np.random.Generator, lower, upper, settings) -> None:
+    n, dim = int(settings["particles"]), lower.size
+    position = lower + (upper - lower) * rng.random((n, dim))
+    velocity = np.zeros((n, dim))
+    score = objective(position)
+    best_own, best_own_score = position.copy(), score.copy()
+    g = int(np.argmin(best_own_score))
+    objective.report()
+    for _ in range(int(settings["iterations"])):
+        if best_own_score[g] < settings["h_min"]:
+            break
+        r1 = rng.random((n, dim))
+        r2 = rng.random((n, dim))
+        velocity = (settings["w"] * velocity + settings["c1"] * r1 * (best_own - position)
+                    + settings["c2"] * r2 * (best_own[g] - position))
+        position = np.clip(position + velocity, lower, upper)
+        score = objective(position)
+        better = score < best_own_score
+        best_own[better] = position[better]
+        best_own_score[better] = score[better]
+        g = int(np.argmin(best_own_score))
+        objective.report()
+
+
+def _cmaes(objective: Objective, rng: np.random.Generator, lower, upper, settings) -> None:
+    import cma
+
+    span = upper - lower
+    options = {
+        "bounds": [0.0, 1.0], "popsize": int(settings["popsize"]),
+        "maxiter": int(settings["iterations"]), "verbose": -9, "verb_log": 0,
+        "verb_disp": 0, "tolfun": 0.0, "tolflatfitness": 10**9,
+        # cma draws from numpy's global generator unless given its own; ours keeps the
+        # run reproducible and leaves the global state alone ("seed": nan = do not seed).
+        "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan,
+    }
+    start = rng.random(lower.size)
+    strategy = cma.CMAEvolutionStrategy(start, float(settings["sigma0"]), options)
+    while not strategy.stop():
+        unit = np.asarray(strategy.ask())
+        score = objective(lower + span * np.clip(unit, 0.0, 1.0))
+        strategy.tell(list(unit), score.tolist())
+        objective.report()
+        if objective.best_score < settings["h_min"]:
+            break
+
+
+def _de(objective: Objective, rng: np.random.Generator, lower, upper, settings) -> None:
+    from scipy.optimize import differential_evolution
+
+    class _Reached(Exception):
+        pass
+
+    def population_score(x):  # scipy passes (9, S) when vectorized
+        return objective(np.ascontiguousarray(np.asarray(x).T))
+
+    def progress(intermediate_result):
+        objective.report()
+        return bool(objective.best_score < settings["h_min"])
+
+    differential_evolution(
+        population_score, list(zip(lower, upper, strict=True)),
+        popsize=int(settings["popsize"]), maxiter=int(settings["iterations"]),
+        mutation=float(settings["mutation"]), recombination=float(settings["recombination"]),
+        rng=rng, polish=False, vectorized=True, updating="deferred", tol=0.0, atol=0.0,
+        callback=progress, init="latinhypercube",
+    )
+
+
+_GLOBAL = {"pso": _pso, "cmaes": _cmaes, "de": _de}
+
+
+#: A coarse polish that ends below this score is polished again on the accurate grid.
+_PROMISING = 1e-4
+#: Residual evaluations of the accurate-grid polish (it starts within the grid error).
+_FINE_NFEV = 12
+#: Relative forward-difference step of the polish's Jacobian.
+_FD_STEP = 1e-5
+
+
+def _polish_from(limits: Limits, x0: np.ndarray, lower, upper, max_nfev: int,
+                 objective: Objective) -> tuple[np.ndarray, float]:
+    """least_squares on [residuals, limit excess] from x0; returns (p, score)."""
+    from scipy.optimize import least_squares
+
+    # "dogbox", not "trf": the solutions often sit on or near the bounds (rho at its
+    # largest, betas at +-4), where trf's reflective scaling shrinks the steps until it
+    # stalls (measured: trf stuck at h ~ 5e-5 where dogbox reached 1e-14 in 5 steps).
+    # Forward-difference steps: large enough that the kernel's grid (its step count
+    # changes when a breakpoint moves, a jump at the level of the grid's error) adds no
+    # visible noise to the derivative; the truncation error, ~1e-5 relative, only slows
+    # Gauss-Newton to a linear rate of about 1e-5 per iteration.
+    steps = _FD_STEP * np.maximum(1.0, np.abs(upper - lower))
+
+    def residual_rows(result: kernel.SwarmEvaluation) -> np.ndarray:
+        if not limits.active:
+            return result.residuals
+        terms = limits.excess_terms(result.peak_abs_tau_a, result.peak_abs_dq)
+        return np.hstack([result.residuals, terms])
+
+    cache: dict[bytes, np.ndarray] = {}
+
+    def fun(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = residual_rows(objective.evaluate(x[None, :]))[0]
+        objective.report()
+        return cache[key]
+
+    def jac(x):
+        # All nine perturbed points in one kernel call; step inward at an upper bound.
+        direction = np.where(x + steps > upper, -1.0, 1.0)
+        delta = direction * steps
+        P = np.vstack([x, x + np.diag(delta)])
+        rows = residual_rows(objective.evaluate(P))
+        return ((rows[1:] - rows[0]) / delta[:, None]).T
+
+    x0 = np.clip(x0, lower, upper)
+    solution = least_squares(fun, x0, jac=jac, bounds=(lower, upper), method="dogbox",
+                             ftol=1e-15, xtol=1e-15, gtol=1e-15,
+                             max_nfev=max_nfev)
+    p = np.clip(solution.x, lower, upper)
+    final = objective.evaluate(p[None, :])
+    return p, float(objective.score(final)[0])
+
+
+def _random_starts(rng: np.random.Generator, lower, upper, count: int) -> np.ndarray:
+    return lower + (upper - lower) * rng.random((count, lower.size))
+
+
+def optimize(task: Task, method: str = "default", seed: int = 0,
+             settings: Mapping[str, object] | None = None, limits: Limits | None = None,
+             callback: ProgressCallback | None = None,
+             accept: Callable[[np.ndarray], bool] | None = None) -> SearchResult:
+    """Search the nine parameters that bring the task's passive joint to rest on target.
+
+    Parameters
+    ----------
+    task : Task
+    method : str, default "default"
+        One of :data:`METHODS`.
+    seed : int, default 0
+        Seed of the method's random generator; the same seed gives the same result.
+    settings : mapping, optional
+        Optimiser settings (see :data:`DEFAULT_SETTINGS`); unnamed ones take defaults.
+    limits : Limits, optional
+        Peak torque and velocity bounds, priced into the search as a penalty.
+    callback : callable, optional
+        ``callback(iteration, best_score, evaluations)`` after every iteration (of the
+        global method) or residual evaluation (of the polish).
+    accept : callable, optional
+        ``accept(p) -> bool``: the final check of a polished point (the planner passes the
+        reference-grid limits check). The polish tries further starting points until one
+        is accepted and reaches ``h_tol``, or its ``starts`` run out.
+
+    Returns
+    -------
+    SearchResult
+
+    Examples
+    --------
+    >>> from plant import presets
+    >>> task = Task.from_preset(presets["sim1_pp"])
+    >>> result = optimize(task, "pso", seed=1, settings={"particles": 10, "iterations": 3})
+    >>> result.evaluations
+    40
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    config = check_settings(method, settings or {})
+    limits = limits or Limits()
+    global_method, polish = resolve_method(method)
+    lower, upper = basis.bounds(task.tf)
+    rng = np.random.default_rng(seed)
+    progress = Progress(callback)
+    search = Objective(task, limits, float(config["search_max_step"]), progress)
+    if global_method is not None:
+        _GLOBAL[global_method](search, rng, lower, upper, config)
+    if not polish:
+        return SearchResult(search.best_p, search.best_score, progress.evaluations,
+                            progress.history)
+
+    starts = int(config["starts"])
+    if global_method is None:
+        # Start from the lowest coarse scores of a random pool: the same seed draws the
+        # same pool, and Gauss-Newton converges best where the residuals are small.
+        pool = _random_starts(rng, lower, upper, starts * int(config["candidates"]))
+        pool_score = search(pool)
+        candidates = list(pool[np.argsort(pool_score, kind="stable")[:starts]])
+    else:
+        candidates = [search.best_p] + list(_random_starts(rng, lower, upper, starts - 1))
+    # Each start is polished on the search's coarse grid first (cheap), and only a
+    # promising result again on the accurate grid, where the reported h is measured.
+    fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
+    best_p, best_score = None, math.inf
+    for x0 in candidates:
+        p, score = _polish_from(limits, x0, lower, upper, int(config["max_nfev"]), search)
+        if score > _PROMISING:
+            continue
+        p, score = _polish_from(limits, p, lower, upper, _FINE_NFEV, fine)
+        if score < best_score and (accept is None or accept(p)):
+            best_p, best_score = p, score
+        if best_score <= config["h_tol"]:
+            break
+    if best_p is None:  # nothing accepted: return the best seen, the caller reports why
+        best_p, best_score = (fine.best_p, fine.best_score) if fine.best_p is not None \
+            else (search.best_p, search.best_score)
+    return SearchResult(best_p, best_score, progress.evaluations, progress.history)

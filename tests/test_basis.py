@@ -1,0 +1,84 @@
+"""Closed-form basis of the active joint's velocity (NOTES section 3)."""
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from planner import basis
+from plant import presets
+
+TF = 3.0
+RNG = np.random.default_rng(11)
+LOWER, UPPER = basis.bounds(TF)
+VECTORS = np.vstack([[c.table3 for c in presets.values()],
+                     LOWER + (UPPER - LOWER) * RNG.random((4, 9))])
+
+
+def test_bounds_are_the_papers_domain():
+    assert np.allclose(LOWER, [0.01] * 3 + [-4.0] * 6)
+    assert np.allclose(UPPER, [2.5, 1.0, 0.5] + [4.0] * 6)
+
+
+@pytest.mark.parametrize("p", VECTORS)
+def test_closed_form_position_is_the_integral_of_velocity(p):
+    # Adaptive quadrature split at the breakpoints (the integrand is smooth between
+    # them) is good to its 1e-12 tolerance; 1e-11 leaves room for its rounding.
+    edges = basis.breakpoints(p, TF)
+    t = np.linspace(0.0, TF, 13)
+    numeric = [0.7 + quad(lambda s: basis.velocity(p, [s], TF)[0], 0.0, end,
+                          points=[e for e in edges if 0.0 < e < end] or None,
+                          epsabs=1e-12, epsrel=1e-12, limit=200)[0] for end in t]
+    assert np.max(np.abs(basis.position(p, t, TF, 0.7) - numeric)) < 1e-11
+
+
+@pytest.mark.parametrize("p", VECTORS)
+def test_velocity_is_zero_at_both_ends(p):
+    assert np.allclose(basis.velocity(p, [0.0, TF], TF), 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("p", VECTORS)
+def test_acceleration_is_the_derivative_of_velocity(p):
+    step = 1e-6
+    # away from the breakpoints, where the jerk jumps and a difference straddling the
+    # jump is off by step * jump / 2, not by the O(step^2) checked here
+    t = np.linspace(0.01, TF - 0.01, 301)
+    edges = basis.breakpoints(p, TF)
+    t = t[np.min(np.abs(t[:, None] - edges[None, :]), axis=1) > 10 * step]
+    central = (basis.velocity(p, t + step, TF) - basis.velocity(p, t - step, TF)) / (2 * step)
+    # central difference error ~ step^2 * jerk' (jerk <= ~1e3 rad/s^3 here) plus rounding
+    assert np.max(np.abs(basis.acceleration(p, t, TF) - central)) < 1e-6
+
+
+@pytest.mark.parametrize("j", range(6))
+def test_each_basis_integrates_to_half_segment_plus_plateau(j):
+    rho = np.array([1.3, 0.4, 0.2])
+    p = np.concatenate([rho, np.eye(6)[j]])
+    k = basis.BASIS_ORDER[j]
+    expected = (TF / k + rho[k - 1]) / 2.0
+    area, _ = quad(lambda t: basis.velocity(p, [t], TF)[0], 0.0, TF,
+                   points=basis.breakpoints(p, TF)[1:-1], epsabs=1e-13)
+    assert area == pytest.approx(expected, abs=1e-10)
+    assert basis.position(p, [TF], TF)[0] == pytest.approx(expected, abs=1e-14)
+
+
+def test_batch_shapes_broadcast():
+    t = np.linspace(0.0, TF, 7)
+    batch = VECTORS[:4].reshape(2, 2, 9)
+    assert basis.velocity(batch, t, TF).shape == (2, 2, 7)
+    assert np.allclose(basis.position(batch, t, TF)[1, 0], basis.position(batch[1, 0], t, TF))
+
+
+def test_breakpoints_are_segment_and_ramp_ends():
+    p = np.array([1.0, 0.5, 0.2] + [1.0] * 6)
+    # T1 = 1.0, T2 = 0.5, T3 = 0.4
+    expected = [0.0, 0.4, 0.5, 0.6, 1.0, 1.4, 1.5, 1.6, 2.0, 2.4, 2.5, 2.6, 3.0]
+    assert np.allclose(basis.breakpoints(p, TF), expected)
+
+
+def test_bad_parameter_vectors_are_rejected():
+    with pytest.raises(ValueError, match="9 entries"):
+        basis.velocity(np.zeros(8), [0.0], TF)
+    with pytest.raises(ValueError, match="finite"):
+        basis.velocity(np.full(9, np.nan), [0.0], TF)
+    with pytest.raises(ValueError, match="rho"):
+        basis.velocity(np.array([3.0, 0.1, 0.1] + [0.0] * 6), [0.0], TF)

@@ -1,0 +1,115 @@
+"""The compiled passive-joint kernel against scipy DOP853 and against the holonomy."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from planner import acrobot_passive_at_rest, basis, kernel
+from planner.task import Task
+from plant import dynamics, presets
+
+RNG = np.random.default_rng(2024)
+
+
+def reference_end(task: Task, p) -> np.ndarray:
+    """(q_p, dq_p)(tf) by DOP853 at rtol 1e-12, restarted at every breakpoint."""
+    a, pj, tf = task.system.active, task.system.passive, task.tf
+
+    def rhs(t, y):
+        q, dq = np.empty(2), np.empty(2)
+        q[a] = basis.position(p, [t], tf, task.q_a0)[0]
+        dq[a] = basis.velocity(p, [t], tf)[0]
+        ddqa = basis.acceleration(p, [t], tf)[0]
+        q[pj], dq[pj] = y
+        m = dynamics.mass_matrix(task.params, q)
+        h = dynamics.bias(task.params, q, dq)
+        return [y[1], -(m[pj, a] * ddqa + h[pj]) / m[pj, pj]]
+
+    y = np.array([task.q_p0, 0.0])
+    edges = basis.breakpoints(p, tf)
+    for left, right in zip(edges[:-1], edges[1:], strict=True):
+        if right - left > 1e-12:
+            y = solve_ivp(rhs, (left, right), y, method="DOP853", rtol=1e-12,
+                          atol=1e-12).y[:, -1]
+    return y
+
+
+def _random(task, count):
+    lower, upper = basis.bounds(task.tf)
+    return lower + (upper - lower) * RNG.random((count, 9))
+
+
+@pytest.mark.parametrize("name", list(presets))
+def test_kernel_matches_dop853(name):
+    # Issue 3 item 2: within 1e-7 for every preset's Table 3 vector and random vectors of
+    # the domain (one per case keeps the suite fast; benchmarks sweep more).
+    task = Task.from_preset(presets[name])
+    swarm = np.vstack([presets[name].table3, _random(task, 1)])
+    result = kernel.evaluate_swarm(task, swarm)
+    for row, p in zip(result.residuals, swarm, strict=True):
+        q_end, dq_end = reference_end(task, p)
+        assert abs(row[1] + task.q_pd - q_end) < 1e-7
+        assert abs(row[2] - dq_end) < 1e-7
+
+
+@pytest.mark.parametrize(("name", "h"), [("sim1_pp", 0.0064), ("sim1_pa", 0.0167),
+                                         ("sim2_pp", 0.0027), ("sim2_pa", 0.0164),
+                                         ("sim3_pp", 0.0048), ("sim3_pa", 0.0035)])
+def test_table3_gives_the_fitness_of_notes(name, h):
+    # NOTES section 6 prints h to 4 decimals: +-5e-5.
+    case = presets[name]
+    residuals, fitness = kernel.swarm_fitness(Task.from_preset(case), [case.table3])
+    assert fitness[0] == pytest.approx(h, abs=5e-5)
+    assert fitness[0] == pytest.approx(np.abs(residuals[0]).sum(), rel=1e-15)
+
+
+@pytest.mark.parametrize("name", ["sim1_pa", "sim3_pa"])
+def test_acrobot_passive_angle_follows_the_holonomy(name):
+    # From rest p1 = 0, so q1 = q10 - int m12/m11 dq2 at every instant, whatever p.
+    case = presets[name]
+    task = Task.from_preset(case)
+    for p in np.vstack([case.table3, _random(task, 2)]):
+        motion = kernel.passive_trajectory(task, p, np.linspace(0.0, task.tf, 7))
+        for q1, q2 in motion.q[1:]:
+            assert q1 == pytest.approx(acrobot_passive_at_rest(case.params, case.q0, q2),
+                                       abs=1e-9)
+        momentum = dynamics.momentum(case.params, motion.q, motion.dq)[:, 0]
+        assert np.max(np.abs(momentum)) < 1e-9
+        # the passive joint ends at rest whenever the active one does
+        assert abs(kernel.swarm_fitness(task, [p])[0][0, 2]) < 1e-9
+
+
+def test_method_is_sixth_order():
+    # Halving the step divides the error by about 2^6 = 64 when the grid keeps the
+    # breakpoints (a grid that ignored them would show order 2 to 3).
+    task = Task.from_preset(presets["sim2_pp"])
+    p = np.array(presets["sim2_pp"].table3)
+    exact = reference_end(task, p)
+    errors = [abs(kernel.evaluate_swarm(task, [p], step, max_turn=10.0).residuals[0, 1]
+                  + task.q_pd - exact[0]) for step in (0.1, 0.05)]
+    assert errors[0] / errors[1] > 30.0
+
+
+def test_trajectory_agrees_with_swarm_and_inverse_dynamics():
+    case = presets["sim1_pp"]
+    task = Task.from_preset(case)
+    motion = kernel.passive_trajectory(task, case.table3)
+    result = kernel.evaluate_swarm(task, [case.table3])
+    assert motion.q[-1, 1] == pytest.approx(result.residuals[0, 1] + task.q_pd, abs=1e-8)
+    tau = dynamics.inverse_dynamics(case.params, motion.q, motion.dq, motion.ddq)
+    assert np.allclose(tau[:, 0], motion.tau_a, atol=1e-10)
+    assert np.max(np.abs(tau[:, 1])) < 1e-10          # the passive joint gets no torque
+    # NOTES section 6: peak |tau_a| 2.45 N m, passive peak 5.05 rad/s (printed rounded)
+    assert np.abs(motion.tau_a).max() == pytest.approx(2.45, abs=0.005)
+    assert np.abs(motion.dq[:, 1]).max() == pytest.approx(5.05, abs=0.005)
+    assert result.peak_abs_tau_a[0] == pytest.approx(2.45, abs=0.02)
+
+
+def test_bad_swarms_are_rejected():
+    task = Task.from_preset(presets["sim1_pp"])
+    with pytest.raises(ValueError, match="9 entries"):
+        kernel.evaluate_swarm(task, np.zeros((2, 8)))
+    with pytest.raises(ValueError, match="max_step"):
+        kernel.evaluate_swarm(task, [presets["sim1_pp"].table3], max_step=math.nan)

@@ -1,0 +1,76 @@
+"""``ptlum plan``: one summary line, exit statuses, no partial plan file."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from experiments.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "experiments" / "paper"
+
+
+def test_plan_writes_the_file_and_one_line(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--seed", "2"]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.strip().splitlines()
+    assert len(lines) == 1 and "h = " in lines[0] and "evaluations" in lines[0]
+    assert captured.err == ""        # not a terminal: no progress bar
+    data = json.loads(out.read_text())
+    assert data["seed"] == 2 and data["fitness"] <= 1e-6
+
+
+def _toml_with(tmp_path, old, new):
+    text = (PAPER / "sim1_pp.toml").read_text()
+    assert old in text
+    path = tmp_path / "cfg.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize(("old", "new", "culprit"), [
+    ("m1 = 0.2", "m1 = -0.2", "plant.m1"),
+    ('method = "default"', 'method = "annealing"', "planner.method"),
+    ("q0 = [2.80, 1.90]", "q0 = [2.80]", "task.q0"),
+    ("tf = 3.0", "tf = nan", "task.tf"),
+])
+def test_bad_config_exits_2_with_one_line_and_no_file(tmp_path, capsys, old, new, culprit):
+    out = tmp_path / "p.json"
+    status = main(["plan", str(_toml_with(tmp_path, old, new)), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and culprit in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_bad_arguments_exit_2(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", str(PAPER / "sim1_pp.toml"), "--method", "x", "--out",
+                 str(out)]) == 2
+    assert main(["plan", str(PAPER / "sim1_pp.toml"), "--seed", "-1", "--out", str(out)]) == 2
+    assert not out.exists()
+    capsys.readouterr()
+
+
+def test_unsatisfiable_limit_exits_1_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    config = _toml_with(tmp_path, "tau_max = 3.0", "tau_max = 0.001\nstarts = 2")
+    assert main(["plan", str(config), "--out", str(out)]) == 1
+    assert "tau_max" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_console_script_is_quiet_off_a_terminal(tmp_path):
+    out = tmp_path / "p.json"
+    script = Path(sys.executable).parent / "ptlum"
+    done = subprocess.run([str(script), "plan", str(PAPER / "sim1_pa.toml"), "--out",
+                           str(out), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
+                          env=dict(os.environ), timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "" and done.stdout.count("\n") == 1
+    assert out.exists()
