@@ -1,0 +1,144 @@
+"""``ptlum run``: its files, its exit statuses, and what an interruption leaves."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from experiments import cli, run
+from experiments.mcaplog import read_run_log
+
+PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper"
+
+
+def _config(tmp_path, **replacements) -> Path:
+    text = (PAPER / "sim3_pa.toml").read_text()
+    for old, new in replacements.items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    return path
+
+
+def test_run_writes_plan_summary_log_and_figure(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["log.mcap", "plan.json", "run.png",
+                                                      "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("plant", "at_tf", "final", "target", "terminal_error", "peak_abs_tau",
+                "peak_abs_dq", "settling_time", "cosim_wall_s",
+                "continuous_reference_max_abs_diff"):
+        assert key in summary
+    assert summary["plant"] == "native"
+    log = read_run_log(out / "log.mcap")
+    assert log.attachments["plan.json"][1] == (out / "plan.json").read_bytes()
+    assert "terminal error" in capsys.readouterr().out
+
+
+def test_replaying_a_plan_gives_the_same_run(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    config = str(PAPER / "sim3_pa.toml")
+    assert cli.main(["run", config, "--out", str(first), "--no-continuous", "--quiet"]) == 0
+    assert cli.main(["run", config, "--plan", str(first / "plan.json"), "--out", str(second),
+                     "--no-continuous", "--quiet"]) == 0
+    a = json.loads((first / "summary.json").read_text())
+    b = json.loads((second / "summary.json").read_text())
+    assert a["final"] == b["final"] and a["peak_abs_tau"] == b["peak_abs_tau"]
+
+
+def test_plan_for_another_task_is_refused(tmp_path, capsys):
+    assert cli.main(["plan", str(PAPER / "sim3_pa.toml"), "--out", str(tmp_path / "p.json"),
+                     "--quiet"]) == 0
+    status = cli.main(["run", str(PAPER / "sim1_pa.toml"), "--plan", str(tmp_path / "p.json"),
+                       "--out", str(tmp_path / "out")])
+    assert status == 2
+    assert "plan was made for" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def _assert_one_line_error(capsys, message):
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_unknown_plant_implementation_exits_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as stopped:  # argparse's own usage error
+        cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--plant", "simulink"])
+    assert stopped.value.code == 2
+    _assert_one_line_error(capsys, "invalid choice: 'simulink'")
+    assert not out.exists()
+
+
+def test_missing_fmu_exits_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    status = cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--plant",
+                       "fmu-cs", "--fmu", str(tmp_path / "absent.fmu"), "--quiet"])
+    assert status == 2
+    _assert_one_line_error(capsys, "FMU not found")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("old", "new", "culprit"), [
+    ('implementation = "native"', 'implementation = "simulink"', "plant.implementation"),
+    ("mu = 0.23", "mu = nan", "controller.mu"),
+])
+def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
+    config = _config(tmp_path, **{old: new})
+    status = cli.main(["run", str(config), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 2 and culprit in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monkeypatch):
+    from experiments import mcaplog
+
+    real_writer = mcaplog.write_run_log
+
+    def interrupted(path, **kwargs):
+        kwargs["planner_history"] = None
+        real_writer(Path(path).with_name("other.mcap"), **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mcaplog, "write_run_log", interrupted)
+    out = tmp_path / "out"
+    status = cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out),
+                       "--no-continuous", "--quiet"])
+    assert status == 130
+    names = sorted(p.name for p in out.iterdir())
+    assert "log.mcap" not in names and "summary.json" not in names
+    assert not [n for n in names if n.endswith(".part")]
+
+
+def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
+    # A long run (1000 s simulated) killed while it co-simulates.
+    config = _config(tmp_path, **{"duration = 5.0": "duration = 1000.0"})
+    out = tmp_path / "out"
+    child = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", str(config),
+                              "--out", str(out), "--no-continuous", "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    time.sleep(4.0)
+    assert child.poll() is None, child.communicate()
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not (out / "summary.json").exists() and not (out / "log.mcap").exists()
+
+
+def test_run_result_is_importable_from_python():
+    from experiments.config import load_config
+
+    outcome = run.run_experiment(load_config(PAPER / "sim3_pa.toml"), write_files=False,
+                                 continuous=False)
+    assert outcome.folder is None and outcome.files == {}
+    assert outcome.summary["terminal_error"] < 1e-2
