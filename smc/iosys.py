@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import control
-import numpy as np
 
 from plant import PlantParams, SMCGains, System
 from plant.dynamics import inertia_coefficients

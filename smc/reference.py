@@ -7,8 +7,8 @@ from collections.abc import Callable
 import control
 import numpy as np
 
-from plant import System
 from planner import basis
+from plant import System
 
 from .iosys import REFERENCE_NAMES
 
