@@ -551,11 +551,15 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     if t.size and (t[0] < 0.0 or t[-1] > tf):
         raise ValueError(f"sample times must lie in [0, tf = {tf}]")
     anchors = np.unique(np.concatenate([[0.0], t, basis.breakpoints(p, tf)]))
-    pieces = [anchors[:1]]
-    for left, right in zip(anchors[:-1], anchors[1:], strict=True):
-        steps = max(1, int(math.ceil((right - left) / max_step - 1e-9)))
-        pieces.append(np.linspace(left, right, steps + 1)[1:])
-    nodes = np.concatenate(pieces)
+    # Split each gap between anchors into equal steps no longer than max_step,
+    # all gaps at once (a Python loop over 5000 sample times costs ~40 ms).
+    gaps = np.diff(anchors)
+    steps = np.maximum(1, np.ceil(gaps / max_step - 1e-9).astype(np.int64))
+    owner = np.repeat(np.arange(gaps.size), steps)
+    within = np.arange(owner.size) - np.repeat(np.cumsum(steps) - steps, steps) + 1
+    inner = anchors[owner] + gaps[owner] * (within / steps[owner])
+    inner[np.cumsum(steps) - 1] = anchors[1:]  # land every anchor exactly
+    nodes = np.concatenate([anchors[:1], inner])
     out = np.empty((nodes.size, 4))
     _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
                float(max_turn), out)
