@@ -52,8 +52,13 @@ def summarize_log(log: RunLog) -> dict:
     """
     # Imported here: the summary is another module's, and inspect only needs it now.
     from .summary import summarize
-    return summarize(log.time, log.state, log.tau, target=log.target, tf=log.tf,
-                     system=log.system)
+    info = log.info
+    # The run's identity as summary.json states it, when the log records it.
+    identity = {key: info[source] for key, source in (("name", "case"),
+                                                       ("plant", "plant_implementation"))
+                if source in info}
+    return {**identity, **summarize(log.time, log.state, log.tau, target=log.target,
+                                    tf=log.tf, system=log.system)}
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

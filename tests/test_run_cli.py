@@ -142,3 +142,27 @@ def test_run_result_is_importable_from_python():
                                  continuous=False)
     assert outcome.folder is None and outcome.files == {}
     assert outcome.summary["terminal_error"] < 1e-2
+
+
+def test_inspect_recomputes_summary_json_from_the_log(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["run", str(PAPER / "sim1_pa.toml"), "--out", str(out), "--plant",
+                     "fmu-cs", "--quiet"]) == 0
+    capsys.readouterr()
+    assert cli.main(["inspect", str(out / "log.mcap"), "--json"]) == 0
+    recomputed = json.loads(capsys.readouterr().out)
+    written = json.loads((out / "summary.json").read_text())
+    assert recomputed["plant"] == "fmu-cs" and recomputed["name"] == "sim1_pa"
+    assert recomputed == {key: written[key] for key in recomputed}
+    assert {"at_tf", "final", "terminal_error", "peak_abs_tau", "settling_time"} <= set(recomputed)
+
+
+def test_inspect_reports_a_truncated_log_in_one_line(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--no-continuous",
+                     "--quiet"]) == 0
+    data = (out / "log.mcap").read_bytes()
+    (out / "log.mcap").write_bytes(data[: len(data) // 2])
+    capsys.readouterr()
+    assert cli.main(["inspect", str(out / "log.mcap")]) == 2
+    _assert_one_line_error(capsys, "corrupt or truncated")
