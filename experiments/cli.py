@@ -52,22 +52,24 @@ def _sigterm_as_interrupt(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``ptlum`` command line; return the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    chosen = next((a for a in argv if not a.startswith("-")), None)
-    parser = _build_parser(chosen if chosen in COMMANDS else None)
-    args = parser.parse_args(argv)
-    module = importlib.import_module(COMMANDS[args.command][0])
+    # First, so that a SIGTERM during start-up (imports, kernel compile) is an
+    # interruption like any other: exit 130, nothing half-written.
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
     try:
+        parser = _build_parser(command if command in COMMANDS else None)
+        args = parser.parse_args(argv)
+        module = importlib.import_module(COMMANDS[args.command][0])
         return int(module.main(args) or 0)
     except UsageError as exc:
-        print(f"ptlum {args.command}: error: {exc}", file=sys.stderr)
+        print(f"ptlum {command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationError as exc:
-        print(f"ptlum {args.command}: failed: {exc}", file=sys.stderr)
+        print(f"ptlum {command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
-        print(f"ptlum {args.command}: interrupted", file=sys.stderr)
+        print(f"ptlum {command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 
