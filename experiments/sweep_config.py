@@ -1,0 +1,424 @@
+"""Sweep configs: a base experiment, what varies around it, and how many samples.
+
+A sweep file (TOML)::
+
+    name = "sim1_pp_mass"              # optional; default the file's stem
+    base = "../paper/sim1_pp.toml"     # experiment config, relative to this file
+    samples = 200                      # >= 1
+    seed = 0                           # optional, default 0
+    success_threshold = 1e-2           # optional: success is terminal_error <= this (rad)
+    implementation = "fmu-cs"          # optional: default the base's [plant] implementation
+
+    [vary]                             # each entry uniform within +- spread of nominal
+    "plant.m2" = { relative = 0.10 }   # +-10 % of the nominal m2
+    "plant.L1" = { absolute = 0.01 }   # +-0.01 m
+    "task.q0" = { absolute = 0.02 }    # rad, drawn independently on every joint
+
+    [disturbance]                      # optional, see experiments.disturbance
+    torque = { std = 0.02, bandwidth_hz = 20 }
+
+Parameter paths: ``plant.m1 m2 L1 L2 J1 J2`` (the true plant's value; the controller
+and the planner keep the nominal model), ``task.q0`` (the true initial angles; the
+plan still starts from the nominal ``q0``) or one joint of it, ``task.q0.q1`` /
+``task.q0.q2``. Angles take ``absolute`` only.
+
+Draws are a pure function of (seed, sample index, column name): each drawn column
+has its own random stream, so sample ``i`` is the same whichever samples run, in
+whatever order, on whichever worker, and adding a varied parameter does not change
+the draws of the others (common random numbers across sweeps with the same seed).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tomllib
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fmu import IMPLEMENTATIONS
+from plant import PlantParams
+
+from .config import ExperimentConfig, load_config
+from .cosim import communication_points
+from .disturbance import TorqueNoise, parse_disturbance
+from .errors import UsageError
+
+__all__ = ["Variation", "Sample", "SweepConfig", "PARAMETER_PATHS", "DEFAULT_THRESHOLD",
+           "load_sweep", "sweep_from_dict", "sample_rng"]
+
+#: Default success criterion: terminal error (h at tf) at most this (rad, rad/s).
+DEFAULT_THRESHOLD = 1e-2
+
+_PLANT_UNITS = {"m1": "kg", "m2": "kg", "L1": "m", "L2": "m", "J1": "kg m^2", "J2": "kg m^2"}
+#: Every path ``[vary]`` accepts.
+PARAMETER_PATHS = tuple(f"plant.{key}" for key in _PLANT_UNITS) + (
+    "task.q0", "task.q0.q1", "task.q0.q2")
+_TOP_KEYS = ("name", "base", "samples", "seed", "success_threshold", "implementation",
+             "vary", "disturbance")
+_DISTURBANCE_STREAM = "disturbance.torque"
+
+
+def sample_rng(seed: int, index: int, stream: str) -> np.random.Generator:
+    """The random generator of one named stream of one sample.
+
+    Parameters
+    ----------
+    seed : int
+        The sweep's seed.
+    index : int
+        The sample's index.
+    stream : str
+        A column name (``"plant.m2"``) or ``"disturbance.torque"``.
+
+    Returns
+    -------
+    numpy.random.Generator
+
+    Examples
+    --------
+    >>> a = sample_rng(0, 3, "plant.m2").random()
+    >>> b = sample_rng(0, 3, "plant.m2").random()
+    >>> a == b, a == sample_rng(0, 4, "plant.m2").random()
+    (True, False)
+    """
+    # crc32 is stable across processes and Python versions (str hash() is salted).
+    return np.random.default_rng([seed, index, zlib.crc32(stream.encode())])
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One ``[vary]`` entry, expanded to the table columns it draws.
+
+    Attributes
+    ----------
+    path : str
+        As written, e.g. ``"plant.m2"`` or ``"task.q0"``.
+    kind : str
+        ``"relative"`` (a fraction of nominal) or ``"absolute"`` (in the parameter's unit).
+    spread : float
+        Half-width of the uniform draw, >= 0, as given.
+    columns : tuple of str
+        Drawn columns: ``("plant.m2",)`` or ``("task.q0.q1", "task.q0.q2")``.
+    nominals : tuple of float
+        Nominal value of each column.
+    unit : str
+    """
+
+    path: str
+    kind: str
+    spread: float
+    columns: tuple[str, ...]
+    nominals: tuple[float, ...]
+    unit: str
+
+    def half_width(self, nominal: float) -> float:
+        """Half-width of the draw around ``nominal``, in the parameter's unit."""
+        return self.spread * abs(nominal) if self.kind == "relative" else self.spread
+
+    def perturbation(self, value: float, nominal: float) -> float:
+        """``value - nominal`` as this entry measures it: a fraction of nominal or absolute."""
+        return (value - nominal) / nominal if self.kind == "relative" else value - nominal
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One drawn sample: what the true plant and the true start are.
+
+    Attributes
+    ----------
+    index : int
+    values : tuple of (str, float)
+        Each drawn column and its value (the table's drawn columns).
+    plant : PlantParams
+        The true plant.
+    q0 : tuple of float
+        The true initial angles (rad).
+    disturbance : TorqueNoise or None
+    seed : int
+        The sweep's seed (the disturbance's stream is drawn from it on the worker).
+    """
+
+    index: int
+    values: tuple[tuple[str, float], ...]
+    plant: PlantParams
+    q0: tuple[float, float]
+    disturbance: TorqueNoise | None
+    seed: int
+
+    def disturbance_rng(self) -> np.random.Generator:
+        """The generator of this sample's disturbance realisation."""
+        return sample_rng(self.seed, self.index, _DISTURBANCE_STREAM)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A validated sweep.
+
+    Attributes
+    ----------
+    name : str
+    base : ExperimentConfig
+        The nominal experiment: its model is the controller's and the planner's.
+    samples : int
+    seed : int
+    vary : tuple of Variation
+    disturbance : TorqueNoise or None
+    success_threshold : float
+    implementation : str
+        Plant implementation the samples run on.
+    source : str
+        The sweep file's text.
+    path : Path or None
+    """
+
+    name: str
+    base: ExperimentConfig
+    samples: int
+    seed: int
+    vary: tuple[Variation, ...]
+    disturbance: TorqueNoise | None
+    success_threshold: float = DEFAULT_THRESHOLD
+    implementation: str = "native"
+    source: str = field(default="", repr=False)
+    path: Path | None = None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The drawn columns, in ``[vary]`` order."""
+        return tuple(column for entry in self.vary for column in entry.columns)
+
+    def draw(self, index: int) -> Sample:
+        """Sample ``index``: deterministic in (seed, index).
+
+        Parameters
+        ----------
+        index : int
+            0 <= index (indices beyond ``samples`` are drawn the same way, which is how
+            a sweep is extended).
+
+        Returns
+        -------
+        Sample
+
+        Examples
+        --------
+        >>> sweep = sweep_from_dict({"base": "experiments/paper/sim1_pp.toml",
+        ...                          "samples": 4, "vary": {"plant.m2": {"relative": 0.1}}})
+        >>> sample = sweep.draw(2)
+        >>> sample == sweep.draw(2), abs(sample.plant.m2 - 0.5) <= 0.05
+        (True, True)
+        """
+        params = self.base.params.as_dict()
+        q0 = list(self.base.q0)
+        values = []
+        for entry in self.vary:
+            for column, nominal in zip(entry.columns, entry.nominals, strict=True):
+                unit = sample_rng(self.seed, index, column).random()
+                value = nominal + entry.half_width(nominal) * (2.0 * unit - 1.0)
+                values.append((column, value))
+                if column.startswith("plant."):
+                    params[column.removeprefix("plant.")] = value
+                else:
+                    q0[int(column[-1]) - 1] = value
+        return Sample(index=index, values=tuple(values), plant=PlantParams(**params),
+                      q0=(q0[0], q0[1]), disturbance=self.disturbance, seed=self.seed)
+
+    def identity(self) -> dict:
+        """What makes two sweeps' rows interchangeable (everything but ``samples``).
+
+        A results folder records it; ``--resume`` refuses a folder whose identity
+        differs, naming the field. ``samples`` is left out: the draws of sample ``i``
+        do not depend on it, so a sweep can be extended.
+        """
+        base = tomllib.loads(self.base.source) if self.base.source else {}
+        return {
+            "base": base,
+            "seed": self.seed,
+            "vary": [[e.path, e.kind, e.spread] for e in self.vary],
+            "disturbance": (None if self.disturbance is None else
+                            [self.disturbance.std, self.disturbance.bandwidth_hz]),
+            "success_threshold": self.success_threshold,
+            "implementation": self.implementation,
+        }
+
+    def fingerprint(self) -> str:
+        """SHA-256 of :meth:`identity`."""
+        text = json.dumps(self.identity(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _integer(data: dict, key: str, minimum: int, default: int | None = None) -> int:
+    if key not in data:
+        if default is None:
+            raise UsageError(f"missing key {key}")
+        return default
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise UsageError(f"{key} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def _variation(path: str, spec, base: ExperimentConfig) -> Variation:
+    name = f'vary."{path}"' if "." in path else f"vary.{path}"
+    if path not in PARAMETER_PATHS:
+        raise UsageError(f"unknown parameter path {name}; expected one of "
+                         f"{', '.join(PARAMETER_PATHS)}")
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in (
+            "relative", "absolute"):
+        raise UsageError(f"{name} must be {{ relative = FRACTION }} or "
+                         f"{{ absolute = VALUE }}, got {spec!r}")
+    (kind, spread), = spec.items()
+    if isinstance(spread, bool) or not isinstance(spread, int | float) or not math.isfinite(
+            spread):
+        raise UsageError(f"{name}.{kind} must be a finite number, got {spread!r}")
+    if spread < 0:
+        raise UsageError(f"{name}.{kind} is a spread and must be >= 0, got {spread!r}")
+    spread = float(spread)
+    if path.startswith("plant."):
+        key = path.removeprefix("plant.")
+        nominal = getattr(base.params, key)
+        low = nominal * (1 - spread) if kind == "relative" else nominal - spread
+        if low <= 0:
+            raise UsageError(f"{name}.{kind} = {spread!r} would draw {key} <= 0 (nominal "
+                             f"{nominal!r}); it must stay below "
+                             + ("1" if kind == "relative" else f"{nominal!r}"))
+        return Variation(path, kind, spread, (path,), (nominal,), _PLANT_UNITS[key])
+    if kind != "absolute":
+        raise UsageError(f"{name} is an angle: give {{ absolute = RAD }}, not relative")
+    joints = (1, 2) if path == "task.q0" else (int(path[-1]),)
+    return Variation(path, kind, spread, tuple(f"task.q0.q{j}" for j in joints),
+                     tuple(base.q0[j - 1] for j in joints), "rad")
+
+
+def _base_config(base, sweep_path: Path | None) -> ExperimentConfig:
+    if not isinstance(base, str) or not base:
+        raise UsageError(f"base must be the path of an experiment config, got {base!r}")
+    path = Path(base)
+    if not path.is_absolute() and sweep_path is not None:
+        path = sweep_path.parent / path
+    if not path.is_file():
+        raise UsageError(f"base config {path} does not exist")
+    return load_config(path)
+
+
+def sweep_from_dict(data: dict, *, source: str = "",
+                    path: str | os.PathLike | None = None,
+                    implementation: str | None = None) -> SweepConfig:
+    """Validate a sweep given as nested mappings (as :mod:`tomllib` returns them).
+
+    Parameters
+    ----------
+    data : dict
+    source : str, optional
+        The text it came from.
+    path : path-like, optional
+        The sweep file: ``base`` is relative to its folder (to the current directory
+        without one), and its stem is the default name.
+    implementation : str, optional
+        Override the plant implementation (``--plant``).
+
+    Returns
+    -------
+    SweepConfig
+
+    Raises
+    ------
+    UsageError
+        Naming the first bad key (one line).
+
+    Examples
+    --------
+    >>> sweep_from_dict({"base": "experiments/paper/sim1_pp.toml", "samples": 0})
+    Traceback (most recent call last):
+    ...
+    experiments.errors.UsageError: samples must be an integer >= 1, got 0
+    """
+    if not isinstance(data, dict):
+        raise UsageError(f"a sweep must be a table, got {type(data).__name__}")
+    unknown = [key for key in data if key not in _TOP_KEYS]
+    if unknown:
+        raise UsageError(f"unknown key {unknown[0]}; expected one of {', '.join(_TOP_KEYS)}")
+    path = Path(path) if path is not None else None
+    if "base" not in data:
+        raise UsageError("missing key base (the experiment config to perturb)")
+    samples = _integer(data, "samples", 1)
+    seed = _integer(data, "seed", 0, default=0)
+    name = data.get("name", path.stem if path is not None else "sweep")
+    if not isinstance(name, str) or not name.strip() or "/" in name:
+        raise UsageError(f"name must be a non-empty string without '/', got {name!r}")
+    threshold = data.get("success_threshold", DEFAULT_THRESHOLD)
+    if (isinstance(threshold, bool) or not isinstance(threshold, int | float)
+            or not math.isfinite(threshold) or threshold <= 0):
+        raise UsageError(f"success_threshold must be a finite number > 0, got {threshold!r}")
+    vary = data.get("vary", {})
+    if not isinstance(vary, dict):
+        raise UsageError(f"vary must be a table [vary], got {vary!r}")
+    disturbance = parse_disturbance(data.get("disturbance", {}))
+    chosen = implementation or data.get("implementation")
+    if chosen is not None and chosen not in IMPLEMENTATIONS:
+        raise UsageError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, "
+                         f"got {chosen!r}")
+    base = _base_config(data["base"], path)
+    variations = tuple(_variation(key, spec, base) for key, spec in vary.items())
+    columns = [c for v in variations for c in v.columns]
+    repeated = next((c for c in columns if columns.count(c) > 1), None)
+    if repeated is not None:
+        raise UsageError(f"vary: {repeated} is varied twice (task.q0 already covers "
+                         f"task.q0.q1 and task.q0.q2)")
+    step = base.simulation.step
+    communication_points(step, base.simulation.duration)
+    if disturbance is not None and disturbance.bandwidth_hz > 0.5 / step:
+        raise UsageError(f"disturbance.torque.bandwidth_hz = {disturbance.bandwidth_hz:g} "
+                         f"exceeds the Nyquist frequency of the base's step "
+                         f"({0.5 / step:g} Hz)")
+    return SweepConfig(name=name, base=base, samples=samples, seed=seed, vary=variations,
+                       disturbance=disturbance, success_threshold=float(threshold),
+                       implementation=chosen or base.implementation, source=source, path=path)
+
+
+def load_sweep(path: str | os.PathLike, implementation: str | None = None) -> SweepConfig:
+    """Read and validate a sweep file.
+
+    Parameters
+    ----------
+    path : path-like
+    implementation : str, optional
+        Override the plant implementation.
+
+    Returns
+    -------
+    SweepConfig
+
+    Raises
+    ------
+    UsageError
+        One line naming the file and the culprit: unknown parameter path, negative
+        spread, zero samples, missing base config, ...
+
+    Examples
+    --------
+    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+    >>> sweep.columns
+    ('plant.m1', 'plant.m2')
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UsageError(f"sweep {path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"sweep {path}: not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"sweep {path}: not valid TOML ({exc})") from None
+    try:
+        return sweep_from_dict(data, source=text, path=path, implementation=implementation)
+    except UsageError as exc:
+        raise UsageError(f"sweep {path}: {exc}") from None
