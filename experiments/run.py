@@ -1,6 +1,6 @@
 """``ptlum run CONFIG``: plan (or load a plan), co-simulate, write the run's folder.
 
-The folder (default ``runs/<name>/``) receives ``plan.json``, ``log.mcap``,
+The folder (default ``runs/<name>/``) receives ``log.mcap``, ``plan.json``,
 ``run.png`` and, last, ``summary.json``; every file is written under a
 temporary name and renamed, so an interrupted run never leaves a file that
 looks complete.
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu import IMPLEMENTATIONS, make_plant
-from planner import Plan, load_plan, plan, save_plan
+from planner import Plan, load_plan, plan, plan_text, save_plan
 from plant import PlantParams, System
 from smc import Reference, controller_system
 
@@ -237,9 +237,9 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     if write_files:
         folder = Path(folder) if folder is not None else Path("runs") / config.name
         outcome.folder = folder
+        # The log first: an interruption while it is written leaves the folder empty.
+        outcome.files["log"] = _write_log(folder, config, plan_, result, plan_text(plan_))
         outcome.files["plan"] = save_plan(plan_, folder / "plan.json")
-        plan_text = outcome.files["plan"].read_text()
-        outcome.files["log"] = _write_log(folder, config, plan_, result, plan_text)
         if figure:
             from .figures import plot_run
 

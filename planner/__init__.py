@@ -26,6 +26,7 @@ from .plans import (
     plan,
     plan_from_dict,
     plan_task,
+    plan_text,
     reachable_task,
     save_plan,
 )
@@ -33,6 +34,7 @@ from .task import Task
 
 __all__ = [
     "basis", "kernel", "optimize", "Task", "Limits", "METHODS", "DEFAULT_METHOD", "Plan",
-    "PlanningError", "UnreachableTargetError", "plan_task", "plan", "save_plan", "load_plan",
+    "PlanningError", "UnreachableTargetError", "plan_task", "plan_text", "plan", "save_plan",
+    "load_plan",
     "plan_from_dict", "check_reachable", "reachable_task", "acrobot_passive_at_rest",
 ]

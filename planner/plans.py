@@ -377,7 +377,12 @@ def save_plan(plan_: Plan, path: str | os.PathLike) -> Path:
     >>> load_plan(out).system
     'acrobot'
     """
-    return write_text_atomic(path, json.dumps(plan_.to_dict(), indent=2) + "\n")
+    return write_text_atomic(path, plan_text(plan_))
+
+
+def plan_text(plan_: Plan) -> str:
+    """The plan file's content: the JSON that :func:`save_plan` writes."""
+    return json.dumps(plan_.to_dict(), indent=2) + "\n"
 
 
 def load_plan(path: str | os.PathLike) -> Plan:

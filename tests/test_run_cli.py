@@ -83,7 +83,7 @@ def test_missing_fmu_exits_2(tmp_path, capsys):
                        "fmu-cs", "--fmu", str(tmp_path / "absent.fmu"), "--quiet"])
     assert status == 2
     _assert_one_line_error(capsys, "FMU not found")
-    assert not out.exists()
+    assert not out.exists() or not any(out.iterdir())  # nothing written, not even a .part
 
 
 @pytest.mark.parametrize(("old", "new", "culprit"), [
@@ -99,23 +99,22 @@ def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
 
 
 def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monkeypatch):
-    from experiments import mcaplog
+    from experiments.mcaplog import RunLogWriter
 
-    real_writer = mcaplog.write_run_log
+    real_add_steps = RunLogWriter.add_steps
+    blocks = []
 
-    def interrupted(path, **kwargs):
-        kwargs["planner_history"] = None
-        real_writer(Path(path).with_name("other.mcap"), **kwargs)
+    def interrupted(self, *args, **kwargs):
+        real_add_steps(self, *args, **kwargs)  # the steps really are written, then Ctrl-C
+        blocks.append(1)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mcaplog, "write_run_log", interrupted)
+    monkeypatch.setattr(RunLogWriter, "add_steps", interrupted)
     out = tmp_path / "out"
     status = cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out),
                        "--no-continuous", "--quiet"])
-    assert status == 130
-    names = sorted(p.name for p in out.iterdir())
-    assert "log.mcap" not in names and "summary.json" not in names
-    assert not [n for n in names if n.endswith(".part")]
+    assert status == 130 and len(blocks) == 1
+    assert not out.exists() or not any(out.iterdir())  # no log, no summary, no .part
 
 
 def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
