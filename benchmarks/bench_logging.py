@@ -25,7 +25,11 @@ overlapped the formatting (wall < CPU) or had no core to run on. Usage::
     .venv/bin/python benchmarks/bench_logging.py [--plant native|fmu-cs|fmu-me]
         [--duration 5] [--step 1e-3] [--repeats 7] [--fmu PATH] [--out DIR]
 
-Exit status 1 when the overhead is above the target.
+A second table times the whole of ``ptlum run --plan`` (``run_experiment``
+with a given plan: plant set-up, closed loop, summary, figure) with and
+without its log, interleaved likewise: the overhead a user of the command sees.
+
+Exit status 1 when the overhead on the closed loop is above the target.
 """
 
 from __future__ import annotations
@@ -133,7 +137,32 @@ def main(argv: list[str] | None = None) -> int:
     width = max(len(name) for name, _, _ in rows)
     for name, value, note in rows:
         print(f"  {name:<{width}}  {value}  {note}".rstrip())
+    whole_run(args.plant, args.repeats, args.fmu)
     return 0 if overhead <= TARGET_OVERHEAD else 1
+
+
+def whole_run(implementation: str, repeats: int, fmu_path: Path | None) -> None:
+    """Time run_experiment (the command's function) with and without its log."""
+    from experiments.config import load_config
+    from experiments.run import run_experiment
+    from planner import plan
+
+    config = load_config(Path(__file__).resolve().parents[1] / "experiments" / "paper"
+                         / f"{CASE_NAME}.toml")
+    plan_ = plan(config)
+    with_log, without = [], []
+    with tempfile.TemporaryDirectory() as folder:
+        for k in range(repeats + 1):
+            for log, samples in ((True, with_log), (False, without)):
+                start = time.perf_counter()
+                run_experiment(config, implementation, plan_, Path(folder) / str(log),
+                               continuous=False, log=log, fmu_path=fmu_path)
+                if k:  # the first round warms caches and is not counted
+                    samples.append(time.perf_counter() - start)
+    run_with, run_without = statistics.median(with_log), statistics.median(without)
+    print(f"whole run (run_experiment with a plan, figure included), median of {repeats}: "
+          f"{1e3 * run_without:.1f} ms without the log, {1e3 * run_with:.1f} ms with it: "
+          f"{100 * (run_with / run_without - 1):.1f} % extra")
 
 
 if __name__ == "__main__":

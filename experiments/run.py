@@ -186,7 +186,7 @@ def _write_log(folder: Path, config: ExperimentConfig, plan_: Plan, result: Cosi
 
 def run_experiment(config: ExperimentConfig, implementation: str | None = None,
                    plan_: Plan | None = None, folder=None, *, write_files: bool = True,
-                   continuous: bool | None = None, figure: bool = True,
+                   continuous: bool | None = None, figure: bool = True, log: bool = True,
                    planner_callback=None, fmu_path=None) -> RunOutcome:
     """Plan (unless a plan is given), co-simulate and write the run's folder.
 
@@ -206,6 +206,8 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         largest state difference; default: for the native plant only.
     figure : bool, default True
         Draw ``run.png``.
+    log : bool, default True
+        Write ``log.mcap`` (sweeps and benchmarks may do without).
     planner_callback : callable, optional
         Progress of the planner, ``callback(iteration, best, evaluations)``.
     fmu_path : path-like, optional
@@ -238,7 +240,8 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         folder = Path(folder) if folder is not None else Path("runs") / config.name
         outcome.folder = folder
         # The log first: an interruption while it is written leaves the folder empty.
-        outcome.files["log"] = _write_log(folder, config, plan_, result, plan_text(plan_))
+        if log:
+            outcome.files["log"] = _write_log(folder, config, plan_, result, plan_text(plan_))
         outcome.files["plan"] = save_plan(plan_, folder / "plan.json")
         if figure:
             from .figures import plot_run
