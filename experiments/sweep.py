@@ -496,9 +496,11 @@ def sweep_client(workers: int | None = None, scheduler: str | None = None,
 
     Examples
     --------
-    >>> with sweep_client(workers=1) as client:          # doctest: +SKIP
-    ...     client.submit(sum, [1, 2]).result()
-    3
+    Starting a cluster takes seconds, so this one is not run as a doctest
+    (``tests/test_sweep.py`` runs real clusters)::
+
+        with sweep_client(workers=1) as client:
+            client.submit(sum, [1, 2]).result()     # 3
     """
     from distributed import Client, LocalCluster
 
@@ -673,11 +675,13 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
 
     Examples
     --------
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
-    >>> outcome = run_sweep(sweep, "/tmp/mass", workers=2)      # doctest: +SKIP
-    >>> len(outcome.rows)                                       # doctest: +SKIP
-    200
+    A 200-sample sweep takes about half a minute, so this one is not run as a
+    doctest (``tests/test_sweep.py`` runs short sweeps)::
+
+        from experiments.sweep_config import load_sweep
+        sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+        outcome = run_sweep(sweep, "/tmp/mass", workers=2)
+        len(outcome.rows)                           # 200
     """
     started = time.perf_counter()
     folder = Path(folder) if folder is not None else default_out_dir(sweep)

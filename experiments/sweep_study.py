@@ -98,10 +98,10 @@ def mass_error_study(levels: Sequence[float] = LEVELS, samples: int = 200, seed:
 
     Examples
     --------
-    >>> table = mass_error_study(levels=(0.0, 0.1), samples=4, workers=1,
-    ...                          out="/tmp/study")                 # doctest: +SKIP
-    >>> [row["level"] for row in table]                             # doctest: +SKIP
-    [0.0, 0.1]
+    It starts a Dask cluster, so this one is not run as a doctest::
+
+        table = mass_error_study(levels=(0.0, 0.1), samples=4, workers=1, out="/tmp/study")
+        [row["level"] for row in table]             # [0.0, 0.1]
     """
     out = Path(out)
     sweeps = [mass_error_sweep(level, samples, seed, implementation, threshold)
