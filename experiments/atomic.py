@@ -8,7 +8,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic"]
+__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "check_writable_folder"]
 
 
 @contextlib.contextmanager
@@ -56,3 +56,40 @@ def write_bytes_atomic(target: str | os.PathLike, data: bytes) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_bytes(data)
     return Path(target)
+
+
+def check_writable_folder(folder: str | os.PathLike, what: str) -> Path:
+    """Make sure ``folder`` exists (creating it) and accepts new files, before any work.
+
+    Parameters
+    ----------
+    folder : path-like
+    what : str
+        How the folder was given (e.g. ``"--out"``), for the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UsageError
+        Naming the folder and why it cannot be written.
+
+    Examples
+    --------
+    >>> check_writable_folder("/proc/ptlum", "--out")
+    Traceback (most recent call last):
+    ...
+    experiments.errors.UsageError: --out /proc/ptlum: cannot write there (No such file or directory)
+    """
+    from .errors import UsageError
+
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".ptlum-probe-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{what} {folder}: cannot write there ({exc.strerror})") from None
+    return folder

@@ -34,10 +34,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
+from fmu import IMPLEMENTATIONS
 from planner.optimize import METHODS, check_settings
 from planner.task import Task
 from plant import PlantParams, SMCGains, System
 
+from .cosim import communication_points
 from .errors import UsageError
 
 __all__ = [
@@ -51,7 +53,10 @@ __all__ = [
     "register_section",
 ]
 
-IMPLEMENTATIONS = ("native", "fmu-cs", "fmu-me")
+#: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
+ANGLE_LIMIT = 1e3
+#: Most RK4 substeps per communication step (simulation.step / plant.max_step) accepted.
+SUBSTEP_LIMIT = 100_000
 _PLANT_KEYS = ("m1", "m2", "L1", "L2", "J1", "J2")
 
 
@@ -202,6 +207,9 @@ def _pair(table: dict, key: str, where: str) -> tuple[float, float]:
     for v in value:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise UsageError(f"{name} must hold 2 finite numbers, got {value!r}")
+        if abs(v) > ANGLE_LIMIT:
+            raise UsageError(f"{name} must hold angles within +-{ANGLE_LIMIT:g} rad, "
+                             f"got {value!r}")
     return float(value[0]), float(value[1])
 
 
@@ -283,6 +291,7 @@ def _simulation(table: dict) -> SimulationSpec:
     if step > duration:
         raise UsageError(f"simulation.step ({step}) must not exceed simulation.duration "
                          f"({duration})")
+    communication_points(step, duration)  # a whole number of steps, or UsageError
     return SimulationSpec(duration, step)
 
 
@@ -336,6 +345,13 @@ def config_from_dict(data: Mapping, source: str = "",
     planner = _planner(_table(data, "planner", True))
     gains = _controller(_table(data, "controller", True))
     simulation = _simulation(_table(data, "simulation", False))
+    if simulation.duration < tf:
+        raise UsageError(f"simulation.duration ({simulation.duration}) must be at least "
+                         f"task.tf ({tf}): the run is checked at tf")
+    if simulation.step / max_step > SUBSTEP_LIMIT:
+        raise UsageError(f"plant.max_step ({max_step}) would take "
+                         f"{simulation.step / max_step:.3g} RK4 substeps per communication "
+                         f"step; at most {SUBSTEP_LIMIT} are allowed")
     extra = {key: parser(_table(data, key, required))
              for key, (parser, required) in _EXTRA_SECTIONS.items()}
     return ExperimentConfig(

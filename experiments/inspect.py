@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+from .atomic import check_writable_folder
 from .mcaplog import METADATA_NAME, RunLog, read_run_log
 
 __all__ = ["configure_parser", "main", "summarize_log"]
@@ -94,6 +95,7 @@ def main(args: argparse.Namespace) -> int:
     summary = summarize_log(log)
     if args.plot is not None:
         from .figures import plot_log
+        check_writable_folder(args.plot.parent, f"--plot {args.plot}: folder")
         plot_log(args.plot, log)
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -25,7 +25,7 @@ from pathlib import Path
 from fmu import IMPLEMENTATIONS
 from plant import PAPER_H_MIN, presets
 
-from .atomic import write_text_atomic
+from .atomic import check_writable_folder, write_text_atomic
 from .config import load_config
 from .run import RunOutcome, run_experiment
 
@@ -182,7 +182,8 @@ def main(args: argparse.Namespace) -> int:
               f"(h = {verdict.plan_h:.1e}, peak |tau_a| = {verdict.peak_tau_a:.3f} N m, "
               f"terminal error {verdict.terminal_error:.2e})", flush=True)
 
-    folder = Path(args.out) if args.out else Path("runs") / "paper"
+    folder = check_writable_folder(Path(args.out) if args.out else Path("runs") / "paper",
+                                   "--out")
     verdicts = reproduce_paper(args.plant, folder, report=report)
     print()
     print(format_table(verdicts))

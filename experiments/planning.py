@@ -14,10 +14,11 @@ from pathlib import Path
 
 from planner import plan, save_plan
 
+from .atomic import check_writable_folder
 from .config import load_config
 from .errors import UsageError
 
-__all__ = ["configure_parser", "main", "default_output"]
+__all__ = ["configure_parser", "main", "default_output", "ProgressBar"]
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -47,7 +48,7 @@ def default_output(config) -> Path:
     return Path(f"{config.name}.plan.json")
 
 
-class _ProgressBar:
+class ProgressBar:
     """A tqdm bar fed by the planner's callback (iteration, best score, evaluations)."""
 
     def __init__(self, label: str):
@@ -80,7 +81,8 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_output(config)
     if out.exists() and out.is_dir():
         raise UsageError(f"--out {out} is a directory")
-    bar = _ProgressBar(config.name) if not args.quiet and sys.stderr.isatty() else None
+    check_writable_folder(out.parent, f"--out {out}: folder")
+    bar = ProgressBar(config.name) if not args.quiet and sys.stderr.isatty() else None
     try:
         result = plan(config, seed=args.seed, method=args.method, callback=bar)
     finally:

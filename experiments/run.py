@@ -24,13 +24,14 @@ from planner import Plan, load_plan, plan, plan_text, save_plan
 from plant import PlantParams, System
 from smc import Reference, controller_system
 
-from .atomic import write_text_atomic
+from .atomic import check_writable_folder, write_text_atomic
 from .config import ExperimentConfig, load_config
 from .cosim import CosimResult, continuous_response, cosimulate
 from .errors import UsageError
 from .summary import summarize
 
-__all__ = ["RunOutcome", "reference_from_plan", "check_plan_matches", "simulate",
+__all__ = ["RunOutcome", "reference_from_plan", "check_implementation", "check_plan_matches",
+           "simulate",
            "run_experiment", "configure_parser", "main"]
 
 
@@ -77,6 +78,14 @@ def reference_from_plan(plan_: Plan) -> Reference:
         return motion.q[:, system.passive], motion.dq[:, system.passive]
 
     return Reference(system, plan_.p, plan_.tf, plan_.q0, passive=passive)
+
+
+def check_implementation(implementation: str) -> None:
+    """Refuse an unknown plant implementation (UsageError naming it and the choices);
+    checked before planning, so that a typo costs no work."""
+    if implementation not in IMPLEMENTATIONS:
+        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
+                         f"{', '.join(IMPLEMENTATIONS)}")
 
 
 def check_plan_matches(config: ExperimentConfig, plan_: Plan) -> None:
@@ -132,9 +141,6 @@ def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None =
     True
     """
     implementation = implementation or config.implementation
-    if implementation not in IMPLEMENTATIONS:
-        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
-                         f"{', '.join(IMPLEMENTATIONS)}")
     controller = controller_system(config.system, config.gains, config.params)
     reference = reference_from_plan(plan_)
     true_params = plant_params or config.params
@@ -218,9 +224,7 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     RunOutcome
     """
     implementation = implementation or config.implementation
-    if implementation not in IMPLEMENTATIONS:
-        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
-                         f"{', '.join(IMPLEMENTATIONS)}")
+    check_implementation(implementation)
     if plan_ is None:
         plan_ = plan(config, callback=planner_callback)
     else:
@@ -290,13 +294,17 @@ def main(args: argparse.Namespace) -> int:
     """Run ``ptlum run``; return the exit status."""
     config = load_config(args.config)
     plan_ = load_plan(args.plan) if args.plan else None
+    if plan_ is not None:
+        check_plan_matches(config, plan_)  # before anything is created
+    folder = check_writable_folder(Path(args.out) if args.out else Path("runs") / config.name,
+                                   "--out")
     bar = None
     if plan_ is None and not args.quiet and sys.stderr.isatty():
-        from .planning import _ProgressBar
+        from .planning import ProgressBar
 
-        bar = _ProgressBar(config.name)
+        bar = ProgressBar(config.name)
     try:
-        outcome = run_experiment(config, args.plant, plan_, args.out,
+        outcome = run_experiment(config, args.plant, plan_, folder,
                                  continuous=False if args.no_continuous else None,
                                  planner_callback=bar, fmu_path=args.fmu)
     finally:

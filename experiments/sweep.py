@@ -52,7 +52,7 @@ from pathlib import Path
 
 from fmu import IMPLEMENTATIONS
 
-from .atomic import write_bytes_atomic, write_text_atomic
+from .atomic import check_writable_folder, write_bytes_atomic, write_text_atomic
 from .config import ExperimentConfig, config_from_text
 from .errors import SimulationError, UsageError
 from .sweep_config import Sample, SweepConfig, load_sweep
@@ -865,7 +865,8 @@ def main(args: argparse.Namespace) -> int:
     from .sweep_report import format_summary, write_report
 
     sweep = load_sweep(args.sweep, implementation=args.plant)
-    folder = Path(args.out) if args.out else default_out_dir(sweep)
+    folder = check_writable_folder(Path(args.out) if args.out else default_out_dir(sweep),
+                                   "--out")
     show = not args.quiet and sys.stderr.isatty()
     outcome = run_sweep(sweep, folder, workers=args.workers, scheduler=args.scheduler,
                         resume=args.resume, write_logs=args.logs, progress=show)

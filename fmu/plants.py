@@ -156,7 +156,11 @@ class _FMUPlant:
 
     def _open(self) -> None:
         stat = self.fmu_path.stat()
-        guid, self._vr = _describe(str(self.fmu_path), stat.st_mtime_ns, stat.st_size)
+        try:
+            guid, self._vr = _describe(str(self.fmu_path), stat.st_mtime_ns, stat.st_size)
+        except Exception as exc:  # not a zip, no modelDescription.xml, not this model's
+            raise UsageError(f"cannot load the FMU {self.fmu_path}: not a ptlum plant FMU "
+                             f"({type(exc).__name__}: {exc})") from None
         res = self._resources
         res.unzipdir = tempfile.mkdtemp(prefix="ptlum-fmu-")
         try:

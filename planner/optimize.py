@@ -69,6 +69,9 @@ METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polis
            "de+polish")
 
 _INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates"}
+#: Ranges the libraries behind a method require: (method part, setting) -> (low, high).
+_RANGES = {("cmaes", "popsize"): (2, math.inf), ("de", "mutation"): (0.0, 2.0),
+           ("de", "recombination"): (0.0, 1.0)}
 
 ProgressCallback = Callable[[int, float, int], None]
 
@@ -150,6 +153,11 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
             if value < 0.0 or (value == 0.0 and key not in ("w", "c1", "c2", "h_min")):
                 raise ValueError(f"setting {key!r} must be > 0, got {value!r}")
             value = float(value)
+        for part in parts:
+            low, high = _RANGES.get((part, key), (-math.inf, math.inf))
+            if not low <= value <= high:
+                raise ValueError(f"setting {key!r} of {part} must lie in [{low:g}, {high:g}], "
+                                 f"got {value!r}")
         merged[key] = value
     return merged
 

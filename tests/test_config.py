@@ -94,7 +94,20 @@ BAD = [
     ("simulation.duration", -5.0, "simulation.duration"),
     ("simulation.step", 10.0, "simulation.step"),
     ("simulation.substeps", 4, "simulation.substeps"),
+    ("simulation.duration", 2.0, "simulation.duration"),     # shorter than tf = 3 s
+    ("simulation.step", 0.3, "whole number of steps"),       # 5 s is not 0.3 s steps
+    ("plant.max_step", 1e-12, "plant.max_step"),            # 1e9 substeps per step
+    ("task.q0", [1e300, 1.9], "task.q0"),
 ]
+
+
+@pytest.mark.parametrize(("method", "setting", "value"), [
+    ("cmaes", "popsize", 1), ("de", "mutation", 3.0), ("de+polish", "recombination", 1.5)])
+def test_settings_outside_what_the_optimiser_accepts_are_refused(method, setting, value):
+    data = copy.deepcopy(_base())
+    data["planner"].update(method=method, **{setting: value})
+    with pytest.raises(UsageError, match=rf"'{setting}' of {method.split('+')[0]} must lie"):
+        config_from_dict(data)
 
 
 @pytest.mark.parametrize(("path", "value", "culprit"), BAD)
