@@ -21,7 +21,6 @@ simulation::
 
 Every problem (unknown or missing key, wrong type, out-of-range value, NaN, unknown
 system or method) raises :class:`~experiments.errors.UsageError` naming the key.
-Later issues add sections with :func:`register_section`.
 """
 
 from __future__ import annotations
@@ -29,8 +28,8 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
@@ -50,7 +49,6 @@ __all__ = [
     "load_config",
     "config_from_dict",
     "config_from_text",
-    "register_section",
 ]
 
 #: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
@@ -107,8 +105,6 @@ class ExperimentConfig:
     planner : PlannerSpec
     gains : SMCGains
     simulation : SimulationSpec
-    sections : Mapping
-        Sections added by :func:`register_section`, parsed, keyed by name.
     source : str
         The TOML text as read (empty when built from a dict).
     path : Path or None
@@ -124,7 +120,6 @@ class ExperimentConfig:
     planner: PlannerSpec
     gains: SMCGains
     simulation: SimulationSpec
-    sections: Mapping[str, object] = field(default_factory=lambda: MappingProxyType({}))
     source: str = ""
     path: Path | None = None
 
@@ -139,35 +134,6 @@ class ExperimentConfig:
     @property
     def tf(self) -> float:
         return self.task.tf
-
-
-# name -> (parser(section dict) -> object, required). A parser raises UsageError naming
-# the key (as "section.key").
-_EXTRA_SECTIONS: dict[str, tuple[Callable[[dict], object], bool]] = {}
-
-
-def register_section(name: str, parser: Callable[[dict], object], required: bool = False):
-    """Teach the loader a new top-level table (e.g. ``[disturbance]``).
-
-    Parameters
-    ----------
-    name : str
-        The table's name.
-    parser : callable
-        ``parser(table) -> value``; raise :class:`UsageError` naming ``name.key`` on bad
-        input. Its result lands in ``ExperimentConfig.sections[name]``.
-    required : bool, default False
-        If True a config without the table is rejected; if False an absent table is
-        passed to the parser as ``{}``.
-
-    Examples
-    --------
-    >>> register_section("note", lambda table: table.get("text", ""))
-    >>> _ = _EXTRA_SECTIONS.pop("note")
-    """
-    if name in _CORE_SECTIONS:
-        raise ValueError(f"section {name!r} is a core section")
-    _EXTRA_SECTIONS[name] = (parser, required)
 
 
 _CORE_SECTIONS = ("plant", "task", "planner", "controller", "simulation")
@@ -326,7 +292,7 @@ def config_from_dict(data: Mapping, source: str = "",
     if not isinstance(data, Mapping):
         raise UsageError(f"a config must be a table, got {type(data).__name__}")
     data = dict(data)
-    allowed = _TOP_KEYS + _CORE_SECTIONS + tuple(_EXTRA_SECTIONS)
+    allowed = _TOP_KEYS + _CORE_SECTIONS
     _reject_unknown(data, allowed, "")
     _require(data, _TOP_KEYS, "")
     name = data["name"]
@@ -352,13 +318,11 @@ def config_from_dict(data: Mapping, source: str = "",
         raise UsageError(f"plant.max_step ({max_step}) would take "
                          f"{simulation.step / max_step:.3g} RK4 substeps per communication "
                          f"step; at most {SUBSTEP_LIMIT} are allowed")
-    extra = {key: parser(_table(data, key, required))
-             for key, (parser, required) in _EXTRA_SECTIONS.items()}
     return ExperimentConfig(
         name=name, system=system, params=params, implementation=implementation,
         max_step=max_step, task=Task(system, params, q0, qd, tf), snap_to_reachable=snap,
         planner=planner, gains=gains, simulation=simulation,
-        sections=MappingProxyType(extra), source=source,
+        source=source,
         path=Path(path) if path is not None else None,
     )
 

@@ -14,8 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import MappingProxyType
 
-import numpy as np
-
 from .params import PlantParams
 from .system import System
 
@@ -77,14 +75,6 @@ class Preset:
     gains: SMCGains
     tau_bound: float
     table3: tuple[float, ...]
-
-    @property
-    def q0_array(self) -> np.ndarray:
-        return np.array(self.q0)
-
-    @property
-    def qd_array(self) -> np.ndarray:
-        return np.array(self.qd)
 
 
 _SIM1_PP = PlantParams(m1=0.2, m2=0.5, L1=0.5, L2=0.8, J1=0.0042, J2=0.0267)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.config import config_from_dict, load_config, register_section
+from experiments.config import config_from_dict, load_config
 from experiments.errors import UsageError
 from plant import presets
 
@@ -136,21 +136,3 @@ def test_optimiser_settings_pass_through():
     data["planner"].update(method="pso", particles=20, w=0.7)
     config = config_from_dict(data)
     assert dict(config.planner.settings) == {"particles": 20, "w": 0.7}
-
-
-def test_a_later_issue_can_add_a_section():
-    def disturbance(table):
-        if "amplitude" not in table:
-            raise UsageError("missing key disturbance.amplitude")
-        return table["amplitude"]
-
-    register_section("disturbance", disturbance, required=False)
-    try:
-        data = _base()
-        data["disturbance"] = {"amplitude": 0.5}
-        assert config_from_dict(data).sections["disturbance"] == 0.5
-        with pytest.raises(UsageError, match="disturbance.amplitude"):
-            config_from_dict(_base())
-    finally:
-        from experiments import config as module
-        module._EXTRA_SECTIONS.pop("disturbance")
