@@ -79,6 +79,14 @@ _INDEX = basis.BASIS_INDEX.astype(np.int64)
 _TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE = range(9)
 
 
+@numba.njit(cache=True)
+def _segment(j, p, tf):
+    """Start s, end e and ramp time T of basis j (NOTES section 3)."""
+    k = _ORDER[j]
+    seg = tf / k
+    return (_INDEX[j] - 1) * seg, _INDEX[j] * seg, 0.5 * (seg - p[k - 1])
+
+
 @numba.njit(cache=True, fastmath=False)
 def _active(p, t, tf):
     """Closed-form (q_a - q_a0, dq_a, ddq_a) at time t (NOTES section 3)."""
@@ -86,12 +94,8 @@ def _active(p, t, tf):
     vel = 0.0
     acc = 0.0
     for j in range(6):
-        k = _ORDER[j]
-        seg = tf / k
-        s = (_INDEX[j] - 1) * seg
-        e = _INDEX[j] * seg
-        rho = p[k - 1]
-        ramp = 0.5 * (seg - rho)
+        s, e, ramp = _segment(j, p, tf)
+        rho = p[_ORDER[j] - 1]
         beta = p[3 + j]
         if t < s:
             continue
@@ -142,11 +146,7 @@ def _grid_breakpoints(p, tf):
     times = np.empty(26)
     n = 0
     for j in range(6):
-        k = _ORDER[j]
-        seg = tf / k
-        s = (_INDEX[j] - 1) * seg
-        e = _INDEX[j] * seg
-        ramp = 0.5 * (seg - p[k - 1])
+        s, e, ramp = _segment(j, p, tf)
         times[n] = s
         times[n + 1] = s + ramp
         times[n + 2] = e - ramp
@@ -165,11 +165,7 @@ def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn):
     no basis changes piece), and cos/sin of each ramp's phase at t0."""
     mid = 0.5 * (t0 + t1)
     for j in range(6):
-        k = _ORDER[j]
-        seg = tf / k
-        s = (_INDEX[j] - 1) * seg
-        e = _INDEX[j] * seg
-        T = 0.5 * (seg - p[k - 1])
+        s, e, T = _segment(j, p, tf)
         seg_start[j] = s
         seg_end[j] = e
         ramp[j] = T
