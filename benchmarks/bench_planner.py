@@ -48,7 +48,12 @@ def compile_cost() -> tuple[float, float]:
 
 
 def straightforward_fitness(task: Task, p: np.ndarray) -> float:
-    """h by scipy solve_ivp RK45 at rtol 1e-8, one particle, using the library's numpy code."""
+    """h by scipy solve_ivp RK45 at rtol 1e-8, one particle, using the library's numpy code.
+
+    Written out as a re-implementation from the text would be (position,
+    velocity and acceleration evaluated separately), not through
+    Task.constraint_rhs, which shares the basis bookkeeping and runs ~1.5x faster.
+    """
     from scipy.integrate import solve_ivp
 
     a, pj, tf = task.system.active, task.system.passive, task.tf

@@ -8,7 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant import PlantParams, System
-from plant.dynamics import inertia_coefficients
+from plant.dynamics import bias, inertia_coefficients, mass_matrix
+
+from . import basis
 
 __all__ = ["Task"]
 
@@ -89,3 +91,43 @@ class Task:
         a, b, d = inertia_coefficients(self.params)
         return np.array([self.tf, a, b, d, self.q_a0, self.q_p0, self.q_ad, self.q_pd,
                          float(self.system.passive)])
+
+    def constraint_rhs(self, p):
+        """The underactuated constraint as a first-order ODE for scipy's ``solve_ivp``.
+
+        A plain numpy twin of the compiled kernel, one sample at a time: the
+        reference the kernel is tested against and the baseline it is benchmarked
+        against (NOTES section 2: ddq_p = -(M_pa ddq_a + H_p) / M_pp).
+
+        Parameters
+        ----------
+        p : array_like, shape (9,)
+            The basis parameters driving the active joint.
+
+        Returns
+        -------
+        callable
+            ``rhs(t, [q_p, dq_p]) -> [dq_p, ddq_p]``.
+
+        Examples
+        --------
+        >>> from plant import presets
+        >>> task = Task.from_preset(presets["sim1_pp"])
+        >>> rhs = task.constraint_rhs(presets["sim1_pp"].table3)
+        >>> rhs(0.0, [task.q_p0, 0.0]) == [0.0, 0.0]   # the arm starts at rest
+        True
+        """
+        p = np.asarray(p, dtype=float)
+        active, passive, tf, q_a0 = self.system.active, self.system.passive, self.tf, self.q_a0
+
+        def rhs(t, y):
+            q_a, dq_a, ddq_a = basis.evaluate(p, [t], tf, q_a0, checked=True)
+            q, dq = np.empty(2), np.empty(2)
+            q[active], dq[active] = q_a[0], dq_a[0]
+            q[passive], dq[passive] = y
+            mass = mass_matrix(self.params, q)
+            h = bias(self.params, q, dq)
+            ddq_p = -(mass[passive, active] * ddq_a[0] + h[passive]) / mass[passive, passive]
+            return [float(y[1]), float(ddq_p)]
+
+        return rhs

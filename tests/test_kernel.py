@@ -15,18 +15,7 @@ RNG = np.random.default_rng(2024)
 
 def reference_end(task: Task, p) -> np.ndarray:
     """(q_p, dq_p)(tf) by DOP853 at rtol 1e-12, restarted at every breakpoint."""
-    a, pj, tf = task.system.active, task.system.passive, task.tf
-
-    def rhs(t, y):
-        q, dq = np.empty(2), np.empty(2)
-        q[a] = basis.position(p, [t], tf, task.q_a0)[0]
-        dq[a] = basis.velocity(p, [t], tf)[0]
-        ddqa = basis.acceleration(p, [t], tf)[0]
-        q[pj], dq[pj] = y
-        m = dynamics.mass_matrix(task.params, q)
-        h = dynamics.bias(task.params, q, dq)
-        return [y[1], -(m[pj, a] * ddqa + h[pj]) / m[pj, pj]]
-
+    rhs, tf = task.constraint_rhs(p), task.tf
     y = np.array([task.q_p0, 0.0])
     edges = basis.breakpoints(p, tf)
     for left, right in zip(edges[:-1], edges[1:], strict=True):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from planner import basis
+from planner import Task, basis
 from plant import dynamics, presets
 
 # NOTES section 6, replay table: q_a(tf), q_p(tf), dq_p(tf), h, peak |tau_a|.
@@ -44,10 +44,7 @@ def replay(case, samples=6001):
         h = dynamics.bias(case.params, q, dq)
         return -(mass[:, pas, a] * ddq_a + h[:, pas]) / mass[:, pas, pas]
 
-    def rhs(t, y):
-        q, dq, ddq_a = joint_arrays(t, y[0], y[1])
-        return [y[1], passive_acceleration(q, dq, ddq_a)[0]]
-
+    rhs = Task.from_preset(case).constraint_rhs(p)
     solution = solve_ivp(rhs, (0.0, tf), [case.q0[pas], 0.0], method="DOP853", rtol=1e-11,
                          atol=1e-12, dense_output=True, max_step=0.01)
     t = np.linspace(0.0, tf, samples)
