@@ -53,6 +53,7 @@ Examples
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import functools
 import io
@@ -62,6 +63,7 @@ import os
 import platform
 import struct
 import sys
+import threading
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -79,7 +81,6 @@ from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
@@ -95,6 +96,7 @@ from mcap.stream_reader import StreamReader
 
 from plant import PlantParams, System
 
+from . import mcap_records
 from .atomic import atomic_path
 from .errors import UsageError
 
@@ -123,6 +125,8 @@ STATE_FIELDS = ("t", "q1", "q2", "dq1", "dq2")
 CONTROL_FIELDS = ("tau1", "tau2", "S", "e", "de")
 REFERENCE_FIELDS = ("q_a_ref", "dq_a_ref", "ddq_a_ref", "q_p", "dq_p")
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
+# The columns of a step, as the writer buffers them: state, then control, then reference.
+_STEP_FIELDS = STATE_FIELDS + CONTROL_FIELDS + REFERENCE_FIELDS
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.
 FRAMES = ("world", "link1", "link2", "tip")
@@ -344,6 +348,9 @@ _SCHEMAS: dict[str, dict] = {
 }
 
 
+_SCHEMA_TEXTS = {topic: json.dumps(schema).encode() for topic, schema in _SCHEMAS.items()}
+
+
 def schema_for_topic(topic: str) -> dict:
     """The JSON Schema that ptlum registers for ``topic`` (a copy).
 
@@ -370,19 +377,66 @@ def schema_for_topic(topic: str) -> dict:
 # ---------------------------------------------------------------------------
 
 _MAGIC = b"\x89MCAP0\r\n"
-# Message record prefix: opcode, record length, channel id, sequence, log and publish time.
-_MESSAGE_PREFIX = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"),
-                            ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")])
-_MESSAGE_PREFIX_SIZE = _MESSAGE_PREFIX.itemsize  # 31 bytes, packed
-_MESSAGE_PREFIX_BYTES = np.dtype((np.void, _MESSAGE_PREFIX_SIZE))
-_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")
-_ZSTD_LEVEL = int(os.environ.get("PTLUM_ZSTD_LEVEL", "1"))
+# zstd's level 1 with a smaller window and hash table: a chunk's repeats (the
+# keys, the record prefixes) lie within a few hundred bytes, and the smaller
+# tables stay in cache. Measured on a 5 s run's chunks: 13% faster than level 1
+# and 2% smaller.
+_ZSTD_PARAMETERS = dict(window_log=17, hash_log=12, chain_log=12, search_log=1, min_match=7,
+                        target_length=0, strategy=zstandard.STRATEGY_FAST)
+# Threads packing chunks: the machines ptlum targets have two cores or more.
+_PACKING_THREADS = 2
+
+
+class _StepChunk(NamedTuple):
+    """A block of steps and its frames: :func:`mcap_records.step_records`' arguments."""
+
+    text: np.ndarray          # orjson's text of the steps' numbers (uint8), row-major
+    width: int                # numbers per step
+    keys: np.ndarray          # the steps' "name": texts and their spans
+    key_starts: np.ndarray
+    key_ends: np.ndarray
+    fields: int               # numbers per step message
+    with_steps: bool          # False: frames only (of a step written before)
+    log_times: np.ndarray     # int64 (ns), per step
+    frame_steps: np.ndarray   # int64: the steps that draw a frame
+    frame_scene: np.ndarray   # bool: whether the frame also gets /arm
+    frame_text: np.ndarray    # orjson's text of the frames' own numbers (rotations) ...
+    frame_width: int          # ... so many per frame
+    literal: np.ndarray       # the frame templates (mcap_records.compile_template)
+    pieces: np.ndarray
+    template_pieces: np.ndarray
+    channels: np.ndarray      # uint16: step channels, then the three frame channels
+    sequences: np.ndarray     # int64, by channel id: the next sequence numbers
+
+
+class _PayloadChunk(NamedTuple):
+    """Ready-made payloads, as :func:`mcap_records.payload_records` takes them."""
+
+    payload: np.ndarray
+    payload_starts: np.ndarray
+    payload_ends: np.ndarray
+    channels: np.ndarray
+    log_times: np.ndarray
+    sequences: np.ndarray
+
+    @classmethod
+    def of(cls, messages: Sequence[bytes], channel: int, log_time: int,
+           sequences: np.ndarray) -> _PayloadChunk:
+        ends = np.cumsum(np.fromiter(map(len, messages), dtype=np.int64, count=len(messages)))
+        starts = np.empty_like(ends)
+        starts[:1] = 0
+        starts[1:] = ends[:-1]
+        return cls(np.frombuffer(b"".join(messages), dtype=np.uint8), starts, ends,
+                   np.full(len(messages), channel, dtype=np.uint16),
+                   np.full(len(messages), log_time, dtype=np.int64), sequences)
 
 
 class _PackedChunk(NamedTuple):
-    """A chunk's message records, uncompressed, and its message indexes."""
+    """A chunk's records, compressed, and what its Chunk record and indexes need."""
 
-    records: bytes
+    compressed: bytes
+    uncompressed_size: int
+    uncompressed_crc: int
     start_time: int
     end_time: int
     message_indexes: bytes
@@ -396,6 +450,79 @@ def _record(record) -> bytes:
     return builder.end()
 
 
+# Chunk record up to its data: opcode, record length, message start and end
+# time, uncompressed size and CRC, compression ("zstd", length-prefixed) and
+# the data's length.
+_CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
+
+
+@functools.lru_cache(maxsize=64)
+def _schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
+    # The same few schemas begin every log: their records are made once per process.
+    return _record(Schema(id=schema_id, data=data, encoding=encoding, name=name))
+
+
+@functools.lru_cache(maxsize=64)
+def _channel_record(channel_id: int, topic: str, message_encoding: str, schema_id: int) -> bytes:
+    return _record(Channel(id=channel_id, topic=topic, message_encoding=message_encoding,
+                           schema_id=schema_id, metadata={}))
+
+
+# A zstd compressor may not be used by two threads at once; one per thread is
+# reused, because a new one allocates (and first touches) its tables every time.
+_COMPRESSORS = threading.local()
+
+
+def _pack_chunk(job: _StepChunk | _PayloadChunk) -> _PackedChunk:
+    """Assemble, index, compress and checksum a chunk: the writer's worker threads.
+
+    The compiled assembly (numba), zstd and crc32 all release the GIL, so two
+    chunks are packed at once while the main thread prepares the next. Nothing
+    else runs here: a worker that needs the GIL back while other threads run
+    Python can wait a whole switch interval (5 ms) for it, so orjson, which holds
+    it, runs on the main thread.
+    """
+    sequences = job.sequences.copy()
+    if isinstance(job, _StepChunk):
+        records, offsets, channels, log_times = mcap_records.step_records(*job[:-1], sequences)
+    else:
+        records, offsets = mcap_records.payload_records(*job[:-1], sequences)
+        channels, log_times = job.channels, job.log_times
+    indexes, where = mcap_records.message_indexes(channels, log_times, offsets,
+                                                  sequences.size - 1)
+    compressor = getattr(_COMPRESSORS, "zstd", None)
+    if compressor is None:
+        compressor = _COMPRESSORS.zstd = zstandard.ZstdCompressor(
+            compression_params=zstandard.ZstdCompressionParameters(**_ZSTD_PARAMETERS))
+    return _PackedChunk(
+        compressed=compressor.compress(records), uncompressed_size=records.size,
+        uncompressed_crc=zlib.crc32(records), start_time=int(log_times.min()),
+        end_time=int(log_times.max()), message_indexes=indexes.tobytes(),
+        message_index_offsets={channel: offset for channel, offset
+                               in enumerate(where.tolist()) if offset >= 0})
+
+
+_POOL: tuple[int, ThreadPoolExecutor] | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _packing_pool() -> ThreadPoolExecutor:
+    """The worker threads that pack chunks (:func:`_pack_chunk`), shared by all logs.
+
+    Made once per process: starting a thread costs about a millisecond, and
+    each keeps its zstd context. Only computation runs there (the file is
+    written by the writer's own thread), so logs written at once share it
+    safely. A process forked from this one makes its own (threads do not
+    survive a fork).
+    """
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid():
+            _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=_PACKING_THREADS,
+                                                     thread_name_prefix="ptlum-log"))
+        return _POOL[1]
+
+
 class _McapFile:
     """Append-only MCAP writer on a binary stream, with messages added a chunk at a time."""
 
@@ -403,15 +530,16 @@ class _McapFile:
         self._stream = stream
         self._position = 0
         self._data_crc = 0
-        self._schemas: list[Schema] = []
-        self._channels: list[Channel] = []
+        self._schemas: list[bytes] = []   # their records
+        self._channels: list[bytes] = []
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._message_counts: dict[int, int] = {}
+        # next sequence number of each channel, indexed by channel id
+        self._sequences = np.zeros(1, dtype=np.int64)
         self._start_time: int | None = None
         self._end_time = 0
-        self._compressor = zstandard.ZstdCompressor(level=_ZSTD_LEVEL)
         self._write(_MAGIC)
         self._write(_record(Header(profile="", library=library)))
 
@@ -421,95 +549,54 @@ class _McapFile:
         self._position += len(data)
 
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
-        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
-        self._schemas.append(schema)
-        self._write(_record(schema))
-        return schema.id
+        schema_id = len(self._schemas) + 1
+        record = _schema_record(schema_id, name, encoding, data)
+        self._schemas.append(record)  # repeated in the summary
+        self._write(record)
+        return schema_id
 
     def add_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic,
-                          message_encoding=message_encoding, schema_id=schema_id, metadata={})
-        self._channels.append(channel)
-        self._message_counts[channel.id] = 0
-        self._write(_record(channel))
-        return channel.id
+        channel_id = len(self._channels) + 1
+        record = _channel_record(channel_id, topic, message_encoding, schema_id)
+        self._channels.append(record)  # repeated in the summary
+        self._message_counts[channel_id] = 0
+        self._sequences = np.zeros(channel_id + 1, dtype=np.int64)
+        self._write(record)
+        return channel_id
 
-    def pack_chunk(self, channels: np.ndarray, log_times: np.ndarray,
-                   payloads: list[bytes]) -> _PackedChunk | None:
-        """Frame ``payloads`` (in the order given) as message records, with their indexes.
+    def reserve_sequences(self, counts: Mapping[int, int]) -> np.ndarray:
+        """Sequence numbers for a chunk's messages: the next one of each channel.
 
-        This is the part of a chunk that needs the GIL; :meth:`add_chunk`, which
-        compresses and writes, mostly does not, so it runs on the writer's worker
-        thread while the caller formats the next block. Chunks must be packed in
-        the order they are added (sequence numbers count on per channel).
+        Chunks must reserve in the order they are added to the file; each
+        channel's messages are numbered on from the previous chunk's.
         """
-        count = len(payloads)
-        if count == 0:
-            return None
-        lengths = np.fromiter(map(len, payloads), dtype=np.uint64, count=count)
-        sequences = np.empty(count, dtype=np.uint32)
-        channel_ids = np.unique(channels).tolist()
-        masks = {channel: channels == channel for channel in channel_ids}
-        for channel, mask in masks.items():
-            start = self._message_counts[channel]
-            sequences[mask] = np.arange(start, start + int(mask.sum()), dtype=np.uint32)
-            self._message_counts[channel] = start + int(mask.sum())
-        prefix = np.empty(count, dtype=_MESSAGE_PREFIX)
-        prefix["opcode"] = int(Opcode.MESSAGE)
-        prefix["length"] = lengths + np.uint64(_MESSAGE_PREFIX_SIZE - 9)
-        prefix["channel"] = channels
-        prefix["sequence"] = sequences
-        prefix["log_time"] = log_times
-        prefix["publish_time"] = log_times
-        parts: list[bytes] = [b""] * (2 * count)
-        # Viewed as opaque 31-byte items, the prefixes become one bytes object each in C.
-        parts[0::2] = prefix.view(_MESSAGE_PREFIX_BYTES).tolist()
-        parts[1::2] = payloads
-        records = b"".join(parts)
-        offsets = np.zeros(count, dtype=np.uint64)
-        np.cumsum(lengths[:-1] + np.uint64(_MESSAGE_PREFIX_SIZE), out=offsets[1:])
+        starts = self._sequences.copy()
+        for channel, count in counts.items():
+            self._sequences[channel] += count
+            self._message_counts[channel] += count
+        return starts
 
-        # Message indexes, with their offsets from the first one (known before the chunk's
-        # compressed size, which places them in the file).
-        relative_offsets: dict[int, int] = {}
-        index_parts = []
-        position = 0
-        for channel, mask in masks.items():
-            entries = np.column_stack([log_times[mask], offsets[mask]]).astype("<u8").tobytes()
-            head = _MESSAGE_INDEX_HEAD.pack(int(Opcode.MESSAGE_INDEX), 6 + len(entries),
-                                            channel, len(entries))
-            relative_offsets[channel] = position
-            index_parts += (head, entries)
-            position += len(head) + len(entries)
-        return _PackedChunk(records=records, start_time=int(log_times.min()),
-                            end_time=int(log_times.max()),
-                            message_indexes=b"".join(index_parts),
-                            message_index_offsets=relative_offsets)
-
-    def add_chunk(self, packed: _PackedChunk | None) -> None:
-        """Compress a packed chunk and write it, then its message indexes."""
-        if packed is None:
-            return
-        records = packed.records
-        # zstd and crc32 release the GIL: this overlaps the caller's formatting.
-        compressed = self._compressor.compress(records)
-        chunk = _record(Chunk(compression="zstd", data=compressed,
-                              message_start_time=packed.start_time,
-                              message_end_time=packed.end_time,
-                              uncompressed_crc=zlib.crc32(records),
-                              uncompressed_size=len(records)))
+    def add_chunk(self, packed: _PackedChunk) -> None:
+        """Write a packed chunk's Chunk record, then its message indexes."""
+        # The Chunk record's fields, then its data as it is: no copy of the data.
+        compressed = packed.compressed
+        head = _CHUNK_HEAD.pack(int(Opcode.CHUNK), _CHUNK_HEAD.size - 9 + len(compressed),
+                                packed.start_time, packed.end_time, packed.uncompressed_size,
+                                packed.uncompressed_crc, 4, b"zstd", len(compressed))
         chunk_start = self._position
-        self._write(chunk)
+        self._write(head)
+        self._write(compressed)
+        record_length = len(head) + len(compressed)
         index_start = self._position
         self._write(packed.message_indexes)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=packed.start_time, message_end_time=packed.end_time,
-            chunk_start_offset=chunk_start, chunk_length=len(chunk),
+            chunk_start_offset=chunk_start, chunk_length=record_length,
             message_index_offsets={channel: index_start + offset for channel, offset
                                    in packed.message_index_offsets.items()},
             message_index_length=len(packed.message_indexes),
-            compression="zstd", compressed_size=len(compressed),
-            uncompressed_size=len(records)))
+            compression="zstd", compressed_size=len(packed.compressed),
+            uncompressed_size=packed.uncompressed_size))
         self._start_time = (packed.start_time if self._start_time is None
                             else min(self._start_time, packed.start_time))
         self._end_time = max(self._end_time, packed.end_time)
@@ -535,22 +622,22 @@ class _McapFile:
         groups: list[tuple[int, list]] = [
             (Opcode.SCHEMA, self._schemas),
             (Opcode.CHANNEL, self._channels),
-            (Opcode.STATISTICS, [Statistics(
+            (Opcode.STATISTICS, [_record(Statistics(
                 message_count=sum(self._message_counts.values()),
                 schema_count=len(self._schemas), channel_count=len(self._channels),
                 attachment_count=len(self._attachment_indexes),
                 metadata_count=len(self._metadata_indexes),
                 chunk_count=len(self._chunk_indexes),
                 message_start_time=self._start_time or 0, message_end_time=self._end_time,
-                channel_message_counts=dict(self._message_counts))]),
-            (Opcode.CHUNK_INDEX, self._chunk_indexes),
-            (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
-            (Opcode.METADATA_INDEX, self._metadata_indexes),
+                channel_message_counts=dict(self._message_counts)))]),
+            (Opcode.CHUNK_INDEX, list(map(_record, self._chunk_indexes))),
+            (Opcode.ATTACHMENT_INDEX, list(map(_record, self._attachment_indexes))),
+            (Opcode.METADATA_INDEX, list(map(_record, self._metadata_indexes))),
         ]
         summary = bytearray()
         offsets = []
         for opcode, records in groups:
-            group = b"".join(_record(r) for r in records)
+            group = b"".join(records)
             if group:
                 offsets.append(SummaryOffset(group_opcode=opcode,
                                              group_start=summary_start + len(summary),
@@ -574,60 +661,22 @@ class _McapFile:
 # Message text
 # ---------------------------------------------------------------------------
 
-def _template(fields: Sequence[str]) -> bytes:
-    return ("{" + ",".join(f'"{name}":%b' for name in fields) + "}").encode()
-
-
-def _number_texts(values: np.ndarray) -> list[bytes]:
-    """JSON text of every number of ``values``, in row-major order.
+def _number_array(values: np.ndarray) -> np.ndarray:
+    """orjson's JSON list of every number of ``values`` (row-major), as uint8.
 
     orjson writes a float64 array in one C call, straight from its buffer, with
     the shortest digits that parse back to the same double (a non-finite value
-    becomes ``null``; callers leave those out). Its texts sometimes differ from
-    ``repr`` (``1e+22`` for ``1e22``) but always read back bit for bit.
+    becomes ``null``; the writer leaves those out). Its texts sometimes differ
+    from ``repr`` (``1e+22`` for ``1e22``) but always read back bit for bit.
     """
-    if values.size == 0:
-        return []
     text = orjson.dumps(np.ascontiguousarray(values, dtype=np.float64).ravel(),
                         option=orjson.OPT_SERIALIZE_NUMPY)
-    # A number's text holds no comma: splitting the list's inside gives one per value.
-    return text[1:-1].split(b",")
+    return np.frombuffer(text, dtype=np.uint8)
 
 
-def _rows_text(fields: Sequence[str], block: np.ndarray) -> list[bytes]:
-    """JSON text of each row of ``block`` (n, len(fields)), one object per row.
-
-    JSON has no NaN or infinity: a value that is not finite is left out of its
-    message. Rows are grouped by which fields they keep (usually one group; a
-    run without a passive plan has q_p, dq_p NaN throughout), so formatting
-    stays in bulk.
-    """
-    finite = np.isfinite(block)
-    if finite.all():
-        return _format_rows(_template(fields), block)
-    width = block.shape[1]
-    codes = finite.astype(np.int64) @ (1 << np.arange(width, dtype=np.int64))
-    groups = np.unique(codes).tolist()
-    if len(groups) == 1:  # the same fields missing from every row
-        kept = [j for j in range(width) if groups[0] >> j & 1]
-        return _format_rows(_template([fields[j] for j in kept]), block[:, kept])
-    messages: list[bytes] = [b""] * block.shape[0]
-    for code in groups:
-        rows = np.flatnonzero(codes == code)
-        kept = [j for j in range(width) if code >> j & 1]
-        texts = _format_rows(_template([fields[j] for j in kept]), block[np.ix_(rows, kept)])
-        for i, text in zip(rows.tolist(), texts, strict=True):
-            messages[i] = text
-    return messages
-
-
-def _format_rows(template: bytes, block: np.ndarray) -> list[bytes]:
-    """``template % row`` for each row of ``block``, whose values are all finite."""
-    texts = _number_texts(block)
-    if block.shape[1] == 0:  # no finite field in these rows: "{}"
-        return [template] * block.shape[0]
-    # zip over one iterator taken `width` times yields the rows as tuples, in C.
-    return list(map(template.__mod__, zip(*[iter(texts)] * block.shape[1], strict=True)))
+@functools.cache
+def _key_table(fields: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return mcap_records.key_table(fields)
 
 
 def _f(value: float) -> str:
@@ -651,7 +700,6 @@ _IDENTITY = '{"x":0.0,"y":0.0,"z":0.0,"w":1.0}'
 _JOINT_STATES_TEXT = (b'{"timestamp":%b,"joints":['
                       b'{"name":"joint1","position":%b,"velocity":%b,"effort":%b},'
                       b'{"name":"joint2","position":%b,"velocity":%b,"effort":%b}]}')
-_STAMP_TEXT = b'{"sec":%d,"nsec":%d}'
 _LINK_COLORS = (_color(0.20, 0.45, 0.80, 1.0), _color(0.35, 0.70, 0.95, 1.0))
 _ACTIVE_JOINT_COLOR = _color(0.15, 0.70, 0.30, 1.0)   # motor: green
 _PASSIVE_JOINT_COLOR = _color(0.95, 0.55, 0.10, 1.0)  # free joint: orange
@@ -723,6 +771,53 @@ def _arm_template(params: PlantParams, system: System | None,
     return ('{"deletions":[],"entities":[' + ",".join(entities) + "]}").encode(), len(entities)
 
 
+# Topics of a block's chunk, in the order of mcap_records.step_records' channels.
+_CHUNK_TOPICS = (TOPIC_STATE, TOPIC_CONTROL, TOPIC_REFERENCE, TOPIC_JOINT_STATES, TOPIC_TF,
+                 TOPIC_ARM)
+_STAMP = (mcap_records.HOLE_STAMP, 0)
+
+
+def _step_number(column: int) -> tuple[int, int]:
+    return (mcap_records.HOLE_STEP, column)
+
+
+def _frame_number(index: int) -> tuple[int, int]:
+    return (mcap_records.HOLE_FRAME, index)
+
+
+@functools.lru_cache(maxsize=64)
+def _frame_templates(params: PlantParams, system: System | None,
+                     target: tuple[float, float] | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The /joint_states, /tf and /arm texts, compiled for mcap_records.step_records.
+
+    /joint_states quotes the frame's step (q1, dq1, tau1, q2, dq2, tau2: the
+    same doubles as /ptlum/state and /ptlum/control, so the same text); /tf
+    takes the frame's own numbers: sin and cos of q1 / 2, then of q2 / 2.
+    """
+    tf = ('{"transforms":['
+          '{"timestamp":%b,"parent_frame_id":"world","child_frame_id":"link1",'
+          '"translation":{"x":0.0,"y":0.0,"z":0.0},'
+          '"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}},'
+          '{"timestamp":%b,"parent_frame_id":"link1","child_frame_id":"link2",'
+          f'"translation":{_vec(params.L1, 0.0, 0.0)},'
+          '"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}},'
+          '{"timestamp":%b,"parent_frame_id":"link2","child_frame_id":"tip",'
+          f'"translation":{_vec(params.L2, 0.0, 0.0)},'
+          f'"rotation":{_IDENTITY}}}]}}').encode()
+    arm, entities = _arm_template(params, system, target)
+    literal, joints_pieces = mcap_records.compile_template(
+        _JOINT_STATES_TEXT, [_STAMP, *map(_step_number, (1, 3, 5, 2, 4, 6))])
+    literal, tf_pieces = mcap_records.compile_template(
+        tf, [_STAMP, _frame_number(0), _frame_number(1), _STAMP, _frame_number(2),
+             _frame_number(3), _STAMP], literal.tobytes())
+    literal, arm_pieces = mcap_records.compile_template(arm, [_STAMP] * entities,
+                                                        literal.tobytes())
+    bounds = np.cumsum([0, len(joints_pieces), len(tf_pieces), len(arm_pieces)])
+    return (literal, np.concatenate([joints_pieces, tf_pieces, arm_pieces]),
+            np.column_stack([bounds[:-1], bounds[1:]]))
+
+
 # ---------------------------------------------------------------------------
 # Writer
 # ---------------------------------------------------------------------------
@@ -741,15 +836,16 @@ def _as_fields(values, names: Sequence[str], what: str) -> list[float]:
     return values
 
 
-def _columns(values: Mapping[str, Any], names: Sequence[str], what: str, rows: int) -> np.ndarray:
+def _fill_columns(out: np.ndarray, values: Mapping[str, Any], names: Sequence[str],
+                  what: str) -> None:
+    """Copy the arrays ``values[name]`` into the columns of ``out`` (rows, len(names))."""
     arrays = _as_fields(values, names, what)
-    block = np.empty((rows, len(names)))
     for j, (name, array) in enumerate(zip(names, arrays, strict=True)):
         array = np.asarray(array, dtype=float)
-        if array.shape != (rows,):
-            raise ValueError(f"{what}[{name!r}] has shape {array.shape}; expected ({rows},)")
-        block[:, j] = array
-    return block
+        if array.shape != (out.shape[0],):
+            raise ValueError(f"{what}[{name!r}] has shape {array.shape}; expected "
+                             f"({out.shape[0]},)")
+        out[:, j] = array
 
 
 @functools.cache
@@ -810,8 +906,10 @@ class RunLogWriter:
         Rate of ``/arm``, on the visual frames. Its links are locked to the
         frames of ``/tf``, so one message draws the arm at every later time;
         it is repeated so that a seek finds a recent one.
-    flush_steps : int, default 2000
-        Steps per chunk.
+    flush_steps : int, default 1000
+        Steps per chunk, at most. :meth:`add_steps` cuts its steps into chunks
+        of equal size, as many as a whole number of rounds of the worker
+        threads that pack them.
 
     Examples
     --------
@@ -834,7 +932,7 @@ class RunLogWriter:
                  metadata: Mapping[str, Any] | None = None,
                  attachments: Mapping[str, tuple[str, bytes]] | None = None,
                  visual_rate_hz: float = 100.0, scene_rate_hz: float = 1.0,
-                 flush_steps: int = 2000):
+                 flush_steps: int = 1000):
         for name, rate in (("visual_rate_hz", visual_rate_hz), ("scene_rate_hz", scene_rate_hz)):
             if not (rate > 0 and math.isfinite(rate)):
                 raise ValueError(f"{name} must be finite and > 0, got {rate!r}")
@@ -862,31 +960,22 @@ class RunLogWriter:
         self._stack = contextlib.ExitStack()
         try:
             tmp = self._stack.enter_context(atomic_path(self.path))
-            stream = self._stack.enter_context(open(tmp, "wb", buffering=1 << 20))
+            # A small buffer: chunks go to the kernel as they are written, while the
+            # workers still pack the next ones, not all at once on close.
+            stream = self._stack.enter_context(open(tmp, "wb"))
             self._file = _McapFile(stream, library=f"ptlum {self._info['ptlum_version']} "
                                                    f"(mcap-python {mcap.__version__} records)")
             self._channel: dict[str, int] = {}
             for topic, schema in _SCHEMAS.items():
                 schema_id = self._file.add_schema(schema["title"], "jsonschema",
-                                                  json.dumps(schema).encode())
+                                                  _SCHEMA_TEXTS[topic])
                 self._channel[topic] = self._file.add_channel(topic, "json", schema_id)
-            # Chunks are compressed and written on one worker thread, in order: zstd
-            # and the file write release the GIL, so they overlap the next block's
-            # formatting (and, when streaming, the simulation itself).
-            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ptlum-log")
-            self._pending: list[Future] = []
-            self._stack.callback(self._worker.shutdown, wait=True, cancel_futures=True)
-            self._arm_text, self._arm_entities = _arm_template(params, self.system, self.target)
-            self._tf_text = ('{"transforms":['
-                             '{"timestamp":%b,"parent_frame_id":"world","child_frame_id":"link1",'
-                             '"translation":{"x":0.0,"y":0.0,"z":0.0},'
-                             '"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}},'
-                             '{"timestamp":%b,"parent_frame_id":"link1","child_frame_id":"link2",'
-                             f'"translation":{_vec(params.L1, 0.0, 0.0)},'
-                             '"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}},'
-                             '{"timestamp":%b,"parent_frame_id":"link2","child_frame_id":"tip",'
-                             f'"translation":{_vec(params.L2, 0.0, 0.0)},'
-                             f'"rotation":{_IDENTITY}}}]}}').encode()
+            self._pending: collections.deque[Future] = collections.deque()
+            # An aborted log drops what its workers have not started.
+            self._stack.callback(self._cancel_pending)
+            self._frame_templates = _frame_templates(params, self.system, self.target)
+            self._channels = np.array([self._channel[topic] for topic in _CHUNK_TOPICS],
+                                      dtype=np.uint16)
             if planner_history is not None:
                 self._write_planner(planner_history)
         except BaseException:
@@ -970,12 +1059,15 @@ class RunLogWriter:
         if time.ndim != 1 or state.shape != (time.size, 4):
             raise ValueError(f"time must be (T,) and state (T, 4); got {time.shape} and "
                              f"{state.shape}")
-        block = np.column_stack([time, state,
-                                 _columns(control, CONTROL_FIELDS, "control", time.size),
-                                 _columns(reference, REFERENCE_FIELDS, "reference", time.size)])
+        block = np.empty((time.size, len(_STEP_FIELDS)))
+        block[:, 0] = time
+        block[:, 1:5] = state
+        _fill_columns(block[:, 5:10], control, CONTROL_FIELDS, "control")
+        _fill_columns(block[:, 10:15], reference, REFERENCE_FIELDS, "reference")
         self._flush(final=False)
-        for start in range(0, time.size, self.flush_steps):
-            self._write_block(block[start:start + self.flush_steps], final=False)
+        chunks = -(-time.size // self.flush_steps)
+        chunks += -chunks % _PACKING_THREADS  # so that no worker waits for the last one
+        self._write_block(block, final=False, chunks=chunks)
 
     def add_metadata(self, **values: Any) -> None:
         """Add keys to the ``ptlum`` metadata record (written on :meth:`close`)."""
@@ -1004,20 +1096,27 @@ class RunLogWriter:
                 message["best_h"] = float(best_h)
             texts.append(orjson.dumps(message))
         # The planner ran before the simulation: its messages sit at log_time 0.
-        self._submit_chunk(np.full(len(texts), self._channel[TOPIC_PLANNER], dtype=np.uint16),
-                           np.zeros(len(texts), dtype=np.uint64), texts)
+        if not texts:
+            return
+        channel = self._channel[TOPIC_PLANNER]
+        self._submit_chunk(_PayloadChunk.of(texts, channel, 0,
+                                            self._file.reserve_sequences({channel: len(texts)})))
 
-    def _submit_chunk(self, channels: np.ndarray, log_times: np.ndarray,
-                      payloads: list[bytes]) -> None:
-        still_pending = []
+    def _submit_chunk(self, job: _StepChunk | _PayloadChunk) -> None:
+        self._pending.append(_packing_pool().submit(_pack_chunk, job))
+        self._write_compressed(wait=False)
+
+    def _cancel_pending(self) -> None:
         for future in self._pending:
-            if future.done():
-                future.result()  # re-raises a failure of the worker here
-            else:
-                still_pending.append(future)
-        packed = self._file.pack_chunk(channels, log_times, payloads)
-        still_pending.append(self._worker.submit(self._file.add_chunk, packed))
-        self._pending = still_pending
+            future.cancel()
+        self._pending.clear()
+
+    def _write_compressed(self, wait: bool) -> None:
+        """Write the packed chunks that are back, in order; all of them if ``wait``."""
+        pending = self._pending
+        while pending and (wait or pending[0].done()):
+            # result() re-raises here a failure of the worker
+            self._file.add_chunk(pending.popleft().result())
 
     def _flush(self, final: bool) -> None:
         rows = self._rows
@@ -1030,10 +1129,16 @@ class RunLogWriter:
         elif final and self._last_row is not None and not self._last_row_visual:
             self._write_block(self._last_row[None, :], final=True, visual_only=True)
 
-    def _write_block(self, block: np.ndarray, final: bool, visual_only: bool = False) -> None:
-        """Format and write the steps of ``block`` (n, 15) as one chunk."""
+    def _write_block(self, block: np.ndarray, final: bool, visual_only: bool = False,
+                     chunks: int = 1) -> None:
+        """Write the steps of ``block`` (n, 15) as ``chunks`` chunks of about equal size.
+
+        The frames are chosen for the whole block at once (a numpy call costs
+        about the same for 1 step as for 1000), then each chunk goes to a worker.
+        """
         if block.shape[0] == 0:
             return
+        block = np.ascontiguousarray(block, dtype=np.float64)
         time = block[:, 0]
         if not np.all(np.isfinite(time)) or np.any(time < 0):
             raise ValueError("step times must be finite and >= 0")
@@ -1042,10 +1147,6 @@ class RunLogWriter:
             raise ValueError("step times must not decrease")
         self._last_time_ns = int(time_ns[-1])
         n = len(time)
-
-        state_text = _rows_text(STATE_FIELDS, block[:, 0:5])
-        control_text = _rows_text(CONTROL_FIELDS, block[:, 5:10])
-        reference_text = _rows_text(REFERENCE_FIELDS, block[:, 10:15])
 
         frames = np.floor(time * self.visual_rate_hz + _FRAME_SLACK).astype(np.int64)
         opens = np.empty(n, dtype=bool)
@@ -1061,53 +1162,44 @@ class RunLogWriter:
         self._last_row = block[-1].copy()
         self._last_row_visual = bool(opens[-1])
         frame_count = visual.size
-        sec, nsec = np.divmod(time_ns[visual], _NS)
-        stamps = [_STAMP_TEXT % stamp for stamp in zip(sec.tolist(), nsec.tolist(), strict=True)]
-        # q1, dq1, tau1, q2, dq2, tau2 of each frame: the same doubles as in
-        # /ptlum/state and /ptlum/control, so the same text.
-        joint_values = _number_texts(block[visual][:, [1, 3, 5, 2, 4, 6]])
-        joints = [_JOINT_STATES_TEXT % (stamps[k], *joint_values[6 * k:6 * k + 6])
-                  for k in range(frame_count)]
-        half = 0.5 * block[visual][:, 1:3]
-        # sin, cos of q1 / 2, then of q2 / 2, for each frame
-        rotation = _number_texts(np.column_stack([np.sin(half[:, 0]), np.cos(half[:, 0]),
-                                                  np.sin(half[:, 1]), np.cos(half[:, 1])]))
-        transforms = [self._tf_text % (stamps[k], rotation[4 * k], rotation[4 * k + 1],
-                                       stamps[k], rotation[4 * k + 2], rotation[4 * k + 3],
-                                       stamps[k])
-                      for k in range(frame_count)]
         # The links are drawn in their own frames (frame_locked), so /tf alone
         # moves them and every /arm message is the same scene: it is repeated at
         # scene_rate_hz only so that a seek (Foxglove backfills the last message
         # of each topic) always finds it.
         scene_frames = np.floor(time[visual] * self.scene_rate_hz + _FRAME_SLACK).astype(np.int64)
-        scene_opens = np.empty(frame_count, dtype=bool)
+        scene = np.empty(frame_count, dtype=bool)
         if frame_count:
-            scene_opens[0] = scene_frames[0] != self._last_scene_frame
-            scene_opens[1:] = scene_frames[1:] != scene_frames[:-1]
+            scene[0] = scene_frames[0] != self._last_scene_frame
+            scene[1:] = scene_frames[1:] != scene_frames[:-1]
             if final:
-                scene_opens[-1] = True
+                scene[-1] = True
             self._last_scene_frame = int(scene_frames[-1])
-        scene = np.flatnonzero(scene_opens)
-        arm = [self._arm_text % ((stamps[k],) * self._arm_entities) for k in scene.tolist()]
+        half = 0.5 * block[visual, 1:3]
+        rotations = np.empty((frame_count, 4))
+        rotations[:, 0::2] = np.sin(half)
+        rotations[:, 1::2] = np.cos(half)
 
-        channel = self._channel
-        steps = 0 if visual_only else n
-        payloads = joints + transforms + arm
-        if not visual_only:
-            payloads = state_text + control_text + reference_text + payloads
-        channels = np.concatenate([
-            np.full(steps, channel[TOPIC_STATE]), np.full(steps, channel[TOPIC_CONTROL]),
-            np.full(steps, channel[TOPIC_REFERENCE]),
-            np.full(frame_count, channel[TOPIC_JOINT_STATES]),
-            np.full(frame_count, channel[TOPIC_TF]), np.full(scene.size, channel[TOPIC_ARM]),
-        ]).astype(np.uint16)
-        log_times = np.concatenate([time_ns[:steps]] * 3 + [time_ns[visual]] * 2
-                                   + [time_ns[visual][scene]]).astype(np.uint64)
-        # Time order, and at one time the order of the topics above (stable sort).
-        order = np.argsort(log_times, kind="stable")
-        self._submit_chunk(channels[order], log_times[order],
-                           list(map(payloads.__getitem__, order.tolist())))
+        # Cut into chunks at step boundaries; a chunk carries the frames of its steps.
+        step_cuts = np.cumsum([0] + [len(part) for part in np.array_split(np.arange(n), chunks)])
+        frame_cuts = np.searchsorted(visual, step_cuts)
+        scene_cuts = np.concatenate([[0], np.cumsum(scene)])[frame_cuts]
+        channel = self._channels
+        for k in range(chunks):
+            first, last = step_cuts[k], step_cuts[k + 1]
+            frames_first, frames_last = frame_cuts[k], frame_cuts[k + 1]
+            steps = 0 if visual_only else int(last - first)
+            frame_count = int(frames_last - frames_first)
+            counts = {int(c): steps for c in channel[:3]}
+            counts.update({int(channel[3]): frame_count, int(channel[4]): frame_count,
+                           int(channel[5]): int(scene_cuts[k + 1] - scene_cuts[k])})
+            if not any(counts.values()):
+                continue
+            self._submit_chunk(_StepChunk(
+                _number_array(block[first:last]), block.shape[1], *_key_table(_STEP_FIELDS),
+                len(STATE_FIELDS), not visual_only, time_ns[first:last],
+                visual[frames_first:frames_last] - first, scene[frames_first:frames_last],
+                _number_array(rotations[frames_first:frames_last]), rotations.shape[1],
+                *self._frame_templates, channel, self._file.reserve_sequences(counts)))
 
     def close(self) -> Path:
         """Write what is buffered, the metadata, attachments and summary; rename into place.
@@ -1121,8 +1213,7 @@ class RunLogWriter:
             return self.path
         try:
             self._flush(final=True)
-            for future in self._pending:
-                future.result()
+            self._write_compressed(wait=True)
             self._file.add_metadata(METADATA_NAME, dict(self._info))
             for name, attachment in self._attachments.items():
                 self._file.add_attachment(name, attachment.media_type, attachment.data)

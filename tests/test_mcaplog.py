@@ -17,7 +17,7 @@ from mcap.records import Chunk, MessageIndex, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
-from experiments import cli, mcaplog
+from experiments import cli, mcap_records, mcaplog
 from experiments.errors import UsageError
 from experiments.mcaplog import (
     CONTROL_FIELDS,
@@ -126,7 +126,7 @@ def test_planner_metadata_and_attachments_read_back(log):
     assert log.message_counts[mcaplog.TOPIC_TF] == 101  # 100 Hz over 1 s, both ends
 
 
-def test_streaming_writer_writes_the_same_file_as_the_one_shot(run, log_path, tmp_path):
+def test_streaming_writer_writes_the_same_log_as_the_one_shot(run, log_path, tmp_path):
     time, state, control, reference = run
     controls = np.column_stack([control[n] for n in CONTROL_FIELDS]).tolist()
     references = np.column_stack([reference[n] for n in REFERENCE_FIELDS]).tolist()
@@ -139,7 +139,17 @@ def test_streaming_writer_writes_the_same_file_as_the_one_shot(run, log_path, tm
             writer.add_attachment(name, media_type, data)
         for k in range(STEPS):
             writer.add_step(float(time[k]), state[k].tolist(), controls[k], references[k])
-    assert path.read_bytes() == log_path.read_bytes()
+    # The same messages, in the same order; only the cut into chunks may differ
+    # (add_steps cuts its steps evenly for the worker threads).
+    assert _message_contents(path) == _message_contents(log_path)
+    streamed, whole = read_run_log(path), read_run_log(log_path)
+    assert streamed.metadata == whole.metadata and streamed.attachments == whole.attachments
+
+
+def _message_contents(path):
+    return [(topic, schema.name, channel.id, message.sequence, message.log_time,
+             message.publish_time, message.data) for topic, schema, channel, message
+            in _messages(path)]
 
 
 def test_non_finite_values_are_left_out_and_read_back_as_nan(run, tmp_path):
@@ -167,24 +177,57 @@ def test_number_texts_read_back_bit_for_bit():
     bits = np.random.default_rng(6).integers(0, 2**64, size=50_000, dtype=np.uint64)
     values = np.concatenate([special, bits.view(np.float64)])
     values = values[np.isfinite(values)].reshape(-1, 1)
-    texts = mcaplog._number_texts(values)
+    # A number's text holds no comma: the list's inside splits into one text per value.
+    texts = mcaplog._number_array(values).tobytes()[1:-1].split(b",")
     assert len(texts) == values.size
+    # the compiled assembler sizes its buffer on this bound
+    assert max(map(len, texts)) <= mcap_records._NUMBER_TEXT_MAX
     # read back by the standard library's parser, as read_run_log does
     back = np.array([json.loads(text) for text in texts], dtype=float)
     assert np.array_equal(back.view(np.uint64), values.ravel().view(np.uint64))
     # a one-row block of a flat topic, with -0.0 and a subnormal kept exactly
-    (message,) = mcaplog._rows_text(("a", "b", "c"), np.array([[-0.0, 5e-324, 1e22]]))
+    (message,) = _row_messages(("a", "b", "c"), np.array([[-0.0, 5e-324, 1e22]]), 3)
     decoded = json.loads(message)
     assert list(decoded) == ["a", "b", "c"] and math.copysign(1, decoded["a"]) == -1
     assert (decoded["b"], decoded["c"]) == (5e-324, 1e22)
 
 
+def _row_messages(names, block, fields) -> list[bytes]:
+    """The payloads of the Message records that the writer assembles for ``block``'s rows."""
+    rows, width = block.shape
+    groups = width // fields
+    literal, pieces = mcap_records.compile_template(b"{}", [])
+    channels = np.arange(1, groups + 4, dtype=np.uint16)
+    records, offsets, record_channels, times = mcap_records.step_records(
+        mcaplog._number_array(block), width,
+        *mcap_records.key_table(names), fields, True, np.arange(rows) * 10,
+        np.empty(0, dtype=np.int64), np.empty(0, dtype=np.bool_),
+        mcaplog._number_array(np.empty(0)), 0, literal, pieces, np.zeros((3, 2), dtype=np.int64),
+        channels, np.zeros(groups + 4, dtype=np.int64))
+    # mcap's own parser reads the records back: lengths, channel, sequence and times
+    parsed = breakup_chunk(Chunk(compression="", data=records.tobytes(), message_start_time=0,
+                                 message_end_time=0, uncompressed_crc=0,
+                                 uncompressed_size=records.size))
+    expected = [(g + 1, i, 10 * i, 10 * i) for i in range(rows) for g in range(groups)]
+    assert [(r.channel_id, r.sequence, r.log_time, r.publish_time) for r in parsed] == expected
+    assert (record_channels.tolist(), times.tolist()) == ([e[0] for e in expected],
+                                                          [e[2] for e in expected])
+    assert offsets.tolist() == np.cumsum([0] + [31 + len(r.data) for r in parsed[:-1]]).tolist()
+    return [record.data for record in parsed]
+
+
 def test_rows_that_keep_different_fields_are_each_formatted_right():
     block = np.array([[1.0, np.nan, 3.0], [np.inf, np.nan, -np.inf], [4.0, 5.0, 6.0],
                       [7.5, np.nan, 9.0]])
-    messages = [json.loads(text) for text in mcaplog._rows_text(("a", "b", "c"), block)]
+    messages = [json.loads(text) for text in _row_messages(("a", "b", "c"), block, 3)]
     assert messages == [{"a": 1.0, "c": 3.0}, {}, {"a": 4.0, "b": 5.0, "c": 6.0},
                         {"a": 7.5, "c": 9.0}]
+
+
+def test_a_row_cut_into_several_messages_keeps_each_group_s_fields():
+    block = np.array([[0.5, -1.0, np.nan, 2.0], [np.nan, np.nan, 1e-300, -0.0]])
+    assert _row_messages(("a", "b", "c", "d"), block, 2) == [
+        b'{"a":0.5,"b":-1.0}', b'{"d":2.0}', b'{}', b'{"c":1e-300,"d":-0.0}']
 
 
 # -- schemas and the Foxglove topics --------------------------------------------
