@@ -196,6 +196,33 @@ def _scan_numbers(text, source, count, starts, ends):
 
 
 @numba.njit(cache=True, nogil=True)
+def _put_object_scanning(out, end, text, source, keys, key_starts, key_ends, first, fields):
+    """:func:`_put_object` of the next ``fields`` numbers of ``text`` from ``source``,
+    copied as they are found; returns the end and the next number's start."""
+    out[_u(end)] = ord("{")
+    end += 1
+    kept = 0
+    for j in range(first, first + fields):
+        if text[_u(source)] == _NULL_FIRST:
+            source += 5  # "null" and its separator
+            continue
+        if kept:
+            out[_u(end)] = _COMMA
+            end += 1
+        end = _put_bytes(out, end, keys, key_starts[j], key_ends[j])
+        byte = text[_u(source)]
+        while byte != _COMMA and byte != _CLOSE:
+            out[_u(end)] = byte
+            end += 1
+            source += 1
+            byte = text[_u(source)]
+        source += 1
+        kept += 1
+    out[_u(end)] = ord("}")
+    return end + 1, source
+
+
+@numba.njit(cache=True, nogil=True)
 def _put_object(out, end, text, starts, ends, number, keys, key_starts, key_ends, first, fields):
     """``{"key":number,...}`` of ``fields`` numbers from ``number``; nulls left out."""
     out[_u(end)] = ord("{")
@@ -216,25 +243,29 @@ def _put_object(out, end, text, starts, ends, number, keys, key_starts, key_ends
 
 
 @numba.njit(cache=True, nogil=True)
-def _put_template(out, end, literal, pieces, first_piece, last_piece, log_time, text, starts,
-                  ends, step_number, frame_text, frame_starts, frame_ends, frame_number):
+def _put_template(out, end, literal, pieces, first_piece, last_piece, stamp, stamp_size, text,
+                  starts, ends, frame_text, frame_starts, frame_ends):
     for p in range(first_piece, last_piece):
         end = _put_bytes(out, end, literal, pieces[p, 0], pieces[p, 1])
         kind, arg = pieces[p, 2], pieces[p, 3]
         if kind == HOLE_STAMP:
-            end = _put_bytes(out, end, _STAMP_SEC, 0, _STAMP_SEC.size)
-            end = _put_decimal(out, end, log_time // _NS)
-            end = _put_bytes(out, end, _STAMP_NSEC, 0, _STAMP_NSEC.size)
-            end = _put_decimal(out, end, log_time % _NS)
-            out[_u(end)] = ord("}")
-            end += 1
+            end = _put_bytes(out, end, stamp, 0, stamp_size)
         elif kind == HOLE_STEP:
-            k = step_number + arg
-            end = _put_bytes(out, end, text, starts[k], ends[k])
+            end = _put_bytes(out, end, text, starts[arg], ends[arg])
         elif kind == HOLE_FRAME:
-            k = frame_number + arg
-            end = _put_bytes(out, end, frame_text, frame_starts[k], frame_ends[k])
+            end = _put_bytes(out, end, frame_text, frame_starts[arg], frame_ends[arg])
     return end
+
+
+@numba.njit(cache=True, nogil=True)
+def _put_stamp(out, log_time):
+    """``{"sec":s,"nsec":n}`` of a log time into ``out``; returns its length."""
+    end = _put_bytes(out, 0, _STAMP_SEC, 0, _STAMP_SEC.size)
+    end = _put_decimal(out, end, log_time // _NS)
+    end = _put_bytes(out, end, _STAMP_NSEC, 0, _STAMP_NSEC.size)
+    end = _put_decimal(out, end, log_time % _NS)
+    out[_u(end)] = ord("}")
+    return end + 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -326,6 +357,8 @@ def step_records(text: np.ndarray, width: int, keys: np.ndarray, key_starts: np.
     step_ends = np.empty(width, np.int64)
     frame_starts = np.empty(max(frame_width, 1), np.int64)
     frame_ends = np.empty(max(frame_width, 1), np.int64)
+    stamp = np.empty(_STAMP_TEXT_MAX, np.uint8)
+    stamp_size = 0
     step_source = 1
     frame_source = 1
     position = 0
@@ -333,17 +366,29 @@ def step_records(text: np.ndarray, width: int, keys: np.ndarray, key_starts: np.
     f = 0
     for i in range(steps):
         log_time = log_times[i]
-        step_source = _scan_numbers(text, step_source, width, step_starts, step_ends)
+        # A step that draws a frame is scanned first (the frame quotes its
+        # numbers); any other is copied as it is read.
+        framed = f < frames and frame_steps[f] == i
+        if framed:
+            step_source = _scan_numbers(text, step_source, width, step_starts, step_ends)
         for g in range(per_step):
             channel = channels[g]
             offsets[m], record_channels[m], record_times[m] = position, channel, log_time
             end = _put_prefix(records, position, channel, sequences[channel], log_time)
             sequences[channel] += 1
-            end = _put_object(records, end, text, step_starts, step_ends, g * fields, keys,
-                              key_starts, key_ends, g * fields, fields)
+            if framed:
+                end = _put_object(records, end, text, step_starts, step_ends, g * fields, keys,
+                                  key_starts, key_ends, g * fields, fields)
+            else:
+                end, step_source = _put_object_scanning(records, end, text, step_source, keys,
+                                                        key_starts, key_ends, g * fields, fields)
             _put_length(records, position, end)
             position = end
             m += 1
+        if not framed and not per_step:
+            step_source = _scan_numbers(text, step_source, width, step_starts, step_ends)
+        if framed:
+            stamp_size = _put_stamp(stamp, log_time)
         while f < frames and frame_steps[f] == i:
             frame_source = _scan_numbers(frame_text, frame_source, frame_width, frame_starts,
                                          frame_ends)
@@ -355,8 +400,8 @@ def step_records(text: np.ndarray, width: int, keys: np.ndarray, key_starts: np.
                 end = _put_prefix(records, position, channel, sequences[channel], log_time)
                 sequences[channel] += 1
                 end = _put_template(records, end, literal, pieces, template_pieces[template, 0],
-                                    template_pieces[template, 1], log_time, text, step_starts,
-                                    step_ends, 0, frame_text, frame_starts, frame_ends, 0)
+                                    template_pieces[template, 1], stamp, stamp_size, text,
+                                    step_starts, step_ends, frame_text, frame_starts, frame_ends)
                 _put_length(records, position, end)
                 position = end
                 m += 1
