@@ -12,8 +12,11 @@ reports medians:
   arrays, planner history, metadata and attachments), from the call until the
   file has been renamed onto ``log.mcap``. Every repetition writes over the
   same ``log.mcap``, as a re-run into the same folder does;
-- overhead: writer median / closed-loop median, i.e. the extra wall time of a
-  run with the log over the same run without it;
+- overhead: the extra wall time of a run with the log over the same run
+  without it, two ways: the median of the per-repetition ratios (each writer
+  call against the loop run just before it, so that both see the machine in
+  the same state: its speed drifts by tens of percent over a minute here), and
+  the writer median over the loop median. The target holds only if both meet it;
 - file size, and kB per simulated second.
 
 The two are timed in alternation (loop, write, loop, write, ...) so that a
@@ -23,13 +26,15 @@ with the other users' load, and it tells whether the writer's worker thread
 overlapped the formatting (wall < CPU) or had no core to run on. Usage::
 
     .venv/bin/python benchmarks/bench_logging.py [--plant native|fmu-cs|fmu-me]
-        [--duration 5] [--step 1e-3] [--repeats 7] [--fmu PATH] [--out DIR]
+        [--duration 5] [--step 1e-3] [--repeats 15] [--fmu PATH] [--out DIR]
 
 A second table times the whole of ``ptlum run --plan`` (``run_experiment``
 with a given plan: plant set-up, closed loop, summary, figure) with and
 without its log, interleaved likewise: the overhead a user of the command sees.
 
-Exit status 1 when the overhead on the closed loop is above the target.
+The writer's work runs on two worker threads beside the main thread
+(:mod:`experiments.mcap_records`), so its wall time depends on the second core
+being free. Exit status 1 when either overhead figure is above the target.
 """
 
 from __future__ import annotations
@@ -84,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plant", choices=("native", "fmu-cs", "fmu-me"), default="fmu-cs")
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
     parser.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--fmu", type=Path, default=None, help="FMU (default: ensure_fmu())")
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for log.mcap (default: a temporary folder)")
@@ -116,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
 
     loop, write = statistics.median(loop_s), statistics.median(write_s)
     loop_cpu, write_cpu = statistics.median(loop_cpu_s), statistics.median(write_cpu_s)
-    overhead = write / loop
+    paired = statistics.median(w / c for w, c in zip(write_s, loop_s, strict=True))
+    overhead = max(paired, write / loop)
     steps = result.time.size
     print(f"logging overhead: {CASE_NAME}, plant {args.plant}, {args.duration:g} s at "
           f"h = {args.step:g} s ({steps} steps), median of {args.repeats} repetitions")
@@ -127,8 +133,11 @@ def main(argv: list[str] | None = None) -> int:
         ("writer alone (write_run_log, incl. rename), wall", f"{1e3 * write:8.1f} ms",
          f"min {1e3 * min(write_s):.1f}, max {1e3 * max(write_s):.1f}; "
          f"CPU {1e3 * write_cpu:.1f} ms"),
-        ("overhead (writer / closed loop), wall", f"{100 * overhead:8.1f} %",
-         f"target <= {100 * TARGET_OVERHEAD:.0f} %: "
+        ("overhead, median of paired ratios, wall", f"{100 * paired:8.1f} %",
+         f"min {100 * min(w / c for w, c in zip(write_s, loop_s, strict=True)):.1f}, "
+         f"max {100 * max(w / c for w, c in zip(write_s, loop_s, strict=True)):.1f}"),
+        ("overhead, writer median / loop median, wall", f"{100 * write / loop:8.1f} %",
+         f"target <= {100 * TARGET_OVERHEAD:.0f} % (both): "
          f"{'met' if overhead <= TARGET_OVERHEAD else 'NOT met'}; "
          f"CPU {100 * write_cpu / loop_cpu:.1f} %"),
         ("log.mcap size", f"{size / 1e3:8.1f} kB", f"{size} bytes"),

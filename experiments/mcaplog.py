@@ -24,14 +24,16 @@ as NaN.
 
 Why this module frames the MCAP records itself: ``mcap.writer.Writer`` costs
 about 6 us per message in Python, which is 100 ms for the 16 500 messages of a
-5 s run at 1 ms, as much as the run itself. Here each chunk's message records
-and message indexes are packed in bulk with numpy, and every other record
-(header, schema, channel, chunk, indexes, statistics, summary, footer) is
-serialised by the ``mcap`` package's own record classes. The files are read
-back by ``mcap``'s readers in the tests, index by index. For the same reason
-the numbers are not formatted one by one (``repr`` of the 75 000 floats of such
-a run takes longer than the run): orjson writes a whole numpy block in one C
-call, and the messages are assembled from its texts with ``bytes`` templates.
+5 s run at 1 ms, more than the run itself. Here a chunk is packed on one of two
+worker threads shared by the process (:func:`_packing_pool`): orjson writes the
+numbers of its block of steps in one C call, :mod:`experiments.mcap_records`
+(compiled with numba, without the GIL) assembles its Message records, with the
+Foxglove frame messages from compiled templates, and its MessageIndex records,
+and zstd compresses them (without the GIL too). The writer's own thread only
+chooses the frames, hands out the chunks and writes them to the file in order.
+Every other record (header, schema, channel, statistics, summary, footer) is
+serialised by the ``mcap`` package's own record classes, and the files are read
+back by ``mcap``'s readers in the tests, index by index.
 
 Examples
 --------
@@ -388,9 +390,10 @@ _PACKING_THREADS = 2
 
 
 class _StepChunk(NamedTuple):
-    """A block of steps and its frames: :func:`mcap_records.step_records`' arguments."""
+    """A block of steps and its frames: :func:`mcap_records.step_records`' arguments,
+    but for the numbers, still floats (orjson writes them on the worker thread)."""
 
-    text: np.ndarray          # orjson's text of the steps' numbers (uint8), row-major
+    numbers: np.ndarray       # float64 (steps, width), C-contiguous: the steps
     width: int                # numbers per step
     keys: np.ndarray          # the steps' "name": texts and their spans
     key_starts: np.ndarray
@@ -400,8 +403,8 @@ class _StepChunk(NamedTuple):
     log_times: np.ndarray     # int64 (ns), per step
     frame_steps: np.ndarray   # int64: the steps that draw a frame
     frame_scene: np.ndarray   # bool: whether the frame also gets /arm
-    frame_text: np.ndarray    # orjson's text of the frames' own numbers (rotations) ...
-    frame_width: int          # ... so many per frame
+    frame_numbers: np.ndarray  # float64 (frames, frame_width): the frames' rotations
+    frame_width: int
     literal: np.ndarray       # the frame templates (mcap_records.compile_template)
     pieces: np.ndarray
     template_pieces: np.ndarray
@@ -476,15 +479,17 @@ _COMPRESSORS = threading.local()
 def _pack_chunk(job: _StepChunk | _PayloadChunk) -> _PackedChunk:
     """Assemble, index, compress and checksum a chunk: the writer's worker threads.
 
-    The compiled assembly (numba), zstd and crc32 all release the GIL, so two
-    chunks are packed at once while the main thread prepares the next. Nothing
-    else runs here: a worker that needs the GIL back while other threads run
-    Python can wait a whole switch interval (5 ms) for it, so orjson, which holds
-    it, runs on the main thread.
+    The compiled assembly (numba), zstd and crc32 release the GIL, so two
+    chunks are packed at once while the writer's thread prepares the next; the
+    job holds the GIL only for orjson and a few Python lines, since a thread
+    that wants it back while another runs Python may wait for it.
     """
     sequences = job.sequences.copy()
     if isinstance(job, _StepChunk):
-        records, offsets, channels, log_times = mcap_records.step_records(*job[:-1], sequences)
+        # orjson holds the GIL, for about 0.3 ms a chunk: the one thing here that does.
+        records, offsets, channels, log_times = mcap_records.step_records(
+            _number_array(job.numbers), *job[1:10], _number_array(job.frame_numbers),
+            *job[11:-1], sequences)
     else:
         records, offsets = mcap_records.payload_records(*job[:-1], sequences)
         channels, log_times = job.channels, job.log_times
@@ -906,7 +911,7 @@ class RunLogWriter:
         Rate of ``/arm``, on the visual frames. Its links are locked to the
         frames of ``/tf``, so one message draws the arm at every later time;
         it is repeated so that a seek finds a recent one.
-    flush_steps : int, default 1000
+    flush_steps : int, default 2000
         Steps per chunk, at most. :meth:`add_steps` cuts its steps into chunks
         of equal size, as many as a whole number of rounds of the worker
         threads that pack them.
@@ -932,7 +937,7 @@ class RunLogWriter:
                  metadata: Mapping[str, Any] | None = None,
                  attachments: Mapping[str, tuple[str, bytes]] | None = None,
                  visual_rate_hz: float = 100.0, scene_rate_hz: float = 1.0,
-                 flush_steps: int = 1000):
+                 flush_steps: int = 2000):
         for name, rate in (("visual_rate_hz", visual_rate_hz), ("scene_rate_hz", scene_rate_hz)):
             if not (rate > 0 and math.isfinite(rate)):
                 raise ValueError(f"{name} must be finite and > 0, got {rate!r}")
@@ -1195,10 +1200,10 @@ class RunLogWriter:
             if not any(counts.values()):
                 continue
             self._submit_chunk(_StepChunk(
-                _number_array(block[first:last]), block.shape[1], *_key_table(_STEP_FIELDS),
+                block[first:last], block.shape[1], *_key_table(_STEP_FIELDS),
                 len(STATE_FIELDS), not visual_only, time_ns[first:last],
                 visual[frames_first:frames_last] - first, scene[frames_first:frames_last],
-                _number_array(rotations[frames_first:frames_last]), rotations.shape[1],
+                rotations[frames_first:frames_last], rotations.shape[1],
                 *self._frame_templates, channel, self._file.reserve_sequences(counts)))
 
     def close(self) -> Path:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import io
 import json
 import math
+import multiprocessing
 import sys
+import threading
 import types
 from pathlib import Path
 
@@ -150,6 +152,32 @@ def _message_contents(path):
     return [(topic, schema.name, channel.id, message.sequence, message.log_time,
              message.publish_time, message.data) for topic, schema, channel, message
             in _messages(path)]
+
+
+def test_logs_written_at_once_from_two_threads_share_the_workers_safely(run, log_path,
+                                                                         tmp_path):
+    # The packing threads are shared by every writer of the process.
+    paths = [tmp_path / f"{k}" / "log.mcap" for k in range(2)]
+    threads = [threading.Thread(target=_write, args=(path, run)) for path in paths]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for path in paths:
+        assert _message_contents(path) == _message_contents(log_path)
+
+
+def test_a_forked_process_writes_its_log_with_workers_of_its_own(run, log_path, tmp_path):
+    # Threads do not survive a fork: a child must not hand chunks to the parent's pool.
+    _write(tmp_path / "warm" / "log.mcap", run)  # the parent's pool exists
+    context = multiprocessing.get_context("fork")
+    child = context.Process(target=_write, args=(tmp_path / "child" / "log.mcap", run))
+    child.start()
+    child.join(timeout=120)
+    if child.is_alive():  # hung on a pool without threads: do not leave it behind
+        child.kill()
+    assert child.exitcode == 0
+    assert _message_contents(tmp_path / "child" / "log.mcap") == _message_contents(log_path)
 
 
 def test_non_finite_values_are_left_out_and_read_back_as_nan(run, tmp_path):
