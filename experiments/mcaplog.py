@@ -1139,7 +1139,8 @@ class RunLogWriter:
         """Write the steps of ``block`` (n, 15) as ``chunks`` chunks of about equal size.
 
         The frames are chosen for the whole block at once (a numpy call costs
-        about the same for 1 step as for 1000), then each chunk goes to a worker.
+        about the same for 1 step as for 1000), then each chunk, with the frames
+        of its steps, goes to a worker.
         """
         if block.shape[0] == 0:
             return
@@ -1151,41 +1152,10 @@ class RunLogWriter:
         if (time_ns[0] < self._last_time_ns and not visual_only) or np.any(np.diff(time_ns) < 0):
             raise ValueError("step times must not decrease")
         self._last_time_ns = int(time_ns[-1])
+        visual, scene, rotations = self._frames(block, final)
+
         n = len(time)
-
-        frames = np.floor(time * self.visual_rate_hz + _FRAME_SLACK).astype(np.int64)
-        opens = np.empty(n, dtype=bool)
-        opens[0] = frames[0] != self._last_frame
-        opens[1:] = frames[1:] != frames[:-1]
-        if final:
-            opens[-1] = True
-        # No frame can be drawn from an angle that is not finite.
-        opens &= np.isfinite(block[:, 1:5]).all(axis=1) & np.isfinite(block[:, 5:7]).all(axis=1)
-        visual = np.flatnonzero(opens)
-        if visual.size:
-            self._last_frame = int(frames[visual[-1]])
-        self._last_row = block[-1].copy()
-        self._last_row_visual = bool(opens[-1])
-        frame_count = visual.size
-        # The links are drawn in their own frames (frame_locked), so /tf alone
-        # moves them and every /arm message is the same scene: it is repeated at
-        # scene_rate_hz only so that a seek (Foxglove backfills the last message
-        # of each topic) always finds it.
-        scene_frames = np.floor(time[visual] * self.scene_rate_hz + _FRAME_SLACK).astype(np.int64)
-        scene = np.empty(frame_count, dtype=bool)
-        if frame_count:
-            scene[0] = scene_frames[0] != self._last_scene_frame
-            scene[1:] = scene_frames[1:] != scene_frames[:-1]
-            if final:
-                scene[-1] = True
-            self._last_scene_frame = int(scene_frames[-1])
-        half = 0.5 * block[visual, 1:3]
-        rotations = np.empty((frame_count, 4))
-        rotations[:, 0::2] = np.sin(half)
-        rotations[:, 1::2] = np.cos(half)
-
-        # Cut into chunks at step boundaries; a chunk carries the frames of its steps.
-        step_cuts = np.cumsum([0] + [len(part) for part in np.array_split(np.arange(n), chunks)])
+        step_cuts = np.arange(chunks + 1) * n // chunks
         frame_cuts = np.searchsorted(visual, step_cuts)
         scene_cuts = np.concatenate([[0], np.cumsum(scene)])[frame_cuts]
         channel = self._channels
@@ -1205,6 +1175,42 @@ class RunLogWriter:
                 visual[frames_first:frames_last] - first, scene[frames_first:frames_last],
                 rotations[frames_first:frames_last], rotations.shape[1],
                 *self._frame_templates, channel, self._file.reserve_sequences(counts)))
+
+    def _frames(self, block: np.ndarray,
+                final: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The steps of ``block`` that draw a visual frame, which of those also get
+        ``/arm``, and each frame's rotations (sin, cos of q1 / 2, then of q2 / 2)."""
+        time = block[:, 0]
+        frames = np.floor(time * self.visual_rate_hz + _FRAME_SLACK).astype(np.int64)
+        opens = np.empty(len(time), dtype=bool)
+        opens[0] = frames[0] != self._last_frame
+        opens[1:] = frames[1:] != frames[:-1]
+        if final:
+            opens[-1] = True
+        # No frame can be drawn from an angle that is not finite.
+        opens &= np.isfinite(block[:, 1:5]).all(axis=1) & np.isfinite(block[:, 5:7]).all(axis=1)
+        visual = np.flatnonzero(opens)
+        if visual.size:
+            self._last_frame = int(frames[visual[-1]])
+        self._last_row = block[-1].copy()
+        self._last_row_visual = bool(opens[-1])
+        # The links are drawn in their own frames (frame_locked), so /tf alone
+        # moves them and every /arm message is the same scene: it is repeated at
+        # scene_rate_hz only so that a seek (Foxglove backfills the last message
+        # of each topic) always finds it.
+        scene_frames = np.floor(time[visual] * self.scene_rate_hz + _FRAME_SLACK).astype(np.int64)
+        scene = np.empty(visual.size, dtype=bool)
+        if visual.size:
+            scene[0] = scene_frames[0] != self._last_scene_frame
+            scene[1:] = scene_frames[1:] != scene_frames[:-1]
+            if final:
+                scene[-1] = True
+            self._last_scene_frame = int(scene_frames[-1])
+        half = 0.5 * block[visual, 1:3]
+        rotations = np.empty((visual.size, 4))
+        rotations[:, 0::2] = np.sin(half)
+        rotations[:, 1::2] = np.cos(half)
+        return visual, scene, rotations
 
     def close(self) -> Path:
         """Write what is buffered, the metadata, attachments and summary; rename into place.
