@@ -56,6 +56,7 @@ from collections.abc import Sequence
 
 import numba
 import numpy as np
+from mcap.opcode import Opcode
 
 __all__ = ["key_table", "compile_template", "step_records",
            "payload_records", "message_indexes", "MESSAGE_PREFIX_SIZE", "HOLE_STAMP",
@@ -68,8 +69,8 @@ _u = numba.uint64
 _COMMA = ord(",")
 _CLOSE = ord("]")
 _NULL_FIRST = ord("n")  # "null" is the only text orjson starts with n
-_MESSAGE_OPCODE = 0x05
-_MESSAGE_INDEX_OPCODE = 0x07
+_MESSAGE_OPCODE = int(Opcode.MESSAGE)
+_MESSAGE_INDEX_OPCODE = int(Opcode.MESSAGE_INDEX)
 #: Bytes of a Message record before its payload: opcode (1), record length (8),
 #: channel id (2), sequence (4), log time (8), publish time (8).
 MESSAGE_PREFIX_SIZE = 31
@@ -196,14 +197,20 @@ def _scan_numbers(text, source, count, starts, ends):
 
 
 @numba.njit(cache=True, nogil=True)
-def _put_object_scanning(out, end, text, source, keys, key_starts, key_ends, first, fields):
-    """:func:`_put_object` of the next ``fields`` numbers of ``text`` from ``source``,
-    copied as they are found; returns the end and the next number's start."""
+def _put_object(out, end, text, source, keys, key_starts, key_ends, first, fields, starts, ends):
+    """``{"key":number,...}`` of the next ``fields`` numbers of ``text`` from ``source``,
+    copied as they are read, nulls left out.
+
+    Each number's span goes to ``starts[j], ends[j]`` for its column j (a frame
+    drawn at this step quotes them). Returns the end and the next number's start.
+    """
     out[_u(end)] = ord("{")
     end += 1
     kept = 0
     for j in range(first, first + fields):
+        starts[j] = source
         if text[_u(source)] == _NULL_FIRST:
+            ends[j] = source + 4
             source += 5  # "null" and its separator
             continue
         if kept:
@@ -216,30 +223,11 @@ def _put_object_scanning(out, end, text, source, keys, key_starts, key_ends, fir
             end += 1
             source += 1
             byte = text[_u(source)]
+        ends[j] = source
         source += 1
         kept += 1
     out[_u(end)] = ord("}")
     return end + 1, source
-
-
-@numba.njit(cache=True, nogil=True)
-def _put_object(out, end, text, starts, ends, number, keys, key_starts, key_ends, first, fields):
-    """``{"key":number,...}`` of ``fields`` numbers from ``number``; nulls left out."""
-    out[_u(end)] = ord("{")
-    end += 1
-    kept = 0
-    for j in range(first, first + fields):
-        k = number + j - first
-        if text[_u(starts[k])] == _NULL_FIRST:
-            continue
-        if kept:
-            out[_u(end)] = _COMMA
-            end += 1
-        end = _put_bytes(out, end, keys, key_starts[j], key_ends[j])
-        end = _put_bytes(out, end, text, starts[k], ends[k])
-        kept += 1
-    out[_u(end)] = ord("}")
-    return end + 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -366,28 +354,19 @@ def step_records(text: np.ndarray, width: int, keys: np.ndarray, key_starts: np.
     f = 0
     for i in range(steps):
         log_time = log_times[i]
-        # A step that draws a frame is scanned first (the frame quotes its
-        # numbers); any other is copied as it is read.
-        framed = f < frames and frame_steps[f] == i
-        if framed:
-            step_source = _scan_numbers(text, step_source, width, step_starts, step_ends)
         for g in range(per_step):
             channel = channels[g]
             offsets[m], record_channels[m], record_times[m] = position, channel, log_time
             end = _put_prefix(records, position, channel, sequences[channel], log_time)
             sequences[channel] += 1
-            if framed:
-                end = _put_object(records, end, text, step_starts, step_ends, g * fields, keys,
-                                  key_starts, key_ends, g * fields, fields)
-            else:
-                end, step_source = _put_object_scanning(records, end, text, step_source, keys,
-                                                        key_starts, key_ends, g * fields, fields)
+            end, step_source = _put_object(records, end, text, step_source, keys, key_starts,
+                                           key_ends, g * fields, fields, step_starts, step_ends)
             _put_length(records, position, end)
             position = end
             m += 1
-        if not framed and not per_step:
+        if not per_step:  # frames only: the step is read, not written
             step_source = _scan_numbers(text, step_source, width, step_starts, step_ends)
-        if framed:
+        if f < frames and frame_steps[f] == i:
             stamp_size = _put_stamp(stamp, log_time)
         while f < frames and frame_steps[f] == i:
             frame_source = _scan_numbers(frame_text, frame_source, frame_width, frame_starts,
