@@ -121,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
 
     loop, write = statistics.median(loop_s), statistics.median(write_s)
     loop_cpu, write_cpu = statistics.median(loop_cpu_s), statistics.median(write_cpu_s)
-    paired = statistics.median(w / c for w, c in zip(write_s, loop_s, strict=True))
+    ratios = [w / c for w, c in zip(write_s, loop_s, strict=True)]
+    paired = statistics.median(ratios)
     overhead = max(paired, write / loop)
     steps = result.time.size
     print(f"logging overhead: {CASE_NAME}, plant {args.plant}, {args.duration:g} s at "
@@ -134,8 +135,7 @@ def main(argv: list[str] | None = None) -> int:
          f"min {1e3 * min(write_s):.1f}, max {1e3 * max(write_s):.1f}; "
          f"CPU {1e3 * write_cpu:.1f} ms"),
         ("overhead, median of paired ratios, wall", f"{100 * paired:8.1f} %",
-         f"min {100 * min(w / c for w, c in zip(write_s, loop_s, strict=True)):.1f}, "
-         f"max {100 * max(w / c for w, c in zip(write_s, loop_s, strict=True)):.1f}"),
+         f"min {100 * min(ratios):.1f}, max {100 * max(ratios):.1f}"),
         ("overhead, writer median / loop median, wall", f"{100 * write / loop:8.1f} %",
          f"target <= {100 * TARGET_OVERHEAD:.0f} % (both): "
          f"{'met' if overhead <= TARGET_OVERHEAD else 'NOT met'}; "

@@ -371,7 +371,7 @@ def schema_for_topic(topic: str) -> dict:
     >>> schema_for_topic("/tf")["title"]
     'foxglove.FrameTransforms'
     """
-    return json.loads(json.dumps(_SCHEMAS[topic]))
+    return json.loads(_SCHEMA_TEXTS[topic])
 
 
 # ---------------------------------------------------------------------------
@@ -409,7 +409,7 @@ class _StepChunk(NamedTuple):
     pieces: np.ndarray
     template_pieces: np.ndarray
     channels: np.ndarray      # uint16: step channels, then the three frame channels
-    sequences: np.ndarray     # int64, by channel id: the next sequence numbers
+    sequences: np.ndarray     # int64, by channel id: the next sequence numbers (the job's own)
 
 
 class _PayloadChunk(NamedTuple):
@@ -484,17 +484,20 @@ def _pack_chunk(job: _StepChunk | _PayloadChunk) -> _PackedChunk:
     job holds the GIL only for orjson and a few Python lines, since a thread
     that wants it back while another runs Python may wait for it.
     """
-    sequences = job.sequences.copy()
     if isinstance(job, _StepChunk):
         # orjson holds the GIL, for about 0.3 ms a chunk: the one thing here that does.
         records, offsets, channels, log_times = mcap_records.step_records(
-            _number_array(job.numbers), *job[1:10], _number_array(job.frame_numbers),
-            *job[11:-1], sequences)
+            _number_array(job.numbers), job.width, job.keys, job.key_starts, job.key_ends,
+            job.fields, job.with_steps, job.log_times, job.frame_steps, job.frame_scene,
+            _number_array(job.frame_numbers), job.frame_width, job.literal, job.pieces,
+            job.template_pieces, job.channels, job.sequences)
     else:
-        records, offsets = mcap_records.payload_records(*job[:-1], sequences)
+        records, offsets = mcap_records.payload_records(
+            job.payload, job.payload_starts, job.payload_ends, job.channels, job.log_times,
+            job.sequences)
         channels, log_times = job.channels, job.log_times
     indexes, where = mcap_records.message_indexes(channels, log_times, offsets,
-                                                  sequences.size - 1)
+                                                  job.sequences.size - 1)
     compressor = getattr(_COMPRESSORS, "zstd", None)
     if compressor is None:
         compressor = _COMPRESSORS.zstd = zstandard.ZstdCompressor(
@@ -1109,14 +1112,14 @@ class RunLogWriter:
 
     def _submit_chunk(self, job: _StepChunk | _PayloadChunk) -> None:
         self._pending.append(_packing_pool().submit(_pack_chunk, job))
-        self._write_compressed(wait=False)
+        self._write_packed(wait=False)
 
     def _cancel_pending(self) -> None:
         for future in self._pending:
             future.cancel()
         self._pending.clear()
 
-    def _write_compressed(self, wait: bool) -> None:
+    def _write_packed(self, wait: bool) -> None:
         """Write the packed chunks that are back, in order; all of them if ``wait``."""
         pending = self._pending
         while pending and (wait or pending[0].done()):
@@ -1224,7 +1227,7 @@ class RunLogWriter:
             return self.path
         try:
             self._flush(final=True)
-            self._write_compressed(wait=True)
+            self._write_packed(wait=True)
             self._file.add_metadata(METADATA_NAME, dict(self._info))
             for name, attachment in self._attachments.items():
                 self._file.add_attachment(name, attachment.media_type, attachment.data)
