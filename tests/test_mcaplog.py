@@ -240,7 +240,8 @@ def _row_messages(names, block, fields) -> list[bytes]:
     assert [(r.channel_id, r.sequence, r.log_time, r.publish_time) for r in parsed] == expected
     assert (record_channels.tolist(), times.tolist()) == ([e[0] for e in expected],
                                                           [e[2] for e in expected])
-    assert offsets.tolist() == np.cumsum([0] + [31 + len(r.data) for r in parsed[:-1]]).tolist()
+    assert offsets.tolist() == np.cumsum(
+        [0] + [mcap_records.MESSAGE_PREFIX_SIZE + len(r.data) for r in parsed[:-1]]).tolist()
     return [record.data for record in parsed]
 
 
