@@ -543,8 +543,8 @@ class _McapFile:
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
-        self._message_counts: dict[int, int] = {}
-        # next sequence number of each channel, indexed by channel id
+        # next sequence number of each channel, indexed by channel id (id 0 is not
+        # used): also the channel's message count so far
         self._sequences = np.zeros(1, dtype=np.int64)
         self._start_time: int | None = None
         self._end_time = 0
@@ -567,8 +567,7 @@ class _McapFile:
         channel_id = len(self._channels) + 1
         record = _channel_record(channel_id, topic, message_encoding, schema_id)
         self._channels.append(record)  # repeated in the summary
-        self._message_counts[channel_id] = 0
-        self._sequences = np.zeros(channel_id + 1, dtype=np.int64)
+        self._sequences = np.append(self._sequences, 0)
         self._write(record)
         return channel_id
 
@@ -581,7 +580,6 @@ class _McapFile:
         starts = self._sequences.copy()
         for channel, count in counts.items():
             self._sequences[channel] += count
-            self._message_counts[channel] += count
         return starts
 
     def add_chunk(self, packed: _PackedChunk) -> None:
@@ -631,13 +629,14 @@ class _McapFile:
             (Opcode.SCHEMA, self._schemas),
             (Opcode.CHANNEL, self._channels),
             (Opcode.STATISTICS, [_record(Statistics(
-                message_count=sum(self._message_counts.values()),
+                message_count=int(self._sequences.sum()),
                 schema_count=len(self._schemas), channel_count=len(self._channels),
                 attachment_count=len(self._attachment_indexes),
                 metadata_count=len(self._metadata_indexes),
                 chunk_count=len(self._chunk_indexes),
                 message_start_time=self._start_time or 0, message_end_time=self._end_time,
-                channel_message_counts=dict(self._message_counts)))]),
+                channel_message_counts={channel: int(count) for channel, count
+                                        in enumerate(self._sequences.tolist()) if channel}))]),
             (Opcode.CHUNK_INDEX, list(map(_record, self._chunk_indexes))),
             (Opcode.ATTACHMENT_INDEX, list(map(_record, self._attachment_indexes))),
             (Opcode.METADATA_INDEX, list(map(_record, self._metadata_indexes))),
