@@ -28,8 +28,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmu import FMUPlantCS, FMUPlantME, ensure_fmu  # noqa: E402
-from plant import NativePlant, presets  # noqa: E402
+from ptlum.fmu import FMUPlantCS, FMUPlantME, ensure_fmu  # noqa: E402
+from ptlum.plant import NativePlant, presets  # noqa: E402
 
 TARGET_US = 15.0
 

@@ -49,10 +49,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from experiments.cosim import CosimResult, cosimulate  # noqa: E402
-from experiments.mcaplog import write_run_log  # noqa: E402
-from plant import NativePlant, presets  # noqa: E402
-from smc import Reference, controller_system  # noqa: E402
+from ptlum.experiments.cosim import CosimResult, cosimulate  # noqa: E402
+from ptlum.experiments.mcaplog import write_run_log  # noqa: E402
+from ptlum.plant import NativePlant, presets  # noqa: E402
+from ptlum.smc import Reference, controller_system  # noqa: E402
 
 TARGET_OVERHEAD = 0.25
 CASE_NAME = "sim1_pp"
@@ -67,7 +67,7 @@ def make_plant(implementation: str, case, fmu_path: Path | None):
     """The plant to run the closed loop on (a context manager)."""
     if implementation == "native":
         return contextlib.nullcontext(NativePlant(case.params, case.system))
-    from fmu import make_plant as make_fmu_plant
+    from ptlum.fmu import make_plant as make_fmu_plant
 
     return make_fmu_plant(implementation, case.params, case.system, max_step=1e-3,
                           fmu_path=fmu_path)
@@ -152,9 +152,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def whole_run(implementation: str, repeats: int, fmu_path: Path | None) -> None:
     """Time run_experiment (the command's function) with and without its log."""
-    from experiments.config import load_config
-    from experiments.run import run_experiment
-    from planner import plan
+    from ptlum.experiments.config import load_config
+    from ptlum.experiments.run import run_experiment
+    from ptlum.planner import plan
 
     config = load_config(Path(__file__).resolve().parents[1] / "experiments" / "paper"
                          / f"{CASE_NAME}.toml")

@@ -24,14 +24,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from experiments.config import load_config  # noqa: E402
-from planner import PlanningError, kernel, plan, plan_task  # noqa: E402
-from planner import basis as basis_mod  # noqa: E402
-from planner.task import Task  # noqa: E402
-from plant import dynamics, presets  # noqa: E402
+from ptlum.experiments.config import load_config  # noqa: E402
+from ptlum.planner import PlanningError, kernel, plan, plan_task  # noqa: E402
+from ptlum.planner import basis as basis_mod  # noqa: E402
+from ptlum.planner.task import Task  # noqa: E402
+from ptlum.plant import dynamics, presets  # noqa: E402
 
 CASES = ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")
-_COMPILE_SNIPPET = ("import time; t = time.perf_counter(); from planner import kernel; "
+_COMPILE_SNIPPET = ("import time; t = time.perf_counter(); from ptlum.planner import kernel; "
                     "kernel.warm_up(); print(time.perf_counter() - t)")
 
 

@@ -12,18 +12,18 @@ import importlib
 import signal
 import sys
 
-from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, SimulationError, UsageError
+from ptlum.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, SimulationError, UsageError
 
 __all__ = ["main", "COMMANDS"]
 
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "plan": ("experiments.planning", "plan a trajectory for a config and write the plan file"),
-    "run": ("experiments.run", "plan (or load a plan), co-simulate, write summary and log"),
-    "inspect": ("experiments.inspect", "print a run's summary recomputed from its log"),
-    "paper": ("experiments.paper", "reproduce the paper's six cases and check its claims"),
-    "sweep": ("experiments.sweep", "Monte Carlo robustness sweep on Dask"),
-    "fmu": ("fmu.cli", "build the plant FMU"),
+    "plan": ("ptlum.experiments.planning", "plan a trajectory for a config, write the plan file"),
+    "run": ("ptlum.experiments.run", "plan (or load a plan), co-simulate, write summary and log"),
+    "inspect": ("ptlum.experiments.inspect", "print a run's summary recomputed from its log"),
+    "paper": ("ptlum.experiments.paper", "reproduce the paper's six cases and check its claims"),
+    "sweep": ("ptlum.experiments.sweep", "Monte Carlo robustness sweep on Dask"),
+    "fmu": ("ptlum.fmu.cli", "build the plant FMU"),
 }
 
 

@@ -20,7 +20,7 @@ simulation::
     duration = 5.0; step = 0.001
 
 Every problem (unknown or missing key, wrong type, out-of-range value, NaN, unknown
-system or method) raises :class:`~experiments.errors.UsageError` naming the key.
+system or method) raises :class:`~ptlum.errors.UsageError` naming the key.
 """
 
 from __future__ import annotations
@@ -33,13 +33,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from fmu import IMPLEMENTATIONS
-from planner.optimize import METHODS, check_settings
-from planner.task import Task
-from plant import PlantParams, SMCGains, System
+from ptlum.errors import UsageError
+from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.planner.optimize import METHODS, check_settings
+from ptlum.planner.task import Task
+from ptlum.plant import PlantParams, SMCGains, System
 
 from .cosim import communication_points
-from .errors import UsageError
 
 __all__ = [
     "ExperimentConfig",
@@ -284,7 +284,8 @@ def config_from_dict(data: Mapping, source: str = "",
     Examples
     --------
     >>> import copy, tomllib, pathlib
-    >>> data = tomllib.loads(pathlib.Path("experiments/paper/sim1_pp.toml").read_text())
+    >>> from ptlum.experiments.paper import paper_config
+    >>> data = tomllib.loads(paper_config("sim1_pp").read_text())
     >>> data["planner"]["seed"] = 7
     >>> config_from_dict(data).planner.seed
     7
@@ -335,7 +336,7 @@ def config_from_text(text: str, path: str | os.PathLike | None = None) -> Experi
     >>> config_from_text('name = "x"')
     Traceback (most recent call last):
     ...
-    experiments.errors.UsageError: missing key system
+    ptlum.errors.UsageError: missing key system
     """
     try:
         data = tomllib.loads(text)
@@ -364,7 +365,8 @@ def load_config(path: str | os.PathLike) -> ExperimentConfig:
 
     Examples
     --------
-    >>> config = load_config("experiments/paper/sim1_pp.toml")
+    >>> from ptlum.experiments.paper import paper_config
+    >>> config = load_config(paper_config("sim1_pp"))
     >>> config.system.value, config.planner.tau_max
     ('pendubot', 3.0)
     """

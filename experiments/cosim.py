@@ -18,10 +18,9 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from plant import STATE_NAMES, PlantParams, System, plant_system
-from smc import OUTPUT_NAMES, REFERENCE_NAMES, Reference, reference_system
-
-from .errors import SimulationError, UsageError
+from ptlum.errors import SimulationError, UsageError
+from ptlum.plant import STATE_NAMES, PlantParams, System, plant_system
+from ptlum.smc import OUTPUT_NAMES, REFERENCE_NAMES, Reference, reference_system
 
 __all__ = ["CosimResult", "cosimulate", "continuous_response", "communication_points"]
 
@@ -126,8 +125,8 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
 
     Examples
     --------
-    >>> from plant import NativePlant, presets
-    >>> from smc import Reference, controller_system
+    >>> from ptlum.plant import NativePlant, presets
+    >>> from ptlum.smc import Reference, controller_system
     >>> case = presets["sim1_pp"]
     >>> ref = Reference(case.system, case.table3, case.tf, case.q0)
     >>> smc = controller_system(case.system, case.gains, case.params)

@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant import System
-
-from .errors import UsageError
+from ptlum.errors import UsageError
+from ptlum.plant import System
 
 __all__ = ["TorqueNoise", "parse_disturbance", "band_limited_noise", "disturbance_torque"]
 
@@ -174,7 +173,7 @@ def disturbance_torque(noise: TorqueNoise | None, system: System, n: int, step: 
     Examples
     --------
     >>> import numpy as np
-    >>> from plant import System
+    >>> from ptlum.plant import System
     >>> torque = disturbance_torque(TorqueNoise(0.1, 50.0), System.PENDUBOT, 1001, 1e-3,
     ...                             np.random.default_rng(1))
     >>> torque.shape, bool(np.all(torque[:, 1] == 0.0))

@@ -17,9 +17,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from plant import System
-
-from .atomic import atomic_path
+from ptlum.atomic import atomic_path
+from ptlum.plant import System
 
 __all__ = ["plot_run", "plot_log"]
 
@@ -66,7 +65,7 @@ def plot_run(path_png: str | os.PathLike, time, state, tau,
     Examples
     --------
     >>> import tempfile, pathlib, numpy as np
-    >>> from plant import System
+    >>> from ptlum.plant import System
     >>> t = np.linspace(0, 5, 501); x = np.zeros((501, 4)); x[:, 0] = np.minimum(t, 3) / 3
     >>> out = plot_run(pathlib.Path(tempfile.mkdtemp()) / "run.png", t, x, np.zeros((501, 2)),
     ...                {"q_a_ref": x[:, 0]}, (1.0, 0.0), System.PENDUBOT, 3.0)

@@ -12,7 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
-from .atomic import check_writable_folder
+from ptlum.atomic import check_writable_folder
+
 from .mcaplog import METADATA_NAME, RunLog, read_run_log
 
 __all__ = ["configure_parser", "main", "summarize_log"]
@@ -40,8 +41,8 @@ def summarize_log(log: RunLog) -> dict:
     Examples
     --------
     >>> import tempfile, pathlib, numpy as np
-    >>> from plant import presets
-    >>> from experiments.mcaplog import CONTROL_FIELDS, REFERENCE_FIELDS, write_run_log
+    >>> from ptlum.plant import presets
+    >>> from ptlum.experiments.mcaplog import CONTROL_FIELDS, REFERENCE_FIELDS, write_run_log
     >>> case = presets["sim1_pp"]
     >>> t = np.array([0.0, 0.001]); x = np.tile([2.01, 0.94, 0.0, 0.0], (2, 1))
     >>> path = write_run_log(pathlib.Path(tempfile.mkdtemp()) / "log.mcap", time=t, state=x,

@@ -38,7 +38,7 @@ back by ``mcap``'s readers in the tests, index by index.
 Examples
 --------
 >>> import tempfile, pathlib, numpy as np
->>> from plant import presets
+>>> from ptlum.plant import presets
 >>> case = presets["sim1_pp"]
 >>> t = np.linspace(0.0, 0.01, 11)
 >>> x = np.zeros((11, 4)); x[:, :2] = case.q0
@@ -96,11 +96,11 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader
 
-from plant import PlantParams, System
+from ptlum.atomic import atomic_path
+from ptlum.errors import UsageError
+from ptlum.plant import PlantParams, System
 
 from . import mcap_records
-from .atomic import atomic_path
-from .errors import UsageError
 
 __all__ = [
     "LOG_FORMAT", "METADATA_NAME", "METADATA_KEYS", "STATE_FIELDS", "CONTROL_FIELDS",
@@ -921,7 +921,7 @@ class RunLogWriter:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "log.mcap"
     >>> with RunLogWriter(path, params=case.params, target=case.qd, tf=3.0,
@@ -1294,7 +1294,7 @@ def write_run_log(path: str | os.PathLike, *, time, state, control: Mapping[str,
     Examples
     --------
     >>> import tempfile, pathlib, numpy as np
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> t = np.array([0.0, 0.001])
     >>> path = write_run_log(pathlib.Path(tempfile.mkdtemp()) / "log.mcap", time=t,
     ...                      state=np.zeros((2, 4)),

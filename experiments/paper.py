@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from fmu import IMPLEMENTATIONS
-from plant import PAPER_H_MIN, presets
+from ptlum.atomic import check_writable_folder, write_text_atomic
+from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.plant import PAPER_H_MIN, presets
 
-from .atomic import check_writable_folder, write_text_atomic
 from .config import load_config
 from .run import RunOutcome, run_experiment
 
@@ -72,7 +72,7 @@ class CaseVerdict:
 
 def paper_config(case: str) -> Path:
     """Path of the shipped config of one of the six cases."""
-    return Path(str(resources.files("experiments") / "paper" / f"{case}.toml"))
+    return Path(str(resources.files("ptlum.experiments") / "paper" / f"{case}.toml"))
 
 
 def check_case(outcome: RunOutcome) -> CaseVerdict:

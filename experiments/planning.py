@@ -12,11 +12,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner import plan, save_plan
+from ptlum.atomic import check_writable_folder
+from ptlum.errors import UsageError
+from ptlum.planner import plan, save_plan
 
-from .atomic import check_writable_folder
 from .config import load_config
-from .errors import UsageError
 
 __all__ = ["configure_parser", "main", "default_output", "ProgressBar"]
 

@@ -19,15 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu import IMPLEMENTATIONS, make_plant
-from planner import Plan, load_plan, plan, plan_text, save_plan
-from plant import PlantParams, System
-from smc import Reference, controller_system
+from ptlum.atomic import check_writable_folder, write_text_atomic
+from ptlum.errors import UsageError
+from ptlum.fmu import IMPLEMENTATIONS, make_plant
+from ptlum.planner import Plan, load_plan, plan, plan_text, save_plan
+from ptlum.plant import PlantParams, System
+from ptlum.smc import Reference, controller_system
 
-from .atomic import check_writable_folder, write_text_atomic
 from .config import ExperimentConfig, load_config
 from .cosim import CosimResult, continuous_response, cosimulate
-from .errors import UsageError
 from .summary import summarize
 
 __all__ = ["RunOutcome", "reference_from_plan", "check_implementation", "check_plan_matches",
@@ -133,9 +133,10 @@ def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None =
 
     Examples
     --------
-    >>> from experiments.config import load_config
-    >>> from planner import plan
-    >>> config = load_config("experiments/paper/sim3_pa.toml")
+    >>> from ptlum.experiments.config import load_config
+    >>> from ptlum.planner import plan
+    >>> from ptlum.experiments.paper import paper_config
+    >>> config = load_config(paper_config("sim3_pa"))
     >>> run = simulate(config, plan(config))
     >>> bool(abs(run.state[-1, 1] - config.qd[1]) < 2e-3)
     True

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant import System
+from ptlum.plant import System
 
 __all__ = ["summarize", "SETTLE_ANGLE", "SETTLE_SPEED"]
 
@@ -76,7 +76,7 @@ def summarize(time, state, tau, target, tf: float, system: System) -> dict:
     Examples
     --------
     >>> import numpy as np
-    >>> from plant import System
+    >>> from ptlum.plant import System
     >>> t = np.array([0.0, 1.0]); x = np.array([[0, 0, 0, 0], [1, 2, 0, 0.0]])
     >>> summarize(t, x, np.zeros((2, 2)), [1, 2], 1.0, System.PENDUBOT)["settling_time"]
     1.0

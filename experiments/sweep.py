@@ -50,11 +50,11 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fmu import IMPLEMENTATIONS
+from ptlum.atomic import check_writable_folder, write_bytes_atomic, write_text_atomic
+from ptlum.errors import SimulationError, UsageError
+from ptlum.fmu import IMPLEMENTATIONS
 
-from .atomic import check_writable_folder, write_bytes_atomic, write_text_atomic
 from .config import ExperimentConfig, config_from_text
-from .errors import SimulationError, UsageError
 from .sweep_config import Sample, SweepConfig, load_sweep
 
 __all__ = ["SweepJob", "SampleOutcome", "SweepOutcome", "RESULT_COLUMNS", "make_job",
@@ -134,8 +134,8 @@ def make_job(sweep: SweepConfig, plan_, fmu_bytes: bytes | None = None,
 
     Examples
     --------
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml", implementation="native")
+    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"), implementation="native")
     >>> job = make_job(sweep, plan_for(sweep.base))
     >>> job.implementation, job.fmu is None
     ('native', True)
@@ -160,7 +160,7 @@ _CACHE_LIMIT = 8
 
 
 def _prepared(job: SweepJob) -> tuple[ExperimentConfig, object]:
-    from planner import plan_from_dict
+    from ptlum.planner import plan_from_dict
 
     key = job.digest or hashlib.sha256(job.config_text.encode()).hexdigest()
     if key not in _PREPARED:
@@ -265,8 +265,8 @@ def run_sample(sample: Sample, job: SweepJob) -> SampleOutcome:
 
     Examples
     --------
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml", implementation="native")
+    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"), implementation="native")
     >>> job = make_job(sweep, plan_for(sweep.base))
     >>> row = run_sample(sweep.draw(0), job).row
     >>> row["sample"], row["completed"]
@@ -334,12 +334,13 @@ def plan_for(config: ExperimentConfig):
 
     Examples
     --------
-    >>> from experiments.config import load_config
-    >>> config = load_config("experiments/paper/sim1_pp.toml")
+    >>> from ptlum.experiments.config import load_config
+    >>> from ptlum.experiments.paper import paper_config
+    >>> config = load_config(paper_config("sim1_pp"))
     >>> plan_for(config) is plan_for(config)
     True
     """
-    from planner import plan
+    from ptlum.planner import plan
 
     key = _planning_problem(config)
     if key not in _PLANS:
@@ -605,7 +606,7 @@ def _identity_mismatch(recorded: dict, current: dict) -> str | None:
 
 def _prepare_folder(sweep: SweepConfig, folder: Path, resume: bool):
     """Check the folder against the sweep; return (rows, plan or None)."""
-    from planner import load_plan
+    from ptlum.planner import load_plan
 
     results, meta, plan_file = (folder / "results.csv", folder / "sweep.json",
                                 folder / "plan.json")
@@ -678,8 +679,8 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
     A 200-sample sweep takes about half a minute, so this one is not run as a
     doctest (``tests/test_sweep.py`` runs short sweeps)::
 
-        from experiments.sweep_config import load_sweep
-        sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+        from ptlum.experiments.sweep_config import load_sweep
+        sweep = load_sweep(example_sweep("sim1_pp_mass"))
         outcome = run_sweep(sweep, "/tmp/mass", workers=2)
         len(outcome.rows)                           # 200
     """
@@ -696,7 +697,7 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
         todo = [sample for sample in samples if sample.index not in done]
     folder.mkdir(parents=True, exist_ok=True)
     if plan_ is None:
-        from planner import save_plan
+        from ptlum.planner import save_plan
 
         # A resumed sweep reuses the plan its rows were made with (bit-identical rows
         # even if the planner changed since); a new one records the plan it tracks.
@@ -713,7 +714,7 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
     if todo:
         fmu_bytes = None
         if sweep.implementation != "native":
-            from fmu import ensure_fmu
+            from ptlum.fmu import ensure_fmu
 
             fmu_bytes = Path(fmu_path or ensure_fmu()).read_bytes()
         job = make_job(sweep, plan_, fmu_bytes, write_logs)

@@ -41,16 +41,16 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu import IMPLEMENTATIONS
-from plant import PlantParams
+from ptlum.errors import UsageError
+from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.plant import PlantParams
 
 from .config import ExperimentConfig, load_config
 from .cosim import communication_points
 from .disturbance import TorqueNoise, parse_disturbance
-from .errors import UsageError
 
 __all__ = ["Variation", "Sample", "SweepConfig", "PARAMETER_PATHS", "DEFAULT_THRESHOLD",
-           "load_sweep", "sweep_from_dict", "sample_rng"]
+           "load_sweep", "sweep_from_dict", "sample_rng", "example_sweep"]
 
 #: Default success criterion: terminal error (h at tf) at most this (rad, rad/s).
 DEFAULT_THRESHOLD = 1e-2
@@ -62,6 +62,20 @@ PARAMETER_PATHS = tuple(f"plant.{key}" for key in _PLANT_UNITS) + (
 _TOP_KEYS = ("name", "base", "samples", "seed", "success_threshold", "implementation",
              "vary", "disturbance")
 _DISTURBANCE_STREAM = "disturbance.torque"
+
+
+def example_sweep(name: str) -> Path:
+    """Path of one of the example sweeps shipped with ptlum (``experiments/sweeps``).
+
+    Examples
+    --------
+    >>> example_sweep("sim1_pp_mass").name
+    'sim1_pp_mass.toml'
+    """
+    path = Path(__file__).resolve().parent / "sweeps" / f"{name}.toml"
+    if not path.is_file():
+        raise UsageError(f"no example sweep {name!r}")
+    return path
 
 
 def sample_rng(seed: int, index: int, stream: str) -> np.random.Generator:
@@ -208,7 +222,8 @@ class SweepConfig:
 
         Examples
         --------
-        >>> sweep = sweep_from_dict({"base": "experiments/paper/sim1_pp.toml",
+        >>> from ptlum.experiments.paper import paper_config
+        >>> sweep = sweep_from_dict({"base": str(paper_config("sim1_pp")),
         ...                          "samples": 4, "vary": {"plant.m2": {"relative": 0.1}}})
         >>> sample = sweep.draw(2)
         >>> sample == sweep.draw(2), abs(sample.plant.m2 - 0.5) <= 0.05
@@ -334,10 +349,11 @@ def sweep_from_dict(data: dict, *, source: str = "",
 
     Examples
     --------
-    >>> sweep_from_dict({"base": "experiments/paper/sim1_pp.toml", "samples": 0})
+    >>> from ptlum.experiments.paper import paper_config
+    >>> sweep_from_dict({"base": str(paper_config("sim1_pp")), "samples": 0})
     Traceback (most recent call last):
     ...
-    experiments.errors.UsageError: samples must be an integer >= 1, got 0
+    ptlum.errors.UsageError: samples must be an integer >= 1, got 0
     """
     if not isinstance(data, dict):
         raise UsageError(f"a sweep must be a table, got {type(data).__name__}")
@@ -403,7 +419,7 @@ def load_sweep(path: str | os.PathLike, implementation: str | None = None) -> Sw
 
     Examples
     --------
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> sweep.columns
     ('plant.m1', 'plant.m2')
     """

@@ -23,7 +23,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .atomic import atomic_path
+from ptlum.atomic import atomic_path
+
 from .sweep_config import SweepConfig
 
 __all__ = ["sweep_statistics", "format_summary", "plot_terminal_error", "plot_success_rate",
@@ -93,8 +94,8 @@ def format_summary(sweep: SweepConfig, rows: Sequence[dict], *, ran: int | None 
 
     Examples
     --------
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> print(format_summary(sweep, []).splitlines()[0])
     sim1_pp_mass (fmu-cs): 0 samples, 0 completed, 0 failed; success n/a at terminal error <= 0.01
     """
@@ -150,8 +151,8 @@ def plot_terminal_error(path: str | os.PathLike, sweep: SweepConfig,
     Examples
     --------
     >>> import pathlib, tempfile
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> rows = [{"sample": 0, "plant.m1": 0.21, "plant.m2": 0.48, "completed": True,
     ...          "success": True, "terminal_error": 2e-3, "failure": ""}]
     >>> plot_terminal_error(pathlib.Path(tempfile.mkdtemp()) / "t.png", sweep, rows).suffix
@@ -272,8 +273,8 @@ def write_report(sweep: SweepConfig, rows: Sequence[dict],
     Examples
     --------
     >>> import tempfile
-    >>> from experiments.sweep_config import load_sweep
-    >>> sweep = load_sweep("experiments/sweeps/sim1_pp_mass.toml")
+    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> sorted(write_report(sweep, [], tempfile.mkdtemp()))
     ['terminal_error']
     """

@@ -27,7 +27,8 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .atomic import atomic_path, write_text_atomic
+from ptlum.atomic import atomic_path, write_text_atomic
+
 from .sweep import run_sweep, sweep_client
 from .sweep_config import SweepConfig, sweep_from_dict
 from .sweep_report import sweep_statistics, write_report

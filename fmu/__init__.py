@@ -9,8 +9,8 @@ run the FMU behind the interface of :class:`plant.NativePlant`;
 
 Examples
 --------
->>> from fmu import make_plant
->>> from plant import presets
+>>> from ptlum.fmu import make_plant
+>>> from ptlum.plant import presets
 >>> case = presets["sim1_pp"]
 >>> with make_plant("fmu-cs", case.params, case.system) as arm:
 ...     arm.reset(case.q0)

@@ -36,8 +36,8 @@ import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from experiments.atomic import atomic_path
-from experiments.errors import UsageError
+from ptlum.atomic import atomic_path
+from ptlum.errors import UsageError
 
 __all__ = [
     "MODEL_IDENTIFIER", "FMU_FILENAME", "DEFAULT_FMU_PATH", "CFLAGS", "SOURCE_FILES",
@@ -280,7 +280,7 @@ def build_fmu(out: str | os.PathLike | None = None, force: bool = False, *,
     Raises
     ------
     CompilerNotFoundError
-        No C compiler (a :class:`~experiments.errors.UsageError`: the CLI exits 2).
+        No C compiler (a :class:`~ptlum.errors.UsageError`: the CLI exits 2).
     FMUBuildError
         The compiler failed, the output cannot be written, or the sources disagree.
 

@@ -42,10 +42,10 @@ from fmpy.fmi2 import (
     fmi2EventInfo,
 )
 
-from experiments.errors import SimulationError, UsageError
-from plant.params import PlantParams
-from plant.stepper import NativePlant
-from plant.system import System
+from ptlum.errors import SimulationError, UsageError
+from ptlum.plant.params import PlantParams
+from ptlum.plant.stepper import NativePlant
+from ptlum.plant.system import System
 
 from .build import MODEL_IDENTIFIER, ensure_fmu
 
@@ -335,7 +335,7 @@ class FMUPlantCS(_FMUPlant):
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> with FMUPlantCS(case.params, case.system) as arm:
     ...     arm.reset(case.q0)
@@ -415,7 +415,7 @@ class FMUPlantME(_FMUPlant):
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pa"]
     >>> with FMUPlantME(case.params, case.system) as arm:
     ...     arm.reset(case.q0)
@@ -583,7 +583,7 @@ def make_plant(implementation: str, params: PlantParams, system: System | None,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> with make_plant("fmu-cs", case.params, case.system) as arm:
     ...     arm.implementation

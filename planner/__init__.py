@@ -6,8 +6,8 @@ and :mod:`planner.plans` (plans, their file format, limits and reachability).
 
 Examples
 --------
->>> from plant import presets
->>> from planner import Task, plan_task
+>>> from ptlum.plant import presets
+>>> from ptlum.planner import Task, plan_task
 >>> case = presets["sim2_pp"]
 >>> result = plan_task(Task.from_preset(case), tau_max=case.tau_bound, seed=0)
 >>> result.fitness <= 1e-6

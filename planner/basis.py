@@ -122,7 +122,7 @@ def velocity(p, t, tf: float) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> velocity(presets["sim1_pp"].table3, [0.0, 3.0], 3.0)
     array([0., 0.])
     """

@@ -440,7 +440,7 @@ def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> result = evaluate_swarm(Task.from_preset(case), [case.table3])
     >>> round(float(result.h[0]), 4)
@@ -475,7 +475,7 @@ def swarm_fitness(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim3_pa"]
     >>> residuals, h = swarm_fitness(Task.from_preset(case), [case.table3])
     >>> residuals.shape, round(float(h[0]), 4)
@@ -528,7 +528,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> motion = passive_trajectory(Task.from_preset(case), case.table3)
     >>> round(float(motion.q[-1, 1]), 4)
@@ -593,7 +593,7 @@ def warm_up() -> float:
     """
     global _compile_seconds
     if _compile_seconds is None:
-        from plant import presets
+        from ptlum.plant import presets
 
         start = time.perf_counter()
         for name in ("sim1_pp", "sim1_pa"):

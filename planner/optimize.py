@@ -255,7 +255,7 @@ class Objective:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> objective = Objective(Task.from_preset(presets["sim1_pp"]), Limits(), 0.03)
     >>> score = objective(np.array([presets["sim1_pp"].table3]))
     >>> objective.progress.evaluations
@@ -483,7 +483,7 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> task = Task.from_preset(presets["sim1_pp"])
     >>> result = optimize(task, "pso", seed=1, settings={"particles": 10, "iterations": 3})
     >>> result.evaluations

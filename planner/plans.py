@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import quad
 
-from experiments.atomic import write_text_atomic
-from experiments.errors import SimulationError, UsageError
-from plant import PlantParams, System
-from plant.dynamics import inertia_coefficients
+from ptlum.atomic import write_text_atomic
+from ptlum.errors import SimulationError, UsageError
+from ptlum.plant import PlantParams, System
+from ptlum.plant.dynamics import inertia_coefficients
 
 from . import basis, kernel
 from .optimize import METHODS, Limits, check_settings, optimize
@@ -175,7 +175,7 @@ def acrobot_passive_at_rest(params: PlantParams, q0, q2) -> float:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim3_pa"]
     >>> round(acrobot_passive_at_rest(case.params, case.q0, case.qd[1]), 4)
     0.7987
@@ -212,7 +212,7 @@ def check_reachable(task: Task, tol: float = REACH_TOL) -> None:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> check_reachable(Task.from_preset(presets["sim1_pp"]))   # Pendubot: nothing to check
     """
     if task.system is not System.ACROBOT:
@@ -240,7 +240,7 @@ def reachable_task(task: Task) -> Task:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> round(reachable_task(Task.from_preset(presets["sim3_pa"])).qd[0], 4)
     0.7987
     """
@@ -287,7 +287,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> result = plan_task(Task.from_preset(case), tau_max=case.tau_bound)
     >>> result.fitness < 1e-6 and result.peak_abs_tau_a <= 3.0
@@ -352,8 +352,9 @@ def plan(config, seed: int | None = None, method: str | None = None,
 
     Examples
     --------
-    >>> from experiments.config import load_config
-    >>> result = plan(load_config("experiments/paper/sim3_pa.toml"))
+    >>> from ptlum.experiments.config import load_config
+    >>> from ptlum.experiments.paper import paper_config
+    >>> result = plan(load_config(paper_config("sim3_pa")))
     >>> result.fitness < 1e-6
     True
     """
@@ -370,7 +371,7 @@ def save_plan(plan_: Plan, path: str | os.PathLike) -> Path:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim3_pa"]
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "plan.json"
     >>> saved = save_plan(plan_task(Task.from_preset(case), snap_to_reachable=True), out)
@@ -454,7 +455,7 @@ def plan_from_dict(data) -> Plan:
     >>> plan_from_dict({"system": "robot"})
     Traceback (most recent call last):
     ...
-    experiments.errors.UsageError: missing field(s) 'plant', 'tf', 'q0', 'qd', 'rho', \
+    ptlum.errors.UsageError: missing field(s) 'plant', 'tf', 'q0', 'qd', 'rho', \
 'beta', 'fitness', 'residuals', 'method', 'seed', 'evaluations', 'wall_s', 'peak_abs_tau_a', \
 'peak_abs_dq'
     """

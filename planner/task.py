@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant import PlantParams, System
-from plant.dynamics import bias, inertia_coefficients, mass_matrix
+from ptlum.plant import PlantParams, System
+from ptlum.plant.dynamics import bias, inertia_coefficients, mass_matrix
 
 from . import basis
 
@@ -32,7 +32,7 @@ class Task:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> task = Task(case.system, case.params, case.q0, case.qd, case.tf)
     >>> task.q_a0, task.q_pd
@@ -111,7 +111,7 @@ class Task:
 
         Examples
         --------
-        >>> from plant import presets
+        >>> from ptlum.plant import presets
         >>> task = Task.from_preset(presets["sim1_pp"])
         >>> rhs = task.constraint_rhs(presets["sim1_pp"].table3)
         >>> rhs(0.0, [task.q_p0, 0.0]) == [0.0, 0.0]   # the arm starts at rest

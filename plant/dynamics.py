@@ -73,7 +73,7 @@ def model_entries(coefficients, q2, dq1, dq2, cos=np.cos, sin=np.sin):
     Examples
     --------
     >>> import math
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> c = inertia_coefficients(presets["sim1_pp"].params)
     >>> m11, m12, m22, h1, h2 = model_entries(c, 0.0, 1.0, 0.0, math.cos, math.sin)
     >>> h1 == h2 == 0.0
@@ -106,7 +106,7 @@ def mass_matrix(params: PlantParams, q) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> mass_matrix(presets["sim1_pp"].params, np.zeros(2)).shape
     (2, 2)
     """

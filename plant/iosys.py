@@ -44,7 +44,7 @@ def plant_system(params: PlantParams, system: System | None, name: str = "plant"
     Examples
     --------
     >>> import numpy as np, control
-    >>> from plant import plant_system, presets
+    >>> from ptlum.plant import plant_system, presets
     >>> case = presets["sim1_pa"]
     >>> arm = plant_system(case.params, case.system)
     >>> arm.input_labels, arm.output_labels

@@ -33,7 +33,7 @@ class PlantParams:
 
     Examples
     --------
-    >>> from plant import PlantParams
+    >>> from ptlum.plant import PlantParams
     >>> p = PlantParams(m1=0.2, m2=0.5, L1=0.5, L2=0.8, J1=0.0042, J2=0.0267)
     >>> p.l2
     0.4

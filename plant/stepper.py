@@ -174,7 +174,7 @@ class NativePlant:
 
     Examples
     --------
-    >>> from plant import NativePlant, presets
+    >>> from ptlum.plant import NativePlant, presets
     >>> case = presets["sim1_pp"]
     >>> arm = NativePlant(case.params, case.system)
     >>> arm.reset(case.q0)

@@ -18,7 +18,7 @@ class System(Enum):
 
     Examples
     --------
-    >>> from plant import System
+    >>> from ptlum.plant import System
     >>> System("pendubot").passive
     1
     """

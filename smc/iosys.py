@@ -6,8 +6,8 @@ import math
 
 import control
 
-from plant import PlantParams, SMCGains, System
-from plant.dynamics import inertia_coefficients
+from ptlum.plant import PlantParams, SMCGains, System
+from ptlum.plant.dynamics import inertia_coefficients
 
 from .law import sliding_mode_terms
 
@@ -46,7 +46,7 @@ def controller_system(system: System, gains: SMCGains, model: PlantParams,
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> smc = controller_system(case.system, case.gains, case.params)
     >>> y = smc.output(0.0, [], [case.q0[0], 0.0, 0.0, *case.q0, 0.0, 0.0])

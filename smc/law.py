@@ -16,8 +16,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from plant import PlantParams, SMCGains, System
-from plant.dynamics import inertia_coefficients, model_entries
+from ptlum.plant import PlantParams, SMCGains, System
+from ptlum.plant.dynamics import inertia_coefficients, model_entries
 
 __all__ = ["ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
 
@@ -97,7 +97,7 @@ def sliding_mode_control(system: System, gains: SMCGains, model: PlantParams, st
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> out = sliding_mode_control(case.system, case.gains, case.params,
     ...                            [*case.q0, 0.0, 0.0], [case.q0[0], 0.0, 0.0])

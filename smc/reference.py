@@ -7,8 +7,8 @@ from collections.abc import Callable
 import control
 import numpy as np
 
-from planner import basis
-from plant import System
+from ptlum.planner import basis
+from ptlum.plant import System
 
 from .iosys import REFERENCE_NAMES
 
@@ -41,7 +41,7 @@ class Reference:
 
     Examples
     --------
-    >>> from plant import presets
+    >>> from ptlum.plant import presets
     >>> case = presets["sim1_pp"]
     >>> ref = Reference(case.system, case.table3, case.tf, case.q0)
     >>> q, dq, ddq = ref.active([0.0, 5.0])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from planner import basis
-from plant import presets
+from ptlum.planner import basis
+from ptlum.plant import presets
 
 TF = 3.0
 RNG = np.random.default_rng(11)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from experiments.config import config_from_dict, load_config
-from experiments.errors import UsageError
-from plant import presets
+from ptlum.errors import UsageError
+from ptlum.experiments.config import config_from_dict, load_config
+from ptlum.plant import presets
 
 PAPER = Path(__file__).resolve().parent.parent / "experiments" / "paper"
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from experiments.figures import plot_log, plot_run
-from experiments.mcaplog import read_run_log, write_run_log
-from plant import NativePlant, System, presets
+from ptlum.experiments.figures import plot_log, plot_run
+from ptlum.experiments.mcaplog import read_run_log, write_run_log
+from ptlum.plant import NativePlant, System, presets
 
 CASE = presets["sim1_pa"]   # an Acrobot: joint 2 active, so the panels swap roles
 

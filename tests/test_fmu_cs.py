@@ -5,9 +5,9 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
-from experiments.errors import SimulationError, UsageError
-from fmu import FMUPlantCS, FMUPlantME, build_fmu, make_plant
-from plant import NativePlant, PlantParams, System, presets
+from ptlum.errors import SimulationError, UsageError
+from ptlum.fmu import FMUPlantCS, FMUPlantME, build_fmu, make_plant
+from ptlum.plant import NativePlant, PlantParams, System, presets
 
 H = 1e-3
 STEPS = 5000  # 5 s at 1 ms
@@ -212,7 +212,7 @@ def test_closed_plant_raises_instead_of_crashing(fmu_path):
 
 def test_instances_are_freed_when_construction_fails(fmu_path, monkeypatch):
     # Make initialisation fail after the instance exists: everything must still go.
-    import fmu.plants as plants
+    import ptlum.fmu.plants as plants
 
     created = []
     original = plants._Resources.release

@@ -11,7 +11,7 @@ import textwrap
 
 import pytest
 
-from fmu import build_fmu
+from ptlum.fmu import build_fmu
 
 FMI2_ERROR = 3
 
@@ -141,9 +141,9 @@ CHILD = textwrap.dedent(r'''
     wrong.freeLibrary()
 
     # The ptlum adapters turn the same refusals into SimulationError with the FMU's words.
-    from experiments.errors import SimulationError
-    from fmu import FMUPlantCS, FMUPlantME
-    from plant import presets
+    from ptlum.errors import SimulationError
+    from ptlum.fmu import FMUPlantCS, FMUPlantME
+    from ptlum.plant import presets
 
     case = presets["sim1_pp"]
 

@@ -5,9 +5,9 @@ import pytest
 from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
 
-from fmu import FMUPlantCS, FMUPlantME, build_fmu
-from plant import NativePlant, PlantParams, System, dynamics, presets
-from plant.stepper import actuated_torque, state_derivative
+from ptlum.fmu import FMUPlantCS, FMUPlantME, build_fmu
+from ptlum.plant import NativePlant, PlantParams, System, dynamics, presets
+from ptlum.plant.stepper import actuated_torque, state_derivative
 
 H = 1e-3
 

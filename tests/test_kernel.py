@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from planner import acrobot_passive_at_rest, basis, kernel
-from planner.task import Task
-from plant import dynamics, presets
+from ptlum.planner import acrobot_passive_at_rest, basis, kernel
+from ptlum.planner.task import Task
+from ptlum.plant import dynamics, presets
 
 RNG = np.random.default_rng(2024)
 

@@ -19,9 +19,9 @@ from mcap.records import Chunk, MessageIndex, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
-from experiments import cli, mcap_records, mcaplog
-from experiments.errors import UsageError
-from experiments.mcaplog import (
+from ptlum.errors import UsageError
+from ptlum.experiments import cli, mcap_records, mcaplog
+from ptlum.experiments.mcaplog import (
     CONTROL_FIELDS,
     REFERENCE_FIELDS,
     CorruptLogError,
@@ -29,7 +29,7 @@ from experiments.mcaplog import (
     read_run_log,
     write_run_log,
 )
-from plant import NativePlant, presets
+from ptlum.plant import NativePlant, presets
 
 CASE = presets["sim1_pp"]
 STEP = 1e-3
@@ -493,7 +493,7 @@ def test_a_foreign_log_with_unknown_topics_reads_without_error(tmp_path):
 # -- inspect and the layout ----------------------------------------------------------------
 
 def test_inspect_prints_the_summary_recomputed_from_the_log(log_path, log, capsys, monkeypatch):
-    from experiments.summary import summarize
+    from ptlum.experiments.summary import summarize
     assert cli.main(["inspect", str(log_path), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     expected = summarize(log.time, log.state, log.tau, target=log.target, tf=log.tf,
@@ -514,7 +514,7 @@ def test_inspect_calls_summarize_with_the_logged_arrays(log_path, log, capsys, m
         seen.update(time=time, state=state, tau=tau, target=target, tf=tf, system=system)
         return {"ok": 1}
 
-    monkeypatch.setitem(sys.modules, "experiments.summary",
+    monkeypatch.setitem(sys.modules, "ptlum.experiments.summary",
                         types.SimpleNamespace(summarize=fake_summarize))
     assert cli.main(["inspect", str(log_path), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == {"name": CASE.name, "plant": "native", "ok": 1}

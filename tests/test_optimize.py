@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from planner import basis, kernel
-from planner import optimize as opt
-from planner.task import Task
-from plant import presets
+from ptlum.planner import basis, kernel
+from ptlum.planner import optimize as opt
+from ptlum.planner.task import Task
+from ptlum.plant import presets
 
 TASK = Task.from_preset(presets["sim1_pp"])
 LOWER, UPPER = basis.bounds(TASK.tf)

@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from experiments import cli, paper
+from ptlum.experiments import cli, paper
 
 
 @pytest.fixture(scope="module")

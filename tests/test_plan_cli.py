@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.cli import main
+from ptlum.experiments.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "experiments" / "paper"

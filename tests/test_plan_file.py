@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.config import load_config
-from experiments.errors import SimulationError, UsageError
-from planner import (
+from ptlum.errors import SimulationError, UsageError
+from ptlum.experiments.config import load_config
+from ptlum.planner import (
     PlanningError,
     Task,
     UnreachableTargetError,
@@ -19,7 +19,7 @@ from planner import (
     plan_task,
     save_plan,
 )
-from plant import dynamics, presets
+from ptlum.plant import dynamics, presets
 
 PAPER = Path(__file__).resolve().parent.parent / "experiments" / "paper"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from plant import PlantParams, dynamics, presets
+from ptlum.plant import PlantParams, dynamics, presets
 
 PRESET_NAMES = sorted(presets)
 

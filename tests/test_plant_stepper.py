@@ -4,7 +4,7 @@ import control
 import numpy as np
 import pytest
 
-from plant import NativePlant, System, dynamics, plant_system, presets, rk4_step, substeps
+from ptlum.plant import NativePlant, System, dynamics, plant_system, presets, rk4_step, substeps
 
 PRESET_NAMES = sorted(presets)
 

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.config import load_config
-from experiments.cosim import continuous_response
-from experiments.mcaplog import read_run_log
-from experiments.run import reference_from_plan, run_experiment, simulate
-from planner import plan
-from smc import controller_system
+from ptlum.experiments.config import load_config
+from ptlum.experiments.cosim import continuous_response
+from ptlum.experiments.mcaplog import read_run_log
+from ptlum.experiments.run import reference_from_plan, run_experiment, simulate
+from ptlum.planner import plan
+from ptlum.smc import controller_system
 
 PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper"
 CASES = ["sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa"]

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from experiments import cli, run
-from experiments.mcaplog import read_run_log
+from ptlum.experiments import cli, run
+from ptlum.experiments.mcaplog import read_run_log
 
 PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper"
 
@@ -99,7 +99,7 @@ def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
 
 
 def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monkeypatch):
-    from experiments.mcaplog import RunLogWriter
+    from ptlum.experiments.mcaplog import RunLogWriter
 
     real_add_steps = RunLogWriter.add_steps
     blocks = []
@@ -121,7 +121,7 @@ def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
     # A long run (1000 s simulated) killed while it co-simulates.
     config = _config(tmp_path, **{"duration = 5.0": "duration = 1000.0"})
     out = tmp_path / "out"
-    child = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", str(config),
+    child = subprocess.Popen([sys.executable, "-m", "ptlum", "run", str(config),
                               "--out", str(out), "--no-continuous", "--quiet"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env={**os.environ, "PYTHONUNBUFFERED": "1"})
@@ -135,7 +135,7 @@ def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
 
 
 def test_run_result_is_importable_from_python():
-    from experiments.config import load_config
+    from ptlum.experiments.config import load_config
 
     outcome = run.run_experiment(load_config(PAPER / "sim3_pa.toml"), write_files=False,
                                  continuous=False)

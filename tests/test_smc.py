@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from experiments.cosim import cosimulate
-from plant import NativePlant, SMCGains, System, dynamics, presets
-from smc import Reference, controller_system, sliding_mode_control
+from ptlum.experiments.cosim import cosimulate
+from ptlum.plant import NativePlant, SMCGains, System, dynamics, presets
+from ptlum.smc import Reference, controller_system, sliding_mode_control
 
 
 def _hand_computed_torque(params, system, gains, state, reference):

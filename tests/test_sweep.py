@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import cli
-from experiments.disturbance import TorqueNoise, band_limited_noise
-from experiments.sweep import make_job, read_results, run_sample, run_sweep, sweep_client
-from experiments.sweep_config import load_sweep
-from fmu import ensure_fmu
-from planner import load_plan
+from ptlum.experiments import cli
+from ptlum.experiments.disturbance import TorqueNoise, band_limited_noise
+from ptlum.experiments.sweep import make_job, read_results, run_sample, run_sweep, sweep_client
+from ptlum.experiments.sweep_config import load_sweep
+from ptlum.fmu import ensure_fmu
+from ptlum.planner import load_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "paper" / "sim1_pp.toml"
@@ -99,7 +99,7 @@ def test_resume_after_ctrl_c_runs_only_the_missing_samples(client, tmp_path):
     sweep_file = write_sweep(tmp_path, samples=24)
     out = tmp_path / "out"
     results = out / "results.csv"
-    command = [sys.executable, "-m", "experiments.cli", "sweep", str(sweep_file),
+    command = [sys.executable, "-m", "ptlum", "sweep", str(sweep_file),
                "--workers", "1", "--out", str(out), "--quiet"]
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, start_new_session=True)

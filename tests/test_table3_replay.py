@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from planner import Task, basis
-from plant import dynamics, presets
+from ptlum.planner import Task, basis
+from ptlum.plant import dynamics, presets
 
 # NOTES section 6, replay table: q_a(tf), q_p(tf), dq_p(tf), h, peak |tau_a|.
 REPLAY = {

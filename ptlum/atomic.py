@@ -81,7 +81,7 @@ def check_writable_folder(folder: str | os.PathLike, what: str) -> Path:
     >>> check_writable_folder("/proc/ptlum", "--out")
     Traceback (most recent call last):
     ...
-    experiments.errors.UsageError: --out /proc/ptlum: cannot write there (No such file or directory)
+    ptlum.errors.UsageError: --out /proc/ptlum: cannot write there (No such file or directory)
     """
     from .errors import UsageError
 
