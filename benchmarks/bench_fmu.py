@@ -28,8 +28,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from ptlum.experiments.paper import paper_case  # noqa: E402
 from ptlum.fmu import FMUPlantCS, FMUPlantME, ensure_fmu  # noqa: E402
-from ptlum.plant import NativePlant, presets  # noqa: E402
+from ptlum.plant import NativePlant  # noqa: E402
 
 TARGET_US = 15.0
 
@@ -41,7 +42,7 @@ def torques(steps: int, h: float) -> np.ndarray:
 
 def time_plant(plant, tau: np.ndarray, h: float, repeats: int) -> float:
     """Median seconds per step of ``plant.step`` over the torque sequence."""
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     samples = []
     commands = [tuple(row) for row in tau]  # what a controller hands over: plain floats
     for _ in range(repeats):
@@ -55,7 +56,7 @@ def time_plant(plant, tau: np.ndarray, h: float, repeats: int) -> float:
 
 def time_raw_calls(plant: FMUPlantCS, tau: np.ndarray, h: float, repeats: int) -> float:
     """The adapter's three C calls alone, with its prepared buffers."""
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     set_real, do_step, get_real = plant._set_real, plant._do_step, plant._get_real
     component, vr_in, vr_out = plant._component, plant._vr_inputs, plant._vr_states
     inputs, out = plant._inputs, plant._out_pointer
@@ -80,7 +81,7 @@ def time_simulate_fmu(fmu_path: Path, tau: np.ndarray, h: float, repeats: int
     """Seconds per step of fmpy's simulate_fmu: (including set-up, excluding set-up)."""
     from fmpy import simulate_fmu
 
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     steps = len(tau)
     names = ("time", "tau1", "tau2", "tau1_dist", "tau2_dist")
     signal = np.zeros(steps, dtype=[(name, float) for name in names])
@@ -110,10 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     fmu_path = ensure_fmu(args.fmu)
     steps = round(args.horizon / args.h)
     tau = torques(steps, args.h)
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
 
     rows: list[tuple[str, float]] = []
-    with FMUPlantCS(case.params, case.system, fmu_path=fmu_path) as cs:
+    with FMUPlantCS(case.system, case.params, fmu_path=fmu_path) as cs:
         rows.append(("FMUPlantCS.step (ptlum adapter)", time_plant(cs, tau, args.h,
                                                                    args.repeats)))
         rows.append(("raw ctypes: SetReal + DoStep + GetReal", time_raw_calls(
@@ -122,8 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("fmpy.simulate_fmu (CS), incl. set-up", with_setup))
     rows.append(("fmpy.simulate_fmu (CS), excl. set-up", without_setup))
     rows.append(("NativePlant.step (numpy RK4)", time_plant(
-        NativePlant(case.params, case.system), tau, args.h, args.repeats)))
-    with FMUPlantME(case.params, case.system, fmu_path=fmu_path) as me:
+        NativePlant(case.system, case.params), tau, args.h, args.repeats)))
+    with FMUPlantME(case.system, case.params, fmu_path=fmu_path) as me:
         rows.append(("FMUPlantME.step (CVODE, rtol 1e-12)", time_plant(
             me, tau, args.h, max(1, args.repeats // 3))))
 

@@ -50,8 +50,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ptlum.experiments.cosim import CosimResult, cosimulate  # noqa: E402
-from ptlum.experiments.mcaplog import write_run_log  # noqa: E402
-from ptlum.plant import NativePlant, presets  # noqa: E402
+from ptlum.experiments.logs.mcaplog import write_run_log  # noqa: E402
+from ptlum.experiments.paper import paper_case  # noqa: E402
+from ptlum.plant import NativePlant  # noqa: E402
 from ptlum.smc import Reference, controller_system  # noqa: E402
 
 TARGET_OVERHEAD = 0.25
@@ -66,7 +67,7 @@ ATTACHMENTS = {"config.toml": ("application/toml", b"[case]\nname = 'sim1_pp'\n"
 def make_plant(implementation: str, case, fmu_path: Path | None):
     """The plant to run the closed loop on (a context manager)."""
     if implementation == "native":
-        return contextlib.nullcontext(NativePlant(case.params, case.system))
+        return contextlib.nullcontext(NativePlant(case.system, case.params))
     from ptlum.fmu import make_plant as make_fmu_plant
 
     return make_fmu_plant(implementation, case.params, case.system, max_step=1e-3,
@@ -95,14 +96,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="folder for log.mcap (default: a temporary folder)")
     args = parser.parse_args(argv)
 
-    case = presets[CASE_NAME]
+    case = paper_case(CASE_NAME)
     reference = Reference(case.system, case.table3, case.tf, case.q0)
-    controller = controller_system(case.system, case.gains, case.params)
+    controller = controller_system(case.system, case.params, case.gains)
     loop_s, write_s, loop_cpu_s, write_cpu_s = [], [], [], []
     with contextlib.ExitStack() as stack:
         folder = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory()))
         path = folder / "log.mcap"
-        plant = stack.enter_context(make_plant(args.plant, case, args.fmu))
+        plant = stack.enter_context(make_plant(args.fmu, case, args.plant))
         # One untimed round first: imports, FMU load, caches and the file's first creation.
         result = cosimulate(plant, controller, reference, case.q0, step=args.step,
                             duration=args.duration)
@@ -153,8 +154,8 @@ def main(argv: list[str] | None = None) -> int:
 def whole_run(implementation: str, repeats: int, fmu_path: Path | None) -> None:
     """Time run_experiment (the command's function) with and without its log."""
     from ptlum.experiments.config import load_config
+    from ptlum.experiments.planning import plan_experiment as plan
     from ptlum.experiments.run import run_experiment
-    from ptlum.planner import plan
 
     config = load_config(Path(__file__).resolve().parents[1] / "experiments" / "paper"
                          / f"{CASE_NAME}.toml")

@@ -25,10 +25,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from ptlum.experiments.config import load_config  # noqa: E402
-from ptlum.planner import PlanningError, kernel, plan, plan_task  # noqa: E402
+from ptlum.experiments.paper import paper_case  # noqa: E402
+from ptlum.experiments.planning import plan_experiment  # noqa: E402
+from ptlum.planner import PlanningError, kernel, plan_task  # noqa: E402
 from ptlum.planner import basis as basis_mod  # noqa: E402
 from ptlum.planner.task import Task  # noqa: E402
-from ptlum.plant import dynamics, presets  # noqa: E402
+from ptlum.plant import dynamics  # noqa: E402
 
 CASES = ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")
 _COMPILE_SNIPPET = ("import time; t = time.perf_counter(); from ptlum.planner import kernel; "
@@ -76,7 +78,7 @@ def straightforward_fitness(task: Task, p: np.ndarray) -> float:
 def cost_per_evaluation(rng) -> list[tuple[str, float, float]]:
     rows = []
     for name in ("sim1_pp", "sim1_pa"):
-        task = Task.from_preset(presets[name])
+        task = paper_case(name).task
         lower, upper = basis_mod.bounds(task.tf)
         swarm = lower + (upper - lower) * rng.random((200, 9))
         kernel.evaluate_swarm(task, swarm[:2])
@@ -100,7 +102,7 @@ def run_default(seeds: int):
         for seed in range(seeds):
             start = time.perf_counter()
             try:
-                result = plan(config, seed=seed)
+                result = plan_experiment(config, seed=seed)
             except PlanningError:
                 walls.append(time.perf_counter() - start)
                 continue
@@ -128,7 +130,7 @@ def run_pso(seeds: int):
             h_plain.append(result.fitness)
             walls_plain.append(result.wall_s)
             try:
-                result = plan(config, seed=seed, method="pso+polish")
+                result = plan_experiment(config, seed=seed, method="pso+polish")
                 polished += result.fitness <= 1e-6
                 walls_pol.append(result.wall_s)
             except PlanningError:

@@ -32,8 +32,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ptlum.experiments.sweep import make_job, plan_for, run_sample, run_sweep, sweep_client  # noqa: E402
-from ptlum.experiments.sweep_config import sweep_from_dict  # noqa: E402
+from ptlum.experiments.sweeps.config import sweep_from_dict  # noqa: E402
+from ptlum.experiments.sweeps.runner import run_sweep, sweep_client  # noqa: E402
+from ptlum.experiments.sweeps.sample import make_job, plan_for, run_sample  # noqa: E402
 from ptlum.fmu import ensure_fmu  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,38 +1,37 @@
-"""``ptlum run CONFIG``: plan (or load a plan), co-simulate, write the run's folder.
+"""One run: plan (or take a plan), co-simulate, and write the run's folder.
 
-The folder (default ``runs/<name>/``) receives ``log.mcap``, ``plan.json``,
-``run.png`` and, last, ``summary.json``; every file is written under a
-temporary name and renamed, so an interrupted run never leaves a file that
-looks complete.
+The folder (default ``runs/<name>/``) receives ``plan.json``, ``log.mcap``,
+``run.png`` and ``summary.json``. It is assembled under a temporary name and
+swapped in only once complete (:func:`ptlum.atomic.assembled_folder`), so a run
+that fails or is interrupted leaves the previous folder, or none, never a mix.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
 import subprocess
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ptlum.atomic import check_writable_folder, write_text_atomic
+from ptlum.atomic import assembled_folder, write_text_atomic
 from ptlum.errors import UsageError
-from ptlum.fmu import IMPLEMENTATIONS, make_plant
-from ptlum.planner import Plan, load_plan, plan, plan_text, save_plan
-from ptlum.plant import PlantParams, System
-from ptlum.smc import Reference, controller_system
+from ptlum.fmu import check_implementation, make_plant
+from ptlum.planner import Plan, plan_text, save_plan
+from ptlum.plant import PlantParams
+from ptlum.smc import controller_system, reference_from_plan
 
-from .config import ExperimentConfig, load_config
-from .cosim import CosimResult, continuous_response, cosimulate
-from .summary import summarize
+from .config import ExperimentConfig
+from .cosim import CosimResult, continuous_response, cosimulate, summarize
+from .planning import plan_experiment
 
-__all__ = ["RunOutcome", "reference_from_plan", "check_implementation", "check_plan_matches",
-           "simulate",
-           "run_experiment", "configure_parser", "main"]
+__all__ = ["RunOutcome", "RUN_FILES", "check_plan_matches", "simulate", "run_experiment",
+           "default_run_folder"]
+
+#: What a run folder holds; an existing folder holding anything else is not replaced.
+RUN_FILES = ("plan.json", "log.mcap", "run.png", "summary.json")
 
 
 @dataclass
@@ -60,51 +59,28 @@ class RunOutcome:
     files: dict = field(default_factory=dict)
 
 
-def reference_from_plan(plan_: Plan) -> Reference:
-    """The controller's reference for a plan, with the planned passive trajectory.
-
-    Parameters
-    ----------
-    plan_ : Plan
-
-    Returns
-    -------
-    Reference
-    """
-    system = System(plan_.system)
-
-    def passive(t):
-        motion = plan_.trajectory(t)
-        return motion.q[:, system.passive], motion.dq[:, system.passive]
-
-    return Reference(system, plan_.p, plan_.tf, plan_.q0, passive=passive)
+def default_run_folder(config: ExperimentConfig) -> Path:
+    """``runs/<name>`` in the current folder."""
+    return Path("runs") / config.name
 
 
-def check_implementation(implementation: str) -> None:
-    """Refuse an unknown plant implementation (UsageError naming it and the choices);
-    checked before planning, so that a typo costs no work."""
-    if implementation not in IMPLEMENTATIONS:
-        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
-                         f"{', '.join(IMPLEMENTATIONS)}")
-
-
-def check_plan_matches(config: ExperimentConfig, plan_: Plan) -> None:
+def check_plan_matches(config: ExperimentConfig, plan: Plan) -> None:
     """Refuse a plan made for another task than the config's (UsageError naming the field)."""
     expected = {"system": config.system.value, "tf": config.tf,
                 "q0": list(config.q0), "plant": config.params.as_dict()}
     for key, value in expected.items():
-        if getattr(plan_, key) != value:
-            raise UsageError(f"plan was made for {key} = {getattr(plan_, key)!r}, "
+        if getattr(plan, key) != value:
+            raise UsageError(f"plan was made for {key} = {getattr(plan, key)!r}, "
                              f"but the config has {key} = {value!r}")
-    wanted = plan_.qd_requested if plan_.qd_requested is not None else plan_.qd
+    wanted = plan.qd_requested if plan.qd_requested is not None else plan.qd
     if list(wanted) != list(config.qd):
         raise UsageError(f"plan was made for qd = {wanted!r}, but the config has "
                          f"qd = {list(config.qd)!r}")
 
 
-def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None = None, *,
+def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = None, *,
              plant_params: PlantParams | None = None, q0=None, disturbance=None,
-             fmu_path=None, progress: Callable[[int, int], None] | None = None) -> CosimResult:
+             fmu_path=None) -> CosimResult:
     """Co-simulate one run of a config with a plan.
 
     The controller and the plan use the config's (nominal) model; the plant may
@@ -114,7 +90,7 @@ def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None =
     Parameters
     ----------
     config : ExperimentConfig
-    plan_ : Plan
+    plan : Plan
     implementation : str, optional
         "native", "fmu-cs" or "fmu-me"; default the config's ``[plant] implementation``.
     plant_params : PlantParams, optional
@@ -125,7 +101,6 @@ def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None =
         External torque on the plant at each communication point.
     fmu_path : path-like, optional
         The FMU to load (default: built on demand).
-    progress : callable, optional
 
     Returns
     -------
@@ -133,23 +108,20 @@ def simulate(config: ExperimentConfig, plan_: Plan, implementation: str | None =
 
     Examples
     --------
-    >>> from ptlum.experiments.config import load_config
-    >>> from ptlum.planner import plan
-    >>> from ptlum.experiments.paper import paper_config
-    >>> config = load_config(paper_config("sim3_pa"))
-    >>> run = simulate(config, plan(config))
+    >>> from ptlum.experiments.paper import paper_case
+    >>> from ptlum.experiments.planning import plan_experiment
+    >>> config = paper_case("sim3_pa").config
+    >>> run = simulate(config, plan_experiment(config))
     >>> bool(abs(run.state[-1, 1] - config.qd[1]) < 2e-3)
     True
     """
-    implementation = implementation or config.implementation
-    controller = controller_system(config.system, config.gains, config.params)
-    reference = reference_from_plan(plan_)
-    true_params = plant_params or config.params
-    with make_plant(implementation, true_params, config.system, config.max_step,
-                    fmu_path=fmu_path) as arm:
-        return cosimulate(arm, controller, reference, config.q0 if q0 is None else q0,
-                          step=config.simulation.step, duration=config.simulation.duration,
-                          disturbance=disturbance, progress=progress)
+    implementation = check_implementation(implementation or config.implementation)
+    controller = controller_system(config.system, config.params, config.gains)
+    with make_plant(config.system, plant_params or config.params, implementation,
+                    max_step=config.max_step, fmu_path=fmu_path) as arm:
+        return cosimulate(arm, controller, reference_from_plan(plan),
+                          config.q0 if q0 is None else q0, step=config.simulation.step,
+                          duration=config.simulation.duration, disturbance=disturbance)
 
 
 def _git_revision() -> str:
@@ -161,40 +133,42 @@ def _git_revision() -> str:
     return out.stdout.strip() if out.returncode == 0 else ""
 
 
-def _summary(config: ExperimentConfig, plan_: Plan, result: CosimResult,
+def _summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
              continuous: np.ndarray | None) -> dict:
     summary = {"name": config.name, "plant": result.plant}
-    summary.update(summarize(result.time, result.state, result.tau, plan_.qd, plan_.tf,
+    summary.update(summarize(result.time, result.state, result.tau, plan.qd, plan.tf,
                              config.system))
     summary["cosim_wall_s"] = result.wall_s
     summary["step"] = config.simulation.step
     summary["duration"] = config.simulation.duration
-    summary["plan_fitness"] = plan_.fitness
+    summary["plan_fitness"] = plan.fitness
+    summary["plan_converged"] = plan.converged
     if continuous is not None:
         summary["continuous_reference_max_abs_diff"] = np.max(
             np.abs(continuous - result.state), axis=0).tolist()
     return summary
 
 
-def _write_log(folder: Path, config: ExperimentConfig, plan_: Plan, result: CosimResult,
-               plan_text: str) -> Path:
-    from . import mcaplog
+def _write_log(folder: Path, config: ExperimentConfig, plan: Plan, result: CosimResult,
+               plan_json: str) -> Path:
+    from .logs import mcaplog
 
     metadata = {"case": config.name, "plant_implementation": result.plant,
-                "config": config.source, "seed": str(plan_.seed),
+                "config": config.source, "seed": str(plan.seed),
                 "git_revision": _git_revision()}
     return mcaplog.write_run_log(
         folder / "log.mcap", time=result.time, state=result.state, control=result.control,
-        reference=result.reference, params=config.params, target=plan_.qd, tf=plan_.tf,
-        system=config.system, planner_history=plan_.history or None, metadata=metadata,
+        reference=result.reference, params=config.params, target=plan.qd, tf=plan.tf,
+        system=config.system, planner_history=plan.history or None, metadata=metadata,
         attachments={"config.toml": ("application/toml", config.source.encode()),
-                     "plan.json": ("application/json", plan_text.encode())})
+                     "plan.json": ("application/json", plan_json.encode())})
 
 
 def run_experiment(config: ExperimentConfig, implementation: str | None = None,
-                   plan_: Plan | None = None, folder=None, *, write_files: bool = True,
+                   plan: Plan | None = None, folder=None, *, write_files: bool = True,
                    continuous: bool | None = None, figure: bool = True, log: bool = True,
-                   planner_callback=None, fmu_path=None) -> RunOutcome:
+                   planner_callback: Callable[[int, float, int], None] | None = None,
+                   fmu_path=None) -> RunOutcome:
     """Plan (unless a plan is given), co-simulate and write the run's folder.
 
     Parameters
@@ -202,10 +176,12 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     config : ExperimentConfig
     implementation : str, optional
         Plant implementation; default the config's.
-    plan_ : Plan, optional
+    plan : Plan, optional
         Replay this plan instead of planning (it must be for the config's task).
     folder : path-like, optional
-        Output folder; default ``runs/<name>``.
+        Output folder; default ``runs/<name>``. Assembled under a temporary name and
+        swapped in when complete; an existing folder is replaced only if it holds
+        nothing but :data:`RUN_FILES`.
     write_files : bool, default True
         False runs without writing anything.
     continuous : bool, optional
@@ -224,95 +200,38 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     -------
     RunOutcome
     """
-    implementation = implementation or config.implementation
-    check_implementation(implementation)
-    if plan_ is None:
-        plan_ = plan(config, callback=planner_callback)
+    implementation = check_implementation(implementation or config.implementation)
+    if plan is None:
+        plan = plan_experiment(config, callback=planner_callback)
     else:
-        check_plan_matches(config, plan_)
-    result = simulate(config, plan_, implementation, fmu_path=fmu_path)
+        check_plan_matches(config, plan)
+    result = simulate(config, plan, implementation, fmu_path=fmu_path)
     if continuous is None:
         continuous = implementation == "native"
     continuous_states = None
     if continuous:
         continuous_states = continuous_response(
-            config.params, config.system,
-            controller_system(config.system, config.gains, config.params),
-            reference_from_plan(plan_), config.q0, result.time)
-    summary = _summary(config, plan_, result, continuous_states)
-    outcome = RunOutcome(config, plan_, result, summary)
-    if write_files:
-        folder = Path(folder) if folder is not None else Path("runs") / config.name
-        outcome.folder = folder
-        # The log first: an interruption while it is written leaves the folder empty.
+            config.system, config.params,
+            controller_system(config.system, config.params, config.gains),
+            reference_from_plan(plan), config.q0, result.time)
+    summary = _summary(config, plan, result, continuous_states)
+    outcome = RunOutcome(config, plan, result, summary)
+    if not write_files:
+        return outcome
+    target = Path(folder) if folder is not None else default_run_folder(config)
+    with assembled_folder(target, RUN_FILES, "run folder") as tmp:
         if log:
-            outcome.files["log"] = _write_log(folder, config, plan_, result, plan_text(plan_))
-        outcome.files["plan"] = save_plan(plan_, folder / "plan.json")
+            outcome.files["log"] = _write_log(tmp, config, plan, result, plan_text(plan))
+        outcome.files["plan"] = save_plan(plan, tmp / "plan.json")
         if figure:
-            from .figures import plot_run
+            from .reports.run_figure import plot_run
 
             outcome.files["figure"] = plot_run(
-                folder / "run.png", result.time, result.state, result.tau, result.reference,
-                plan_.qd, config.system, plan_.tf, title=f"{config.name} ({result.plant})",
+                tmp / "run.png", result.time, result.state, result.tau, result.reference,
+                plan.qd, config.system, plan.tf, title=f"{config.name} ({result.plant})",
                 tau_bound=config.planner.tau_max)
         outcome.files["summary"] = write_text_atomic(
-            folder / "summary.json", json.dumps(summary, indent=2) + "\n")
+            tmp / "summary.json", json.dumps(summary, indent=2) + "\n")
+    outcome.folder = target
+    outcome.files = {role: target / path.name for role, path in outcome.files.items()}
     return outcome
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``ptlum run``."""
-    parser.add_argument("config", help="experiment config (TOML)")
-    parser.add_argument("--plant", choices=IMPLEMENTATIONS, default=None,
-                        help="plant implementation (default: the config's [plant] "
-                             "implementation)")
-    parser.add_argument("--plan", default=None, help="replay this plan file instead of planning")
-    parser.add_argument("--out", default=None, help="output folder (default runs/<name>)")
-    parser.add_argument("--fmu", default=None,
-                        help="use this FMU file (default: build ptlum's on demand)")
-    parser.add_argument("--no-continuous", action="store_true",
-                        help="skip the continuous reference run (native plant)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def _format_summary(summary: dict) -> str:
-    settled = summary["settling_time"]
-    lines = [
-        f"{summary['name']} ({summary['plant']}): terminal error {summary['terminal_error']:.3e}"
-        f" at tf = {summary['at_tf']['t']:g} s, settled "
-        + (f"at {settled:.3f} s" if settled is not None else "never"),
-        f"  peak |tau| = [{summary['peak_abs_tau'][0]:.3f}, {summary['peak_abs_tau'][1]:.3f}]"
-        f" N m, peak |dq| = [{summary['peak_abs_dq'][0]:.3f}, {summary['peak_abs_dq'][1]:.3f}]"
-        f" rad/s, closed loop {summary['cosim_wall_s']:.3f} s",
-    ]
-    if "continuous_reference_max_abs_diff" in summary:
-        worst = max(summary["continuous_reference_max_abs_diff"])
-        lines.append(f"  largest state difference to the continuous reference: {worst:.3e}")
-    return "\n".join(lines)
-
-
-def main(args: argparse.Namespace) -> int:
-    """Run ``ptlum run``; return the exit status."""
-    config = load_config(args.config)
-    plan_ = load_plan(args.plan) if args.plan else None
-    if plan_ is not None:
-        check_plan_matches(config, plan_)  # before anything is created
-    folder = check_writable_folder(Path(args.out) if args.out else Path("runs") / config.name,
-                                   "--out")
-    bar = None
-    if plan_ is None and not args.quiet and sys.stderr.isatty():
-        from .planning import ProgressBar
-
-        bar = ProgressBar(config.name)
-    try:
-        outcome = run_experiment(config, args.plant, plan_, folder,
-                                 continuous=False if args.no_continuous else None,
-                                 planner_callback=bar, fmu_path=args.fmu)
-    finally:
-        if bar is not None:
-            bar.close()
-    print(_format_summary(outcome.summary))
-    print(f"  -> {outcome.folder}/")
-    if not math.isfinite(outcome.summary["terminal_error"]):
-        return 1
-    return 0

@@ -2,7 +2,7 @@
 
 :class:`FMUPlantCS` runs the FMU as Co-Simulation (its own RK4, the native
 stepper's twin); :class:`FMUPlantME` runs it as Model Exchange, integrated by
-fmpy's CVODE. Both take ``(params, system, max_step, fmu_path)`` and offer
+fmpy's CVODE. Both take ``(system, params, max_step, fmu_path)`` and offer
 ``reset``, ``step``, ``state``, ``time``, ``close`` and the context-manager
 protocol, so a co-simulation swaps plants by a config value
 (``[plant] implementation = "native" | "fmu-cs" | "fmu-me"``, see :func:`make_plant`).
@@ -43,21 +43,21 @@ from fmpy.fmi2 import (
 )
 
 from ptlum.errors import SimulationError, UsageError
-from ptlum.plant.params import PlantParams
+from ptlum.plant.params import PlantParams, require_params
+from ptlum.plant.signals import DISTURBANCE_NAMES, PARAMETER_NAMES, STATE_NAMES, TORQUE_NAMES
 from ptlum.plant.stepper import NativePlant
-from ptlum.plant.system import System
+from ptlum.plant.system import System, require_system
 
 from .build import MODEL_IDENTIFIER, ensure_fmu
 
-__all__ = ["FMUPlantCS", "FMUPlantME", "make_plant", "IMPLEMENTATIONS"]
+__all__ = ["FMUPlantCS", "FMUPlantME", "make_plant", "check_implementation", "IMPLEMENTATIONS"]
 
-#: The values of ``[plant] implementation``.
+#: The values of ``[plant] implementation``: the one list every check and choice uses.
 IMPLEMENTATIONS = ("native", "fmu-cs", "fmu-me")
 
 _STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-_STATE_NAMES = ("q1", "q2", "dq1", "dq2")
-_INPUT_NAMES = ("tau1", "tau2", "tau1_dist", "tau2_dist")
-_PARAMETER_NAMES = ("m1", "m2", "L1", "L2", "J1", "J2", "max_step")
+_INPUT_NAMES = TORQUE_NAMES + DISTURBANCE_NAMES
+_PARAMETER_NAMES = PARAMETER_NAMES + ("max_step",)
 _FMI_WARNING = 1
 _N_STATES = 4
 
@@ -73,7 +73,7 @@ def _describe(path: str, mtime_ns: int, size: int) -> tuple[str, dict[str, int]]
                          f"{', '.join(sorted(identifiers)) or 'missing'}, expected "
                          f"{MODEL_IDENTIFIER})")
     references = {v.name: v.valueReference for v in description.modelVariables}
-    needed = _STATE_NAMES + _INPUT_NAMES + _PARAMETER_NAMES + ("passive_joint",)
+    needed = STATE_NAMES + _INPUT_NAMES + _PARAMETER_NAMES + ("passive_joint",)
     missing = [name for name in needed if name not in references]
     if missing:
         raise UsageError(f"{path} lacks the variables {', '.join(missing)}")
@@ -123,12 +123,12 @@ class _FMUPlant:
     implementation = "fmu"
     _fmu_class: type = FMU2Slave
 
-    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3,
-                 fmu_path: str | os.PathLike | None = None):
+    def __init__(self, system: System | str | None, params: PlantParams,
+                 max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None):
+        self.system = require_system(system, type(self).__name__, optional=True)
+        self.params = require_params(params, type(self).__name__)
         if not (max_step > 0.0 and math.isfinite(max_step)):
             raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
-        self.params = params
-        self.system = system
         self.max_step = float(max_step)
         self._t = 0.0
         self._messages: collections.deque[str] = collections.deque(maxlen=20)
@@ -200,7 +200,7 @@ class _FMUPlant:
     def _bind(self, dll) -> None:
         vr = self._vr
         self._vr_inputs = (c_uint * 4)(*(vr[n] for n in _INPUT_NAMES))
-        self._vr_states = (c_uint * 4)(*(vr[n] for n in _STATE_NAMES))
+        self._vr_states = (c_uint * 4)(*(vr[n] for n in STATE_NAMES))
         self._vr_parameters = (c_uint * 7)(*(vr[n] for n in _PARAMETER_NAMES))
         self._vr_passive = (c_uint * 1)(vr["passive_joint"])
         self._inputs = (c_double * 4)()
@@ -314,18 +314,18 @@ class _FMUPlant:
 class FMUPlantCS(_FMUPlant):
     """The plant FMU as Co-Simulation: the FMU's RK4 does the stepping.
 
-    Same arithmetic as :class:`plant.NativePlant` (``ceil(h / max_step)`` equal RK4
-    substeps per communication step, inputs held), so the two agree to rounding.
+    Same arithmetic as :class:`ptlum.plant.NativePlant` (``ceil(h / max_step)`` equal
+    RK4 substeps per communication step, inputs held), so the two agree to rounding.
 
     Parameters
     ----------
-    params : PlantParams
-    system : System or None
+    system : System, str or None
         Which joint is passive (``None``: fully actuated); sets ``passive_joint``.
+    params : PlantParams
     max_step : float, default 1e-3
         The FMU's ``max_step``: largest internal RK4 step (s).
     fmu_path : path-like, optional
-        The FMU to run; default :func:`fmu.ensure_fmu` (built on first use).
+        The FMU to run; default :func:`ptlum.fmu.ensure_fmu` (built on first use).
 
     Raises
     ------
@@ -335,10 +335,9 @@ class FMUPlantCS(_FMUPlant):
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> with FMUPlantCS(case.params, case.system) as arm:
-    ...     arm.reset(case.q0)
+    >>> from ptlum.plant import PlantParams
+    >>> with FMUPlantCS("pendubot", PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)) as arm:
+    ...     arm.reset((2.8, 1.9))
     ...     arm.step(1e-3, [0.1, 5.0]).shape   # the passive joint's 5.0 is ignored
     (4,)
     """
@@ -404,8 +403,8 @@ class FMUPlantME(_FMUPlant):
 
     Parameters
     ----------
+    system : System, str or None
     params : PlantParams
-    system : System or None
     max_step : float, default 1e-3
         Largest step CVODE may take (s).
     fmu_path : path-like, optional
@@ -415,10 +414,9 @@ class FMUPlantME(_FMUPlant):
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pa"]
-    >>> with FMUPlantME(case.params, case.system) as arm:
-    ...     arm.reset(case.q0)
+    >>> from ptlum.plant import PlantParams
+    >>> with FMUPlantME("acrobot", PlantParams(1.0, 1.0, 1.0, 1.0, 0.0833, 0.0833)) as arm:
+    ...     arm.reset((0.0, 0.0))
     ...     arm.step(1e-3, [0.0, 1.0]).shape
     (4,)
     """
@@ -426,13 +424,14 @@ class FMUPlantME(_FMUPlant):
     implementation = "fmu-me"
     _fmu_class = FMU2Model
 
-    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3,
-                 fmu_path: str | os.PathLike | None = None, *, rtol: float = 1e-12):
+    def __init__(self, system: System | str | None, params: PlantParams,
+                 max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None, *,
+                 rtol: float = 1e-12):
         if not (0.0 < rtol < 1.0):
             raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
         self.rtol = float(rtol)
         self._solver = None
-        super().__init__(params, system, max_step, fmu_path)
+        super().__init__(system, params, max_step, fmu_path)
 
     def _bind(self, dll) -> None:
         super()._bind(dll)
@@ -556,20 +555,38 @@ class FMUPlantME(_FMUPlant):
         super().close()
 
 
-def make_plant(implementation: str, params: PlantParams, system: System | None,
-               max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None):
+def check_implementation(implementation) -> str:
+    """``implementation`` if it names a plant, else UsageError naming it and the choices.
+
+    Examples
+    --------
+    >>> check_implementation("fmu-sc")
+    Traceback (most recent call last):
+    ...
+    ptlum.errors.UsageError: unknown plant implementation 'fmu-sc'; expected one of \
+'native', 'fmu-cs', 'fmu-me'
+    """
+    if implementation not in IMPLEMENTATIONS:
+        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
+                         f"{', '.join(repr(name) for name in IMPLEMENTATIONS)}")
+    return implementation
+
+
+def make_plant(system: System | str | None, params: PlantParams,
+               implementation: str = "native", *, max_step: float = 1e-3,
+               fmu_path: str | os.PathLike | None = None):
     """The plant for a config's ``[plant] implementation``.
 
     Parameters
     ----------
-    implementation : {"native", "fmu-cs", "fmu-me"}
-    params : PlantParams
-    system : System or None
+    system : System, str or None
         Which joint is passive (``None``: fully actuated).
+    params : PlantParams
+    implementation : {"native", "fmu-cs", "fmu-me"}, default "native"
     max_step : float, default 1e-3
         Largest internal step (s).
     fmu_path : path-like, optional
-        FMU file for the FMU plants (default: :func:`fmu.ensure_fmu`); ignored by "native".
+        FMU file for the FMU plants (default: :func:`ensure_fmu`); ignored by "native".
 
     Returns
     -------
@@ -580,19 +597,19 @@ def make_plant(implementation: str, params: PlantParams, system: System | None,
     ------
     UsageError
         For an unknown implementation name.
+    TypeError
+        ``system`` or ``params`` of the wrong kind (e.g. given in the other order).
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> with make_plant("fmu-cs", case.params, case.system) as arm:
-    ...     arm.implementation
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> with make_plant("pendubot", arm, "fmu-cs") as plant:
+    ...     plant.implementation
     'fmu-cs'
     """
-    classes = {"native": NativePlant, "fmu-cs": FMUPlantCS, "fmu-me": FMUPlantME}
-    if implementation not in classes:
-        raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
-                         f"{', '.join(repr(name) for name in IMPLEMENTATIONS)}")
+    check_implementation(implementation)
     if implementation == "native":
-        return NativePlant(params, system, max_step)
-    return classes[implementation](params, system, max_step, fmu_path)
+        return NativePlant(system, params, max_step)
+    plant_class = FMUPlantCS if implementation == "fmu-cs" else FMUPlantME
+    return plant_class(system, params, max_step, fmu_path)

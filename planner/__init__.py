@@ -1,40 +1,37 @@
 """Offline planning of the active joint's velocity as a superposition of basis functions.
 
-:mod:`planner.basis` (the closed-form basis), :mod:`planner.kernel` (the compiled
-passive-joint kernel), :mod:`planner.optimize` (PSO, CMA-ES, DE, least-squares polish)
-and :mod:`planner.plans` (plans, their file format, limits and reachability).
+:mod:`~ptlum.planner.basis` (the closed-form basis), :mod:`~ptlum.planner.kernel`
+(the compiled passive-joint kernel), :mod:`~ptlum.planner.optimize` (PSO, CMA-ES, DE,
+least-squares polish), :mod:`~ptlum.planner.reachable` (the Acrobot's reachable
+targets), :mod:`~ptlum.planner.planning` (:func:`plan_task`, the front door) and
+:mod:`~ptlum.planner.plans` (plans and their file format).
 
 Examples
 --------
->>> from ptlum.plant import presets
+>>> from ptlum.plant import PlantParams
 >>> from ptlum.planner import Task, plan_task
->>> case = presets["sim2_pp"]
->>> result = plan_task(Task.from_preset(case), tau_max=case.tau_bound, seed=0)
+>>> arm = PlantParams(0.5, 1.0, 1.0, 1.5, 0.0417, 0.1875)        # Simulation II
+>>> result = plan_task(Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0), tau_max=15.0)
 >>> result.fitness <= 1e-6
 True
 """
 
 from . import basis, kernel, optimize
 from .optimize import DEFAULT_METHOD, METHODS, Limits
-from .plans import (
-    Plan,
-    PlanningError,
+from .planning import PlanningError, plan_task
+from .plans import Plan, load_plan, plan_from_dict, plan_text, save_plan
+from .reachable import (
+    SNAP_TOLERANCE,
     UnreachableTargetError,
     acrobot_passive_at_rest,
     check_reachable,
-    load_plan,
-    plan,
-    plan_from_dict,
-    plan_task,
-    plan_text,
     reachable_task,
-    save_plan,
 )
 from .task import Task
 
 __all__ = [
     "basis", "kernel", "optimize", "Task", "Limits", "METHODS", "DEFAULT_METHOD", "Plan",
-    "PlanningError", "UnreachableTargetError", "plan_task", "plan_text", "plan", "save_plan",
-    "load_plan",
-    "plan_from_dict", "check_reachable", "reachable_task", "acrobot_passive_at_rest",
+    "PlanningError", "UnreachableTargetError", "plan_task", "plan_text", "save_plan",
+    "load_plan", "plan_from_dict", "check_reachable", "reachable_task",
+    "acrobot_passive_at_rest", "SNAP_TOLERANCE",
 ]

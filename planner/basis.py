@@ -1,4 +1,4 @@
-"""Sinusoidal-trapezoid basis functions of the active joint's velocity (NOTES section 3).
+"""Sinusoidal-trapezoid basis functions of the active joint's velocity (``docs/basis.md``).
 
 For order k in {1, 2, 3} and i in {1..k}, basis V_ki lives on the segment
 [s, e] = [(i-1) tf/k, i tf/k]: a half-cosine ramp of duration T_k = (tf/k - rho_k)/2
@@ -122,8 +122,8 @@ def velocity(p, t, tf: float) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from ptlum.plant import presets
-    >>> velocity(presets["sim1_pp"].table3, [0.0, 3.0], 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> velocity(table3, [0.0, 3.0], 3.0)
     array([0., 0.])
     """
     return _velocity(_pieces(p, t, tf))

@@ -1,13 +1,13 @@
 """Compiled passive-joint kernel: the fitness of a whole swarm in one call.
 
 Given the active joint's motion in closed form (:mod:`planner.basis`), the passive
-joint follows the underactuated constraint of NOTES section 2,
+joint follows the underactuated constraint (``docs/constraint.md``),
 
     ddq_p = -(M_pa(q) ddq_a + H_p(q, dq)) / M_pp(q),
 
 a two-state ODE in (q_p, dq_p). The kernel integrates it with a fixed-step
 explicit Runge-Kutta method of order 6 (Butcher's seven-stage method) on a grid
-that contains every breakpoint of the basis (NOTES section 3: the jerk of the
+that contains every breakpoint of the basis (``docs/basis.md``: the jerk of the
 active joint jumps there, and a step straddling a jump would drop the method to
 order 2 or 3). Between breakpoints each interval is split into equal steps no
 longer than ``max_step``.
@@ -81,7 +81,7 @@ _TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE = range(9)
 
 @numba.njit(cache=True)
 def _segment(j, p, tf):
-    """Start s, end e and ramp time T of basis j (NOTES section 3)."""
+    """Start s, end e and ramp time T of basis j (``docs/basis.md``)."""
     k = _ORDER[j]
     seg = tf / k
     return (_INDEX[j] - 1) * seg, _INDEX[j] * seg, 0.5 * (seg - p[k - 1])
@@ -89,7 +89,7 @@ def _segment(j, p, tf):
 
 @numba.njit(cache=True, fastmath=False)
 def _active(p, t, tf):
-    """Closed-form (q_a - q_a0, dq_a, ddq_a) at time t (NOTES section 3)."""
+    """Closed-form (q_a - q_a0, dq_a, ddq_a) at time t (``docs/basis.md``)."""
     area_sum = 0.0
     vel = 0.0
     acc = 0.0
@@ -122,7 +122,8 @@ def _active(p, t, tf):
 
 @numba.njit(cache=True)
 def _passive_accel(qa, dqa, ddqa, qp, dqp, a, b, d, passive):
-    """ddq_p from the underactuated constraint, and the active torque tau_a (NOTES 1-2)."""
+    """ddq_p from the underactuated constraint, and the active torque tau_a
+    (``docs/model.md``, ``docs/constraint.md``)."""
     if passive == 1:  # Pendubot: q1 active, q2 passive
         c2 = math.cos(qp)
         s2 = math.sin(qp)
@@ -440,9 +441,11 @@ def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> result = evaluate_swarm(Task.from_preset(case), [case.table3])
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> result = evaluate_swarm(task, [table3])
     >>> round(float(result.h[0]), 4)
     0.0064
     """
@@ -475,9 +478,11 @@ def swarm_fitness(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim3_pa"]
-    >>> residuals, h = swarm_fitness(Task.from_preset(case), [case.table3])
+    >>> from ptlum.plant import PlantParams
+    >>> task = Task("acrobot", PlantParams(1.0, 1.0, 1.0, 1.0, 0.0833, 0.0833), (0.36, 0.92),
+    ...             (0.8, -0.52), 3.0)   # the paper's Simulation III, Acrobot
+    >>> table3 = [1.889, 0.401, 0.061, -0.152, -0.31, -1.02, -0.241, 0.523, 0.081]
+    >>> residuals, h = swarm_fitness(task, [table3])
     >>> residuals.shape, round(float(h[0]), 4)
     ((1, 3), 0.0035)
     """
@@ -528,9 +533,11 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> motion = passive_trajectory(Task.from_preset(case), case.table3)
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> motion = passive_trajectory(task, table3)
     >>> round(float(motion.q[-1, 1]), 4)
     0.9387
     """
@@ -593,13 +600,16 @@ def warm_up() -> float:
     """
     global _compile_seconds
     if _compile_seconds is None:
-        from ptlum.plant import presets
+        from ptlum.plant import PlantParams
 
         start = time.perf_counter()
-        for name in ("sim1_pp", "sim1_pa"):
-            task = Task.from_preset(presets[name])
-            evaluate_swarm(task, [presets[name].table3])
-            passive_trajectory(task, presets[name].table3, [0.0, task.tf], max_step=0.5)
+        # Any arm and any vector of the domain compile the same machine code.
+        arm = PlantParams(1.0, 1.0, 1.0, 1.0, 0.1, 0.1)
+        for system in ("pendubot", "acrobot"):
+            task = Task(system, arm, (0.0, 0.0), (1.0, 1.0), 3.0)
+            p = np.mean(basis.bounds(task.tf), axis=0)
+            evaluate_swarm(task, [p])
+            passive_trajectory(task, p, [0.0, task.tf], max_step=0.5)
         _compile_seconds = time.perf_counter() - start
     return _compile_seconds
 

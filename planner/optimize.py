@@ -1,4 +1,4 @@
-"""Metaheuristic search for the nine trajectory parameters (NOTES section 4), one interface.
+"""Metaheuristic search for the nine trajectory parameters (``docs/basis.md``), one interface.
 
 Methods (the ``method`` of a config):
 
@@ -48,6 +48,8 @@ __all__ = [
     "optimize",
     "resolve_method",
     "check_settings",
+    "default_tolerance",
+    "DEFAULT_TOLERANCE",
 ]
 
 #: The combination ``default`` stands for (measured in benchmarks/bench_planner.py).
@@ -62,8 +64,11 @@ DEFAULT_SETTINGS: dict[str, dict[str, object]] = {
            "h_min": 1e-3},
     "polish": {"starts": 40, "max_nfev": 20, "h_tol": 1e-9, "candidates": 8},
 }
-#: Settings shared by every method.
-COMMON_SETTINGS: dict[str, object] = {"search_max_step": 0.03}
+#: Settings shared by every method. ``tolerance`` is the h a plan must reach to count as
+#: landed (None: the method's default, see :func:`default_tolerance`).
+COMMON_SETTINGS: dict[str, object] = {"search_max_step": 0.03, "tolerance": None}
+#: The landing tolerance of a search that ends with the least-squares polish.
+DEFAULT_TOLERANCE = 1e-6
 
 METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polish",
            "de+polish")
@@ -105,6 +110,24 @@ def resolve_method(method: str) -> tuple[str | None, bool]:
     return head, tail == "polish"
 
 
+def default_tolerance(method: str, settings: Mapping[str, object]) -> float:
+    """The h a plan of ``method`` must reach to count as landed, unless configured.
+
+    A search that ends with the least-squares polish aims at :data:`DEFAULT_TOLERANCE`;
+    a global method alone stops at its own ``h_min`` (the paper's PSO: 5e-4), so that
+    is what it is held to.
+
+    Examples
+    --------
+    >>> default_tolerance("pso", {"h_min": 5e-4}), default_tolerance("default", {})
+    (0.0005, 1e-06)
+    """
+    global_method, polish = resolve_method(method)
+    if polish:
+        return DEFAULT_TOLERANCE
+    return float(settings.get("h_min", DEFAULT_SETTINGS[global_method]["h_min"]))
+
+
 def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, object]:
     """Validate optimiser settings for a method and fill in the defaults.
 
@@ -143,6 +166,8 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
                          f"allowed: {', '.join(sorted(allowed))}")
     merged = dict(allowed)
     for key, value in settings.items():
+        if key == "tolerance" and value is None:
+            continue
         if key in _INTEGER_SETTINGS:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"setting {key!r} must be an integer >= 1, got {value!r}")
@@ -159,6 +184,8 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
                 raise ValueError(f"setting {key!r} of {part} must lie in [{low:g}, {high:g}], "
                                  f"got {value!r}")
         merged[key] = value
+    if merged["tolerance"] is None:
+        merged["tolerance"] = default_tolerance(method, merged)
     return merged
 
 
@@ -255,9 +282,12 @@ class Objective:
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> objective = Objective(Task.from_preset(presets["sim1_pp"]), Limits(), 0.03)
-    >>> score = objective(np.array([presets["sim1_pp"].table3]))
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> objective = Objective(task, Limits(), 0.03)
+    >>> score = objective(np.array([table3]))
     >>> objective.progress.evaluations
     1
     """
@@ -483,8 +513,9 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> task = Task.from_preset(presets["sim1_pp"])
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
     >>> result = optimize(task, "pso", seed=1, settings={"particles": 10, "iterations": 3})
     >>> result.evaluations
     40

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ptlum.plant import PlantParams, System
+from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import bias, inertia_coefficients, mass_matrix
 
 from . import basis
@@ -21,8 +21,8 @@ class Task:
 
     Parameters
     ----------
-    system : System
-        Which joint is passive.
+    system : System or str
+        Which joint is passive ("pendubot" or "acrobot").
     params : PlantParams
         Physical parameters of the arm.
     q0, qd : tuple of float
@@ -32,9 +32,9 @@ class Task:
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> task = Task(case.system, case.params, case.q0, case.qd, case.tf)
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
     >>> task.q_a0, task.q_pd
     (2.8, 0.94)
     """
@@ -46,10 +46,8 @@ class Task:
     tf: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.system, System):
-            raise ValueError(f"Task.system must be a System, got {self.system!r}")
-        if not isinstance(self.params, PlantParams):
-            raise ValueError(f"Task.params must be a PlantParams, got {self.params!r}")
+        object.__setattr__(self, "system", require_system(self.system, "Task"))
+        require_params(self.params, "Task")
         for name in ("q0", "qd"):
             value = tuple(float(v) for v in np.asarray(getattr(self, name), dtype=float).ravel())
             if len(value) != 2 or not all(math.isfinite(v) for v in value):
@@ -59,11 +57,6 @@ class Task:
         if not (math.isfinite(tf) and tf / 3.0 - 0.5 > 0.01):
             raise ValueError(f"Task.tf must be finite and > 1.53 s (basis domain), got {tf!r}")
         object.__setattr__(self, "tf", tf)
-
-    @classmethod
-    def from_preset(cls, preset) -> Task:
-        """The task of one of :data:`plant.presets`."""
-        return cls(preset.system, preset.params, preset.q0, preset.qd, preset.tf)
 
     @property
     def q_a0(self) -> float:
@@ -97,7 +90,7 @@ class Task:
 
         A plain numpy twin of the compiled kernel, one sample at a time: the
         reference the kernel is tested against and the baseline it is benchmarked
-        against (NOTES section 2: ddq_p = -(M_pa ddq_a + H_p) / M_pp).
+        against (``docs/constraint.md``: ddq_p = -(M_pa ddq_a + H_p) / M_pp).
 
         Parameters
         ----------
@@ -111,9 +104,11 @@ class Task:
 
         Examples
         --------
-        >>> from ptlum.plant import presets
-        >>> task = Task.from_preset(presets["sim1_pp"])
-        >>> rhs = task.constraint_rhs(presets["sim1_pp"].table3)
+        >>> from ptlum.plant import PlantParams
+        >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+        >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+        >>> rhs = task.constraint_rhs([1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005,
+        ...                            1.804])   # the paper's Table 3 for Simulation I
         >>> rhs(0.0, [task.q_p0, 0.0]) == [0.0, 0.0]   # the arm starts at rest
         True
         """

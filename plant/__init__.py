@@ -1,21 +1,35 @@
 """Native model of the planar two-link underactuated arm (Pendubot, Acrobot).
 
-The rigid-body model of NOTES section 1 (:mod:`plant.dynamics`), its
-parameters (:class:`PlantParams`), the underactuated structure
-(:class:`System`), the paper's six cases (:data:`presets`), a fixed-step RK4
-stepper (:class:`NativePlant`) that the FMU twins, and the model as a
-python-control system (:func:`plant_system`).
+The rigid-body model of ``docs/model.md`` (:mod:`ptlum.plant.dynamics`), its
+parameters (:class:`PlantParams`), the underactuated structure (:class:`System`),
+the names of its signals (:mod:`ptlum.plant.signals`), a fixed-step RK4 stepper
+(:class:`NativePlant`) that the FMU twins, and the model as a python-control
+system (:func:`plant_system`). Factories take ``(system, params, ...)``.
+
+Examples
+--------
+>>> from ptlum.plant import NativePlant, PlantParams, System
+>>> arm = NativePlant(System.PENDUBOT, PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267))
+>>> arm.reset((2.8, 1.9))
+>>> arm.step(1e-3, [0.1, 0.0]).round(6).tolist()
+[2.8, 1.9, 0.000758, -0.000528]
 """
 
 from . import dynamics
-from .iosys import INPUT_NAMES, STATE_NAMES, plant_system
-from .params import PlantParams
-from .presets import PAPER_H_MIN, Preset, SMCGains, presets
+from .iosys import plant_system
+from .params import PlantParams, require_params
+from .signals import (
+    DISTURBANCE_NAMES,
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    STATE_NAMES,
+    TORQUE_NAMES,
+)
 from .stepper import NativePlant, actuated_torque, rk4_step, substeps
-from .system import System
+from .system import System, require_system
 
 __all__ = [
-    "PlantParams", "System", "dynamics", "presets", "Preset", "SMCGains", "PAPER_H_MIN",
-    "NativePlant", "rk4_step", "substeps", "actuated_torque", "plant_system",
-    "STATE_NAMES", "INPUT_NAMES",
+    "PlantParams", "System", "dynamics", "NativePlant", "rk4_step", "substeps",
+    "actuated_torque", "plant_system", "require_system", "require_params", "STATE_NAMES",
+    "TORQUE_NAMES", "DISTURBANCE_NAMES", "PARAMETER_NAMES", "PARAMETER_UNITS",
 ]

@@ -1,4 +1,4 @@
-"""Rigid-body dynamics of the planar two-link arm (NOTES section 1).
+"""Rigid-body dynamics of the planar two-link arm (``docs/model.md``).
 
     M(q) ddq + H(q, dq) = tau
 
@@ -10,7 +10,7 @@ with, for l_i = L_i / 2 and J_i about each centre of mass,
     h1 = -m2 L1 l2 sin q2 (dq2^2 + 2 dq1 dq2)
     h2 =  m2 L1 l2 sin q2 dq1^2
 
-The paper prints ``L2^2`` in m11; that is erratum 1 of NOTES, corrected here.
+The paper prints ``L2^2`` in m11; that is erratum E1 (``docs/errata.md``), corrected here.
 
 Every function broadcasts over leading batch dimensions: ``q`` and ``dq`` have
 shape ``(..., 2)``. Only numpy; no loop over samples.
@@ -73,8 +73,8 @@ def model_entries(coefficients, q2, dq1, dq2, cos=np.cos, sin=np.sin):
     Examples
     --------
     >>> import math
-    >>> from ptlum.plant import presets
-    >>> c = inertia_coefficients(presets["sim1_pp"].params)
+    >>> from ptlum.plant import PlantParams
+    >>> c = inertia_coefficients(PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267))
     >>> m11, m12, m22, h1, h2 = model_entries(c, 0.0, 1.0, 0.0, math.cos, math.sin)
     >>> h1 == h2 == 0.0
     True
@@ -106,8 +106,8 @@ def mass_matrix(params: PlantParams, q) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from ptlum.plant import presets
-    >>> mass_matrix(presets["sim1_pp"].params, np.zeros(2)).shape
+    >>> from ptlum.plant import PlantParams
+    >>> mass_matrix(PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267), np.zeros(2)).shape
     (2, 2)
     """
     q = np.asarray(q, dtype=float)

@@ -5,18 +5,15 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from .params import PlantParams
+from .params import PlantParams, require_params
+from .signals import PARAMETER_NAMES, STATE_NAMES, TORQUE_NAMES
 from .stepper import actuated_torque, state_derivative
-from .system import System
+from .system import System, require_system
 
-__all__ = ["plant_system", "STATE_NAMES", "INPUT_NAMES"]
-
-STATE_NAMES = ("q1", "q2", "dq1", "dq2")
-INPUT_NAMES = ("tau1", "tau2")
-_FIELDS = ("m1", "m2", "L1", "L2", "J1", "J2")
+__all__ = ["plant_system"]
 
 
-def plant_system(params: PlantParams, system: System | None, name: str = "plant",
+def plant_system(system: System | str | None, params: PlantParams, *, name: str = "plant",
                  prefix: str = "plant_") -> control.NonlinearIOSystem:
     """Build the arm as a ``control.nlsys`` with named signals.
 
@@ -28,10 +25,10 @@ def plant_system(params: PlantParams, system: System | None, name: str = "plant"
 
     Parameters
     ----------
+    system : System, str or None
+        Which joint is passive (``None``: fully actuated).
     params : PlantParams
         Default values of the physical parameters.
-    system : System or None
-        Which joint is passive (``None``: fully actuated).
     name : str, default "plant"
         System name inside an interconnection.
     prefix : str, default "plant_"
@@ -44,14 +41,15 @@ def plant_system(params: PlantParams, system: System | None, name: str = "plant"
     Examples
     --------
     >>> import numpy as np, control
-    >>> from ptlum.plant import plant_system, presets
-    >>> case = presets["sim1_pa"]
-    >>> arm = plant_system(case.params, case.system)
+    >>> from ptlum.plant import PlantParams, plant_system
+    >>> arm = plant_system("acrobot", PlantParams(1.0, 1.0, 1.0, 1.0, 0.0833, 0.0833))
     >>> arm.input_labels, arm.output_labels
     (['tau1', 'tau2'], ['q1', 'q2', 'dq1', 'dq2'])
     >>> response = control.input_output_response(arm, [0, 1], np.zeros((2, 2)), [0, 0, 1, 0])
     """
-    names = {f: prefix + f for f in _FIELDS}
+    system = require_system(system, "plant_system", optional=True)
+    params = require_params(params, "plant_system")
+    names = {f: prefix + f for f in PARAMETER_NAMES}
     cache: dict = {}
 
     def model(p) -> PlantParams:
@@ -69,7 +67,7 @@ def plant_system(params: PlantParams, system: System | None, name: str = "plant"
         return np.asarray(x, dtype=float)
 
     return control.nlsys(
-        updfcn, outfcn, name=name, inputs=list(INPUT_NAMES), outputs=list(STATE_NAMES),
+        updfcn, outfcn, name=name, inputs=list(TORQUE_NAMES), outputs=list(STATE_NAMES),
         states=list(STATE_NAMES),
         params={key: getattr(params, f) for f, key in names.items()},
     )

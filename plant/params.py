@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["PlantParams"]
+__all__ = ["PlantParams", "require_params"]
 
 
 @dataclass(frozen=True, slots=True)
 class PlantParams:
-    """Masses, lengths and inertias of the two links (NOTES section 1).
+    """Masses, lengths and inertias of the two links (``docs/model.md``).
 
     Each link's centre of mass lies at half its length, and ``J_i`` is its
     moment of inertia about that centre of mass (for a slender rod,
@@ -84,3 +84,38 @@ class PlantParams:
         if unknown:
             raise ValueError(f"plant parameters: unknown {', '.join(map(str, unknown))}")
         return cls(**{n: values[n] for n in names})
+
+
+def require_params(value, function: str, argument: str = "params") -> PlantParams:
+    """The ``params`` argument of a ptlum factory, or a TypeError naming it.
+
+    Parameters
+    ----------
+    value : PlantParams
+    function : str
+        The factory's name, for the message.
+    argument : str, default "params"
+        The argument's name (a controller calls its own ``model``).
+
+    Returns
+    -------
+    PlantParams
+
+    Raises
+    ------
+    TypeError
+        ``value`` is not a :class:`PlantParams`.
+
+    Examples
+    --------
+    >>> require_params("pendubot", "plant_system")
+    Traceback (most recent call last):
+    ...
+    TypeError: plant_system: argument 'params' must be a ptlum.plant.PlantParams, got \
+'pendubot' (the arguments are (system, params, ...))
+    """
+    if isinstance(value, PlantParams):
+        return value
+    shown = repr(value) if len(repr(value)) <= 80 else f"a {type(value).__name__}"
+    raise TypeError(f"{function}: argument {argument!r} must be a ptlum.plant.PlantParams, "
+                    f"got {shown} (the arguments are (system, params, ...))")

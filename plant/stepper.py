@@ -13,8 +13,8 @@ import math
 import numpy as np
 
 from .dynamics import forward_dynamics, inertia_coefficients, model_entries
-from .params import PlantParams
-from .system import System
+from .params import PlantParams, require_params
+from .system import System, require_system
 
 __all__ = ["substeps", "actuated_torque", "state_derivative", "rk4_step", "NativePlant"]
 
@@ -91,15 +91,15 @@ def state_derivative(params: PlantParams, x, tau) -> np.ndarray:
     return np.concatenate([dq, forward_dynamics(params, q, dq, tau)], axis=-1)
 
 
-def rk4_step(params: PlantParams, system: System | None, x, tau, h: float,
+def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
              max_step: float, tau_dist=None) -> np.ndarray:
     """Advance the state by one communication interval with the torque held.
 
     Parameters
     ----------
-    params : PlantParams
     system : System or None
         Which joint is passive; its commanded torque is ignored.
+    params : PlantParams
     x : array_like, shape (..., 4)
         State at the start of the interval.
     tau : array_like, shape (..., 2)
@@ -160,35 +160,40 @@ def _rk4_single(coefficients, x, tau, dt, n):
 class NativePlant:
     """The plant as a stateful stepper: the native implementation.
 
-    The FMU adapters in :mod:`fmu` have the same interface (``reset``,
+    The FMU adapters in :mod:`ptlum.fmu` have the same interface (``reset``,
     ``step``, ``state``, ``time``, ``close``), so a co-simulation swaps one for
     the other by a config value.
 
     Parameters
     ----------
-    params : PlantParams
-    system : System or None
+    system : System, str or None
         Which joint is passive (``None``: fully actuated).
+    params : PlantParams
     max_step : float, default 1e-3
         Largest internal RK4 step (s).
 
+    Raises
+    ------
+    TypeError
+        ``system`` or ``params`` of the wrong kind (e.g. given in the other order).
+
     Examples
     --------
-    >>> from ptlum.plant import NativePlant, presets
-    >>> case = presets["sim1_pp"]
-    >>> arm = NativePlant(case.params, case.system)
-    >>> arm.reset(case.q0)
+    >>> from ptlum.plant import NativePlant, PlantParams
+    >>> arm = NativePlant("pendubot", PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267))
+    >>> arm.reset((2.8, 1.9))
     >>> arm.step(1e-3, [0.1, 5.0]).shape   # the passive joint's 5.0 is ignored
     (4,)
     """
 
     implementation = "native"
 
-    def __init__(self, params: PlantParams, system: System | None, max_step: float = 1e-3):
+    def __init__(self, system: System | str | None, params: PlantParams,
+                 max_step: float = 1e-3):
+        self.system = require_system(system, "NativePlant", optional=True)
+        self.params = require_params(params, "NativePlant")
         if not (max_step > 0.0 and math.isfinite(max_step)):
             raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
-        self.params = params
-        self.system = system
         self.max_step = float(max_step)
         self._x = np.zeros(4)
         self._t = 0.0
@@ -203,7 +208,7 @@ class NativePlant:
 
     def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
         """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state."""
-        self._x = rk4_step(self.params, self.system, self._x, tau, h, self.max_step, tau_dist)
+        self._x = rk4_step(self.system, self.params, self._x, tau, h, self.max_step, tau_dist)
         self._t += h
         return self._x.copy()
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import Enum
 
-__all__ = ["System"]
+__all__ = ["System", "require_system"]
 
 
 class System(Enum):
@@ -49,3 +49,50 @@ class System(Enum):
         except ValueError:
             choices = ", ".join(repr(s.value) for s in cls)
             raise ValueError(f"unknown system {name!r}; expected one of {choices}") from None
+
+
+def require_system(value, function: str, *, optional: bool = False) -> System | None:
+    """The ``system`` argument of a ptlum factory, or a TypeError naming it.
+
+    ptlum's factories take ``(system, params, ...)``; a caller who passes them the
+    other way round gets this message instead of an AttributeError deep inside.
+
+    Parameters
+    ----------
+    value : System, str or None
+        A :class:`System`, or its name ("pendubot", "acrobot").
+    function : str
+        The factory's name, for the message.
+    optional : bool, default False
+        Accept ``None`` (a fully actuated arm).
+
+    Returns
+    -------
+    System or None
+
+    Raises
+    ------
+    TypeError
+        ``value`` is neither a System nor a system's name.
+
+    Examples
+    --------
+    >>> require_system("acrobot", "make_plant")
+    <System.ACROBOT: 'acrobot'>
+    >>> require_system(3.0, "make_plant")
+    Traceback (most recent call last):
+    ...
+    TypeError: make_plant: argument 'system' must be a ptlum.plant.System or 'pendubot' / \
+'acrobot', got 3.0 (the arguments are (system, params, ...))
+    """
+    if isinstance(value, System) or (value is None and optional):
+        return value
+    if isinstance(value, str):
+        try:
+            return System.parse(value)
+        except ValueError as exc:
+            raise TypeError(f"{function}: argument 'system': {exc}") from None
+    shown = repr(value) if len(repr(value)) <= 80 else f"a {type(value).__name__}"
+    raise TypeError(f"{function}: argument 'system' must be a ptlum.plant.System or "
+                    f"'pendubot' / 'acrobot', got {shown} (the arguments are "
+                    f"(system, params, ...))")

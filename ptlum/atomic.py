@@ -1,14 +1,23 @@
-"""Atomic file output: write to a temporary name beside the target, then rename."""
+"""Atomic output: files and whole folders are written under a temporary name beside
+their target and renamed into place only when complete, so an interrupted or failed
+command never leaves a file (or a run folder) that looks finished.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import signal
 import tempfile
-from collections.abc import Iterator
+import threading
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "check_writable_folder"]
+from .errors import UsageError
+
+__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "check_writable_folder",
+           "check_replaceable", "assembled_folder"]
 
 
 @contextlib.contextmanager
@@ -59,7 +68,7 @@ def write_bytes_atomic(target: str | os.PathLike, data: bytes) -> Path:
 
 
 def check_writable_folder(folder: str | os.PathLike, what: str) -> Path:
-    """Make sure ``folder`` exists (creating it) and accepts new files, before any work.
+    """Check, before any work, that ``folder`` can be written (or created): nothing is made.
 
     Parameters
     ----------
@@ -83,13 +92,151 @@ def check_writable_folder(folder: str | os.PathLike, what: str) -> Path:
     ...
     ptlum.errors.UsageError: --out /proc/ptlum: cannot write there (No such file or directory)
     """
-    from .errors import UsageError
-
     folder = Path(folder)
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{what} {folder}: {existing} is a file, not a folder")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".ptlum-probe-"):
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=".ptlum-probe-"):
             pass
     except OSError as exc:
         raise UsageError(f"{what} {folder}: cannot write there ({exc.strerror})") from None
     return folder
+
+
+def check_replaceable(target: str | os.PathLike, owned: Collection[str], what: str) -> Path:
+    """Refuse to replace a folder that holds anything ptlum did not write there.
+
+    Parameters
+    ----------
+    target : path-like
+    owned : collection of str
+        The entry names a folder of this kind holds (e.g. a run's ``plan.json`` ...).
+    what : str
+        How the folder was given, for the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UsageError
+        ``target`` is a file, or a folder with an entry not in ``owned``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (folder / "notes.txt").write_text("mine")
+    >>> check_replaceable(folder, {"summary.json"}, "--out")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ptlum.errors.UsageError: --out ...: the folder holds notes.txt, which ptlum did not write; \
+choose another folder (ptlum replaces only its own)
+    """
+    target = Path(target)
+    if target.exists() and not target.is_dir():
+        raise UsageError(f"{what} {target} is a file, not a folder")
+    if target.is_dir():
+        foreign = sorted(e.name for e in target.iterdir() if e.name not in owned)
+        if foreign:
+            raise UsageError(f"{what} {target}: the folder holds {foreign[0]}, which ptlum did "
+                             f"not write; choose another folder (ptlum replaces only its own)")
+    return target
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM over a few renames: the folder they complete is whole.
+
+    An interruption that arrives meanwhile is dropped, not raised afterwards: the
+    work it would have stopped is done by then. Only the main thread has handlers.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, lambda *_: None) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+@contextlib.contextmanager
+def assembled_folder(target: str | os.PathLike, owned: Collection[str] = (),
+                     what: str = "folder") -> Iterator[Path]:
+    """Yield a new temporary folder beside ``target``; swap it in when the block ends well.
+
+    The folder is assembled under a hidden temporary name. If the block raises (a
+    failure, Ctrl-C), the temporary folder and any parent folder made for it are
+    removed and ``target`` is left as it was. If it ends normally, the finished
+    folder replaces ``target`` (an older one, if any, is moved aside first and then
+    deleted), so ``target`` is always either the old folder, absent, or the new one.
+
+    Parameters
+    ----------
+    target : path-like
+    owned : collection of str
+        What an existing ``target`` may hold to be replaced (:func:`check_replaceable`).
+    what : str
+        How the folder was given, for messages.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> run = pathlib.Path(tempfile.mkdtemp()) / "runs" / "case"
+    >>> with assembled_folder(run, {"a.txt"}) as tmp:
+    ...     _ = (tmp / "a.txt").write_text("done")
+    >>> sorted(p.name for p in run.iterdir())
+    ['a.txt']
+    """
+    target = Path(target)
+    check_replaceable(target, owned, what)
+    made = []                          # parent folders this call creates, deepest last
+    parent = target.parent
+    while not parent.exists():
+        made.append(parent)
+        parent = parent.parent
+    for folder in reversed(made):
+        folder.mkdir()
+    tmp, committed = None, False
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part",
+                                    dir=target.parent))
+        # mkdtemp makes 0700; give the folder what a plain mkdir would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        yield tmp
+        check_replaceable(target, owned, what)
+        with _interrupts_held():
+            old = None
+            if target.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old",
+                                            dir=target.parent))
+                os.replace(target, old / target.name)
+            try:
+                os.replace(tmp, target)
+            except BaseException:
+                if old is not None:
+                    os.replace(old / target.name, target)
+                raise
+            committed = True
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if not committed:
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+            for folder in made:                       # deepest first
+                with contextlib.suppress(OSError):
+                    folder.rmdir()

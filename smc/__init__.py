@@ -1,15 +1,26 @@
-"""Sliding-mode tracking control of the active joint (NOTES section 5).
+"""Sliding-mode tracking control of the active joint (``docs/controller.md``).
 
-The law as a pure vectorised function (:func:`sliding_mode_control`), the
-controller as a python-control system (:func:`controller_system`), and the
-planned reference as a signal (:class:`Reference`, :func:`reference_system`).
+The law as a pure vectorised function (:func:`sliding_mode_control`) with its gains
+(:class:`SMCGains`), the controller as a python-control system
+(:func:`controller_system`), the planned reference as a signal (:class:`Reference`,
+:func:`reference_system`, :func:`reference_from_plan`), and the closed loop as one
+python-control system (:func:`closed_loop_system`).
 """
 
-from .iosys import MEASUREMENT_NAMES, OUTPUT_NAMES, REFERENCE_NAMES, controller_system
-from .law import ControlOutput, sliding_mode_control, sliding_mode_terms
-from .reference import Reference, reference_system
+from .iosys import (
+    GAIN_NAMES,
+    MEASUREMENT_NAMES,
+    OUTPUT_NAMES,
+    REFERENCE_NAMES,
+    controller_system,
+)
+from .law import ControlOutput, SMCGains, sliding_mode_control, sliding_mode_terms
+from .loop import closed_loop_system
+from .reference import Reference, reference_from_plan, reference_system
 
 __all__ = [
-    "sliding_mode_control", "sliding_mode_terms", "ControlOutput", "controller_system",
-    "Reference", "reference_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
+    "SMCGains", "sliding_mode_control", "sliding_mode_terms", "ControlOutput",
+    "controller_system", "Reference", "reference_system", "reference_from_plan",
+    "closed_loop_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
+    "GAIN_NAMES",
 ]

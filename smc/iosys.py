@@ -6,21 +6,32 @@ import math
 
 import control
 
-from ptlum.plant import PlantParams, SMCGains, System
+from ptlum.plant import (
+    PARAMETER_NAMES,
+    STATE_NAMES,
+    TORQUE_NAMES,
+    PlantParams,
+    System,
+    require_params,
+    require_system,
+)
 from ptlum.plant.dynamics import inertia_coefficients
 
-from .law import sliding_mode_terms
+from .law import SMCGains, sliding_mode_terms
 
-__all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES"]
+__all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
+           "GAIN_NAMES"]
 
+#: The reference inputs: the active joint's planned angle, velocity and acceleration.
 REFERENCE_NAMES = ("q_a_ref", "dq_a_ref", "ddq_a_ref")
-MEASUREMENT_NAMES = ("q1", "q2", "dq1", "dq2")
-OUTPUT_NAMES = ("tau1", "tau2", "S", "e", "de")
-_GAINS = ("mu", "phi", "eps", "zeta")
-_MODEL = ("m1", "m2", "L1", "L2", "J1", "J2")
+#: The measured inputs: the plant's state.
+MEASUREMENT_NAMES = STATE_NAMES
+#: The outputs: the torques the plant takes, then S, e, de for logging.
+OUTPUT_NAMES = TORQUE_NAMES + ("S", "e", "de")
+GAIN_NAMES = ("mu", "phi", "eps", "zeta")
 
 
-def controller_system(system: System, gains: SMCGains, model: PlantParams,
+def controller_system(system: System | str, model: PlantParams, gains: SMCGains, *,
                       name: str = "smc", prefix: str = "smc_") -> control.NonlinearIOSystem:
     """Build the controller as a static ``control.nlsys`` (no states).
 
@@ -33,10 +44,10 @@ def controller_system(system: System, gains: SMCGains, model: PlantParams,
 
     Parameters
     ----------
-    system : System
-    gains : SMCGains
+    system : System or str
     model : PlantParams
         The controller's model of the arm.
+    gains : SMCGains
     name : str, default "smc"
     prefix : str, default "smc_"
 
@@ -44,17 +55,28 @@ def controller_system(system: System, gains: SMCGains, model: PlantParams,
     -------
     control.NonlinearIOSystem
 
+    Raises
+    ------
+    TypeError
+        An argument of the wrong kind (e.g. the gains where the model belongs).
+
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> smc = controller_system(case.system, case.gains, case.params)
-    >>> y = smc.output(0.0, [], [case.q0[0], 0.0, 0.0, *case.q0, 0.0, 0.0])
+    >>> from ptlum.plant import PlantParams
+    >>> from ptlum.smc import SMCGains
+    >>> smc = controller_system("pendubot", PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267),
+    ...                         SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01))
+    >>> y = smc.output(0.0, [], [2.8, 0.0, 0.0, 2.8, 1.9, 0.0, 0.0])
     >>> y.tolist()[1:3]
     [0.0, 0.0]
     """
-    gain_keys = [prefix + g for g in _GAINS]
-    model_keys = [prefix + f for f in _MODEL]
+    system = require_system(system, "controller_system")
+    model = require_params(model, "controller_system", "model")
+    if not isinstance(gains, SMCGains):
+        raise TypeError(f"controller_system: argument 'gains' must be a ptlum.smc.SMCGains, "
+                        f"got {gains!r} (the arguments are (system, model, gains))")
+    gain_keys = [prefix + g for g in GAIN_NAMES]
+    model_keys = [prefix + f for f in PARAMETER_NAMES]
     keys = gain_keys + model_keys
     active = system.active
     cache: dict = {}
@@ -78,8 +100,9 @@ def controller_system(system: System, gains: SMCGains, model: PlantParams,
         out[active] = tau_a
         return out
 
-    params = dict(zip(gain_keys, (gains.mu, gains.phi, gains.eps, gains.zeta), strict=True))
-    params.update({k: getattr(model, f) for k, f in zip(model_keys, _MODEL, strict=True)})
+    params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
+    params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
+                                                        strict=True)})
     return control.nlsys(
         None, outfcn, name=name, inputs=list(REFERENCE_NAMES + MEASUREMENT_NAMES),
         outputs=list(OUTPUT_NAMES), params=params)

@@ -1,4 +1,4 @@
-"""The sliding-mode control law with an exponential reaching law (NOTES section 5).
+"""The sliding-mode control law with an exponential reaching law (``docs/controller.md``).
 
     e = q_a - q_a_ref,   de = dq_a - dq_a_ref,   S = mu e + de
     dS/dt = -phi S - eps S / (|S| + zeta)                       (reaching law)
@@ -6,20 +6,65 @@
 
 with f1 = -m22 h1 + m12 h2 and f2 = m21 h1 - m11 h2, so that
 ddq_a = (f_a + m_pp tau_a) / det M when the passive torque is zero. (The paper
-prints lambda where 1/lambda = det M belongs; NOTES section 5.) The passive
+prints lambda where 1/lambda = det M belongs: erratum E6, ``docs/errata.md``.) The passive
 joint's torque is exactly zero.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from ptlum.plant import PlantParams, SMCGains, System
+from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
 
-__all__ = ["ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
+__all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
+
+
+@dataclass(frozen=True, slots=True)
+class SMCGains:
+    """Gains of the sliding-mode controller (``docs/controller.md``).
+
+    Parameters
+    ----------
+    mu : float
+        Slope of the sliding surface S = mu e + de (1/s), > 0; 1/mu is the time
+        constant with which e decays once S is in its boundary layer.
+    phi : float
+        Proportional term of the exponential reaching law (1/s), > 0.
+    eps : float
+        Switching term (rad/s^2), >= 0, smoothed by ``zeta``.
+    zeta : float
+        Boundary-layer width of the switching term (rad/s), > 0.
+
+    Raises
+    ------
+    ValueError
+        A gain that is not a finite number in its range; the message names it.
+
+    Examples
+    --------
+    >>> SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01).mu
+    0.2
+    """
+
+    mu: float
+    phi: float
+    eps: float
+    zeta: float
+
+    def __post_init__(self) -> None:
+        for name in ("mu", "phi", "eps", "zeta"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not math.isfinite(value) or value < 0 or (value == 0 and name != "eps"):
+                bound = ">= 0" if name == "eps" else "> 0"
+                raise ValueError(f"SMCGains.{name} must be a finite number {bound}, "
+                                 f"got {value!r}")
+            object.__setattr__(self, name, float(value))
 
 
 class ControlOutput(NamedTuple):
@@ -72,19 +117,19 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
     return tau_a, s, e, de
 
 
-def sliding_mode_control(system: System, gains: SMCGains, model: PlantParams, state,
+def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGains, state,
                          reference) -> ControlOutput:
     """Evaluate the control law, vectorised over leading dimensions.
 
     Parameters
     ----------
-    system : System
+    system : System or str
         Which joint is passive.
-    gains : SMCGains
-        mu, phi, eps, zeta.
     model : PlantParams
         The controller's own model of the arm (it may differ from the plant's:
         that is how model error is studied).
+    gains : SMCGains
+        mu, phi, eps, zeta.
     state : array_like, shape (..., 4)
         Measured [q1, q2, dq1, dq2].
     reference : array_like, shape (..., 3)
@@ -97,13 +142,15 @@ def sliding_mode_control(system: System, gains: SMCGains, model: PlantParams, st
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> out = sliding_mode_control(case.system, case.gains, case.params,
-    ...                            [*case.q0, 0.0, 0.0], [case.q0[0], 0.0, 0.0])
+    >>> from ptlum.plant import PlantParams
+    >>> gains = SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01)
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> out = sliding_mode_control("pendubot", arm, gains, [2.8, 1.9, 0.0, 0.0], [2.8, 0.0, 0.0])
     >>> float(out.S), float(out.tau[1])
     (0.0, 0.0)
     """
+    system = require_system(system, "sliding_mode_control")
+    model = require_params(model, "sliding_mode_control", "model")
     state = np.asarray(state, dtype=float)
     reference = np.asarray(reference, dtype=float)
     if state.shape[-1:] != (4,) or reference.shape[-1:] != (3,):

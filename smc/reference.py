@@ -7,12 +7,12 @@ from collections.abc import Callable
 import control
 import numpy as np
 
-from ptlum.planner import basis
-from ptlum.plant import System
+from ptlum.planner import Plan, basis
+from ptlum.plant import System, require_system
 
 from .iosys import REFERENCE_NAMES
 
-__all__ = ["Reference", "reference_system"]
+__all__ = ["Reference", "reference_system", "reference_from_plan"]
 
 PassiveTrajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -28,7 +28,7 @@ class Reference:
 
     Parameters
     ----------
-    system : System
+    system : System or str
     parameters : array_like, shape (9,)
         [rho1, rho2, rho3, b11, b21, b22, b31, b32, b33].
     tf : float
@@ -41,9 +41,8 @@ class Reference:
 
     Examples
     --------
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
-    >>> ref = Reference(case.system, case.table3, case.tf, case.q0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> ref = Reference("pendubot", table3, 3.0, (2.8, 1.9))
     >>> q, dq, ddq = ref.active([0.0, 5.0])
     >>> float(q[0]), float(dq[1]), float(ddq[1])
     (2.8, 0.0, 0.0)
@@ -51,7 +50,7 @@ class Reference:
 
     def __init__(self, system: System, parameters, tf: float, q0,
                  passive: PassiveTrajectory | None = None):
-        self.system = system
+        self.system = require_system(system, "Reference")
         self.parameters = basis.check_parameters(parameters, tf)
         self.tf = float(tf)
         self.q0 = np.asarray(q0, dtype=float)
@@ -104,3 +103,33 @@ def reference_system(reference: Reference, name: str = "reference") -> control.N
         return last[t]
 
     return control.nlsys(None, outfcn, name=name, inputs=0, outputs=list(REFERENCE_NAMES))
+
+
+def reference_from_plan(plan: Plan) -> Reference:
+    """The controller's reference for a plan, with the planned passive trajectory.
+
+    Parameters
+    ----------
+    plan : Plan
+
+    Returns
+    -------
+    Reference
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> from ptlum.planner import Task, plan_task
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> plan = plan_task(Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0))
+    >>> q_p, dq_p = reference_from_plan(plan).passive([3.0])
+    >>> bool(abs(q_p[0] - 0.94) < 1e-6 and abs(dq_p[0]) < 1e-6)
+    True
+    """
+    system = System(plan.system)
+
+    def passive(t):
+        motion = plan.trajectory(t)
+        return motion.q[:, system.passive], motion.dq[:, system.passive]
+
+    return Reference(system, plan.p, plan.tf, plan.q0, passive=passive)

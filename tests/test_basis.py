@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from ptlum.experiments.paper import paper_cases
 from ptlum.planner import basis
-from ptlum.plant import presets
 
 TF = 3.0
 RNG = np.random.default_rng(11)
 LOWER, UPPER = basis.bounds(TF)
-VECTORS = np.vstack([[c.table3 for c in presets.values()],
+VECTORS = np.vstack([[c.table3 for c in paper_cases().values()],
                      LOWER + (UPPER - LOWER) * RNG.random((4, 9))])
 
 

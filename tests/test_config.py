@@ -3,21 +3,18 @@
 import copy
 import math
 import tomllib
-from pathlib import Path
 
 import pytest
 
 from ptlum.errors import UsageError
 from ptlum.experiments.config import config_from_dict, load_config
-from ptlum.plant import presets
-
-PAPER = Path(__file__).resolve().parent.parent / "experiments" / "paper"
+from ptlum.experiments.paper import case_names, paper_case, paper_config
 
 
-@pytest.mark.parametrize("name", list(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_paper_config_equals_its_preset(name):
-    config = load_config(PAPER / f"{name}.toml")
-    case = presets[name]
+    config = load_config(paper_config(name))
+    case = paper_case(name)
     assert config.name == name
     assert config.system is case.system
     assert config.params == case.params
@@ -26,17 +23,17 @@ def test_paper_config_equals_its_preset(name):
     assert config.planner.tau_max == case.tau_bound
     assert config.planner.method == "default"
     assert config.snap_to_reachable == (case.system.value == "acrobot")
-    assert config.source == (PAPER / f"{name}.toml").read_text()
+    assert config.source == (paper_config(name)).read_text()
 
 
 def test_paper_bounds_are_the_papers():
-    bounds = [load_config(PAPER / f"{n}.toml").planner.tau_max
+    bounds = [load_config(paper_config(n)).planner.tau_max
               for n in ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")]
     assert bounds == [3.0, 10.0, 15.0, 40.0, 25.0, 3.0]
 
 
 def _base():
-    return tomllib.loads((PAPER / "sim1_pp.toml").read_text())
+    return tomllib.loads((paper_config("sim1_pp")).read_text())
 
 
 def test_defaults_fill_optional_keys():
@@ -95,7 +92,7 @@ BAD = [
     ("simulation.step", 10.0, "simulation.step"),
     ("simulation.substeps", 4, "simulation.substeps"),
     ("simulation.duration", 2.0, "simulation.duration"),     # shorter than tf = 3 s
-    ("simulation.step", 0.3, "whole number of steps"),       # 5 s is not 0.3 s steps
+    ("simulation.step", 0.3, "whole number of simulation.step"),       # 5 s is not 0.3 s steps
     ("plant.max_step", 1e-12, "plant.max_step"),            # 1e9 substeps per step
     ("task.q0", [1e300, 1.9], "task.q0"),
 ]
@@ -121,7 +118,7 @@ def test_bad_config_names_the_key(path, value, culprit):
 def test_missing_section_and_bad_toml(tmp_path):
     data = _base()
     del data["controller"]
-    with pytest.raises(UsageError, match=r"\[controller\]"):
+    with pytest.raises(UsageError, match=r"^missing key controller$"):
         config_from_dict(data)
     broken = tmp_path / "broken.toml"
     broken.write_text("name = \n")

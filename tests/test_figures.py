@@ -8,16 +8,17 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from ptlum.experiments.figures import plot_log, plot_run
-from ptlum.experiments.mcaplog import read_run_log, write_run_log
-from ptlum.plant import NativePlant, System, presets
+from ptlum.experiments.logs.mcaplog import read_run_log, write_run_log
+from ptlum.experiments.paper import paper_case
+from ptlum.experiments.reports.run_figure import plot_log, plot_run
+from ptlum.plant import NativePlant, System
 
-CASE = presets["sim1_pa"]   # an Acrobot: joint 2 active, so the panels swap roles
+CASE = paper_case("sim1_pa")   # an Acrobot: joint 2 active, so the panels swap roles
 
 
 @pytest.fixture(scope="module")
 def run():
-    arm = NativePlant(CASE.params, CASE.system)
+    arm = NativePlant(CASE.system, CASE.params)
     arm.reset(CASE.q0)
     time = np.arange(301) * 1e-2
     tau2 = 2.0 * np.sin(np.pi * time / 3.0)

@@ -14,6 +14,7 @@ from fmpy.validation import validate_fmu
 from ptlum import fmu
 from ptlum.errors import UsageError
 from ptlum.experiments.cli import main as ptlum_main
+from ptlum.experiments.paper import paper_case
 from ptlum.fmu.build import (
     SOURCE_FILES,
     CompilerNotFoundError,
@@ -21,7 +22,6 @@ from ptlum.fmu.build import (
     build_fmu,
     fmu_is_current,
 )
-from ptlum.plant import presets
 
 PACKAGE = Path(fmu.__file__).parent
 
@@ -90,7 +90,7 @@ def test_guid_and_value_references_agree_between_xml_and_config_header():
 def test_default_start_values_are_simulation_one_pendubot():
     root = ET.parse(PACKAGE / "modelDescription.xml").getroot()
     start = {v.get("name"): v[0].get("start") for v in root.iter("ScalarVariable")}
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     for name, value in case.params.as_dict().items():
         assert float(start[name]) == value
     assert (float(start["q1"]), float(start["q2"])) == case.q0

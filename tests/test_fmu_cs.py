@@ -6,8 +6,9 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
 from ptlum.errors import SimulationError, UsageError
+from ptlum.experiments.paper import case_names, paper_case
 from ptlum.fmu import FMUPlantCS, FMUPlantME, build_fmu, make_plant
-from ptlum.plant import NativePlant, PlantParams, System, presets
+from ptlum.plant import NativePlant, PlantParams, System
 
 H = 1e-3
 STEPS = 5000  # 5 s at 1 ms
@@ -34,12 +35,12 @@ def run(plant, q0, tau, dist, h=H, dq0=(0.0, 0.0)):
     return np.array([plant.step(h, u, d) for u, d in zip(tau, dist, strict=True)])
 
 
-@pytest.mark.parametrize("name", sorted(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_cs_equals_native_stepper_on_every_preset(fmu_path, name):
-    case = presets[name]
+    case = paper_case(name)
     tau, dist = torque_sequence(case.tau_bound)
-    native = run(NativePlant(case.params, case.system), case.q0, tau, dist)
-    with FMUPlantCS(case.params, case.system, fmu_path=fmu_path) as arm:
+    native = run(NativePlant(case.system, case.params), case.q0, tau, dist)
+    with FMUPlantCS(case.system, case.params, fmu_path=fmu_path) as arm:
         fmu_states = run(arm, case.q0, tau, dist)
         assert arm.time == pytest.approx(STEPS * H, abs=1e-12)
     # Same arithmetic in the same order (and no fused multiply-add): equal to rounding.
@@ -51,20 +52,20 @@ def test_cs_equals_native_stepper_on_every_preset(fmu_path, name):
                                          (7e-4, 1e-3)])
 def test_cs_substeps_follow_the_native_rule(fmu_path, h, max_step):
     # 3e-3 / 1e-3 = 3.0000000000000004: the whole-number tolerance gives 3, not 4.
-    case = presets["sim2_pa"]
+    case = paper_case("sim2_pa")
     tau, dist = torque_sequence(case.tau_bound, steps=400, h=h)
-    native = run(NativePlant(case.params, case.system, max_step), case.q0, tau, dist, h)
-    with FMUPlantCS(case.params, case.system, max_step, fmu_path=fmu_path) as arm:
+    native = run(NativePlant(case.system, case.params, max_step), case.q0, tau, dist, h)
+    with FMUPlantCS(case.system, case.params, max_step, fmu_path=fmu_path) as arm:
         assert np.max(np.abs(run(arm, case.q0, tau, dist, h) - native)) <= 1e-12
 
 
 def test_cs_fully_actuated_uses_both_torques(fmu_path):
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     tau, dist = torque_sequence(case.tau_bound, steps=1000)
-    native = run(NativePlant(case.params, None), case.q0, tau, dist, dq0=(0.5, -1.0))
-    pendubot = run(NativePlant(case.params, System.PENDUBOT), case.q0, tau, dist,
+    native = run(NativePlant(None, case.params), case.q0, tau, dist, dq0=(0.5, -1.0))
+    pendubot = run(NativePlant(System.PENDUBOT, case.params), case.q0, tau, dist,
                    dq0=(0.5, -1.0))
-    with FMUPlantCS(case.params, None, fmu_path=fmu_path) as arm:
+    with FMUPlantCS(None, case.params, fmu_path=fmu_path) as arm:
         states = run(arm, case.q0, tau, dist, dq0=(0.5, -1.0))
     assert np.max(np.abs(states - native)) <= 1e-12
     assert np.max(np.abs(states - pendubot)) > 1e-3
@@ -82,7 +83,7 @@ def test_parameters_and_start_values_through_fmi_act_like_plant_params(fmu_path)
                           stop_time=1.0, step_size=H, output_interval=H)
     got = np.array([result[n] for n in ("q1", "q2", "dq1", "dq2")]).T
 
-    arm = NativePlant(params, System.ACROBOT, max_step=5e-4)
+    arm = NativePlant(System.ACROBOT, params, max_step=5e-4)
     arm.reset(q0, dq0)
     tau, dist = (inputs["tau1"], inputs["tau2"]), (inputs["tau1_dist"], inputs["tau2_dist"])
     expected = np.array([arm.state] + [arm.step(H, tau, dist) for _ in range(len(got) - 1)])
@@ -159,9 +160,9 @@ def test_fmu_state_get_set_and_serialise_round_trip(fmu_path, tmp_path):
 
 
 def test_reset_replays_exactly(fmu_path):
-    case = presets["sim3_pp"]
+    case = paper_case("sim3_pp")
     tau, dist = torque_sequence(case.tau_bound, steps=500)
-    with FMUPlantCS(case.params, case.system, fmu_path=fmu_path) as arm:
+    with FMUPlantCS(case.system, case.params, fmu_path=fmu_path) as arm:
         first = run(arm, case.q0, tau, dist)
         second = run(arm, case.q0, tau, dist)
         assert np.array_equal(first, second)
@@ -173,11 +174,11 @@ def test_reset_replays_exactly(fmu_path):
 
 
 def test_interface_matches_native_plant(fmu_path):
-    case = presets["sim1_pa"]
+    case = paper_case("sim1_pa")
     for cls in (FMUPlantCS, FMUPlantME):
         for attribute in ("reset", "step", "state", "time", "close", "__enter__", "__exit__"):
             assert hasattr(cls, attribute) and hasattr(NativePlant, attribute)
-    with FMUPlantCS(case.params, case.system, fmu_path=fmu_path) as arm:
+    with FMUPlantCS(case.system, case.params, fmu_path=fmu_path) as arm:
         assert arm.implementation == "fmu-cs"
         assert arm.time == 0.0 and np.array_equal(arm.state, np.zeros(4))
         out = arm.step(H, np.array([1.0, 2.0]))
@@ -187,17 +188,17 @@ def test_interface_matches_native_plant(fmu_path):
 
 
 def test_make_plant_picks_by_name(fmu_path):
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     for name in ("native", "fmu-cs", "fmu-me"):
-        with make_plant(name, case.params, case.system, fmu_path=fmu_path) as arm:
+        with make_plant(case.system, case.params, name, fmu_path=fmu_path) as arm:
             assert arm.implementation == name
     with pytest.raises(UsageError, match=r"'fmu-xx'.*'native', 'fmu-cs', 'fmu-me'"):
-        make_plant("fmu-xx", case.params, case.system)
+        make_plant(case.system, case.params, "fmu-xx")
 
 
 def test_closed_plant_raises_instead_of_crashing(fmu_path):
-    case = presets["sim1_pp"]
-    arm = FMUPlantCS(case.params, case.system, fmu_path=fmu_path)
+    case = paper_case("sim1_pp")
+    arm = FMUPlantCS(case.system, case.params, fmu_path=fmu_path)
     unpacked = arm._resources.unzipdir
     arm.close()
     arm.close()  # twice is fine
@@ -222,22 +223,22 @@ def test_instances_are_freed_when_construction_fails(fmu_path, monkeypatch):
         original(self)
 
     monkeypatch.setattr(plants._Resources, "release", spy)
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     with pytest.raises(ValueError, match="finite"):
-        FMUPlantCS(case.params, case.system, max_step=float("nan"), fmu_path=fmu_path)
+        FMUPlantCS(case.system, case.params, max_step=float("nan"), fmu_path=fmu_path)
     monkeypatch.setattr(plants._FMUPlant, "_after_initialization",
                         lambda self, t0: (_ for _ in ()).throw(SimulationError("boom")))
     with pytest.raises(SimulationError, match="boom"):
-        FMUPlantCS(case.params, case.system, fmu_path=fmu_path)
+        FMUPlantCS(case.system, case.params, fmu_path=fmu_path)
     import os
 
     assert created and created[-1] is not None and not os.path.exists(created[-1])
 
 
 def test_missing_fmu_file_is_a_usage_error(tmp_path):
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     with pytest.raises(UsageError, match="FMU not found"):
-        FMUPlantCS(case.params, case.system, fmu_path=tmp_path / "nope.fmu")
+        FMUPlantCS(case.system, case.params, fmu_path=tmp_path / "nope.fmu")
 
 
 def test_no_allocation_grows_per_step(fmu_path):
@@ -245,8 +246,8 @@ def test_no_allocation_grows_per_step(fmu_path):
     # objects after 10 000 steps than after 10.
     import gc
 
-    case = presets["sim1_pp"]
-    with FMUPlantCS(case.params, case.system, fmu_path=fmu_path) as arm:
+    case = paper_case("sim1_pp")
+    with FMUPlantCS(case.system, case.params, fmu_path=fmu_path) as arm:
         for _ in range(10):
             arm.step(H, (0.1, 0.0))
         gc.collect()

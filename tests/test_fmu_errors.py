@@ -143,9 +143,9 @@ CHILD = textwrap.dedent(r'''
     # The ptlum adapters turn the same refusals into SimulationError with the FMU's words.
     from ptlum.errors import SimulationError
     from ptlum.fmu import FMUPlantCS, FMUPlantME
-    from ptlum.plant import presets
+    from ptlum.experiments.paper import paper_case
 
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
 
     def adapter(call):
         try:
@@ -155,19 +155,19 @@ CHILD = textwrap.dedent(r'''
         return {"status": 0, "messages": []}
 
     for cls in (FMUPlantCS, FMUPlantME):
-        with cls(case.params, case.system, fmu_path=path) as arm:
+        with cls(case.system, case.params, fmu_path=path) as arm:
             arm.reset(case.q0)
             results[f"{cls.__name__} nan torque"] = adapter(
                 lambda: arm.step(1e-3, [math.nan, 0.0]))
             results[f"{cls.__name__} steps on"] = adapter(lambda: arm.step(1e-3, [0.1, 0.0]))
-    with FMUPlantCS(case.params, case.system, fmu_path=path) as arm:
+    with FMUPlantCS(case.system, case.params, fmu_path=path) as arm:
         results["FMUPlantCS diverging step"] = adapter(lambda: arm.step(1.0, [1e308, 0.0]))
         results["FMUPlantCS reset after divergence"] = adapter(
             lambda: (arm.reset(case.q0), arm.step(1e-3, [0.1, 0.0])))
     bad = case.params.__class__(**case.params.as_dict())
     object.__setattr__(bad, "m1", -0.2)   # PlantParams refuses it; the FMU must too
     results["FMUPlantCS negative mass"] = adapter(
-        lambda: FMUPlantCS(bad, case.system, fmu_path=path))
+        lambda: FMUPlantCS(case.system, bad, fmu_path=path))
     print(json.dumps(results))
 ''')
 

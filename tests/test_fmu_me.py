@@ -5,8 +5,9 @@ import pytest
 from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
 
+from ptlum.experiments.paper import paper_case
 from ptlum.fmu import FMUPlantCS, FMUPlantME, build_fmu
-from ptlum.plant import NativePlant, PlantParams, System, dynamics, presets
+from ptlum.plant import NativePlant, PlantParams, System, dynamics
 from ptlum.plant.stepper import actuated_torque, state_derivative
 
 H = 1e-3
@@ -29,7 +30,7 @@ def scipy_reference(params, system, x0, tau, dist, t_eval):
 @pytest.mark.parametrize("name", ["sim1_pp", "sim2_pa", "sim3_pp"])
 def test_cvode_on_the_fmu_matches_scipy(fmu_path, name):
     # fmpy's own master and solver integrate the FMU's derivatives: 5 s, constant torque.
-    case = presets[name]
+    case = paper_case(name)
     inputs = {"tau1": 0.2 * case.tau_bound, "tau2": -0.15 * case.tau_bound,
               "tau1_dist": 0.01 * case.tau_bound, "tau2_dist": 0.02 * case.tau_bound}
     start = {**case.params.as_dict(), "passive_joint": case.system.passive_joint,
@@ -90,9 +91,9 @@ def _pd_closed_loop(plant, case, steps):
 @pytest.mark.parametrize("name", ["sim1_pp", "sim1_pa"])
 def test_me_plant_matches_native_in_closed_loop(fmu_path, name):
     # The co-simulation's fmu-me runs must match native runs within 1e-4 over 5 s.
-    case = presets[name]
-    native = _pd_closed_loop(NativePlant(case.params, case.system), case, 5000)
-    with FMUPlantME(case.params, case.system, fmu_path=fmu_path) as arm:
+    case = paper_case(name)
+    native = _pd_closed_loop(NativePlant(case.system, case.params), case, 5000)
+    with FMUPlantME(case.system, case.params, fmu_path=fmu_path) as arm:
         assert arm.implementation == "fmu-me"
         me = _pd_closed_loop(arm, case, 5000)
         assert arm.time == pytest.approx(5.0, abs=1e-9)
@@ -102,11 +103,11 @@ def test_me_plant_matches_native_in_closed_loop(fmu_path, name):
 
 def test_me_plant_matches_scipy_with_held_inputs(fmu_path):
     # Piecewise-constant torque: scipy integrates each interval from the last state.
-    case = presets["sim2_pp"]
+    case = paper_case("sim2_pp")
     steps = 400
     t = np.arange(steps) * 5e-3
     tau = np.stack([2.0 * np.sin(4 * t), 3.0 * np.ones_like(t)], -1)  # tau2 ignored
-    with FMUPlantME(case.params, case.system, fmu_path=fmu_path) as arm:
+    with FMUPlantME(case.system, case.params, fmu_path=fmu_path) as arm:
         arm.reset(case.q0, (0.2, 0.0))
         x = np.array([*case.q0, 0.2, 0.0])
         worst = 0.0
@@ -119,9 +120,9 @@ def test_me_plant_matches_scipy_with_held_inputs(fmu_path):
 
 
 def test_me_and_cs_reset_the_same_way(fmu_path):
-    case = presets["sim3_pa"]
-    with FMUPlantME(case.params, System.ACROBOT, fmu_path=fmu_path) as me, \
-            FMUPlantCS(case.params, System.ACROBOT, fmu_path=fmu_path) as cs:
+    case = paper_case("sim3_pa")
+    with FMUPlantME(System.ACROBOT, case.params, fmu_path=fmu_path) as me, \
+            FMUPlantCS(System.ACROBOT, case.params, fmu_path=fmu_path) as cs:
         for arm in (me, cs):
             arm.reset(case.q0, (0.5, -0.5), t0=1.0)
             for _ in range(200):

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from ptlum.experiments.paper import case_names, paper_case
 from ptlum.planner import acrobot_passive_at_rest, basis, kernel
 from ptlum.planner.task import Task
-from ptlum.plant import dynamics, presets
+from ptlum.plant import dynamics
 
 RNG = np.random.default_rng(2024)
 
@@ -30,12 +31,12 @@ def _random(task, count):
     return lower + (upper - lower) * RNG.random((count, 9))
 
 
-@pytest.mark.parametrize("name", list(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_kernel_matches_dop853(name):
     # Issue 3 item 2: within 1e-7 for every preset's Table 3 vector and random vectors of
     # the domain (one per case keeps the suite fast; benchmarks sweep more).
-    task = Task.from_preset(presets[name])
-    swarm = np.vstack([presets[name].table3, _random(task, 1)])
+    task = paper_case(name).task
+    swarm = np.vstack([paper_case(name).table3, _random(task, 1)])
     result = kernel.evaluate_swarm(task, swarm)
     for row, p in zip(result.residuals, swarm, strict=True):
         q_end, dq_end = reference_end(task, p)
@@ -48,8 +49,8 @@ def test_kernel_matches_dop853(name):
                                          ("sim3_pp", 0.0048), ("sim3_pa", 0.0035)])
 def test_table3_gives_the_fitness_of_notes(name, h):
     # NOTES section 6 prints h to 4 decimals: +-5e-5.
-    case = presets[name]
-    residuals, fitness = kernel.swarm_fitness(Task.from_preset(case), [case.table3])
+    case = paper_case(name)
+    residuals, fitness = kernel.swarm_fitness(case.task, [case.table3])
     assert fitness[0] == pytest.approx(h, abs=5e-5)
     assert fitness[0] == pytest.approx(np.abs(residuals[0]).sum(), rel=1e-15)
 
@@ -57,8 +58,8 @@ def test_table3_gives_the_fitness_of_notes(name, h):
 @pytest.mark.parametrize("name", ["sim1_pa", "sim3_pa"])
 def test_acrobot_passive_angle_follows_the_holonomy(name):
     # From rest p1 = 0, so q1 = q10 - int m12/m11 dq2 at every instant, whatever p.
-    case = presets[name]
-    task = Task.from_preset(case)
+    case = paper_case(name)
+    task = case.task
     for p in np.vstack([case.table3, _random(task, 2)]):
         motion = kernel.passive_trajectory(task, p, np.linspace(0.0, task.tf, 7))
         for q1, q2 in motion.q[1:]:
@@ -73,8 +74,8 @@ def test_acrobot_passive_angle_follows_the_holonomy(name):
 def test_method_is_sixth_order():
     # Halving the step divides the error by about 2^6 = 64 when the grid keeps the
     # breakpoints (a grid that ignored them would show order 2 to 3).
-    task = Task.from_preset(presets["sim2_pp"])
-    p = np.array(presets["sim2_pp"].table3)
+    task = paper_case("sim2_pp").task
+    p = np.array(paper_case("sim2_pp").table3)
     exact = reference_end(task, p)
     errors = [abs(kernel.evaluate_swarm(task, [p], step, max_turn=10.0).residuals[0, 1]
                   + task.q_pd - exact[0]) for step in (0.1, 0.05)]
@@ -82,8 +83,8 @@ def test_method_is_sixth_order():
 
 
 def test_trajectory_agrees_with_swarm_and_inverse_dynamics():
-    case = presets["sim1_pp"]
-    task = Task.from_preset(case)
+    case = paper_case("sim1_pp")
+    task = case.task
     motion = kernel.passive_trajectory(task, case.table3)
     result = kernel.evaluate_swarm(task, [case.table3])
     assert motion.q[-1, 1] == pytest.approx(result.residuals[0, 1] + task.q_pd, abs=1e-8)
@@ -97,8 +98,8 @@ def test_trajectory_agrees_with_swarm_and_inverse_dynamics():
 
 
 def test_bad_swarms_are_rejected():
-    task = Task.from_preset(presets["sim1_pp"])
+    task = paper_case("sim1_pp").task
     with pytest.raises(ValueError, match="9 entries"):
         kernel.evaluate_swarm(task, np.zeros((2, 8)))
     with pytest.raises(ValueError, match="max_step"):
-        kernel.evaluate_swarm(task, [presets["sim1_pp"].table3], max_step=math.nan)
+        kernel.evaluate_swarm(task, [paper_case("sim1_pp").table3], max_step=math.nan)

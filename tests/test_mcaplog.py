@@ -6,9 +6,7 @@ import io
 import json
 import math
 import multiprocessing
-import sys
 import threading
-import types
 from pathlib import Path
 
 import jsonschema
@@ -20,8 +18,9 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
 from ptlum.errors import UsageError
-from ptlum.experiments import cli, mcap_records, mcaplog
-from ptlum.experiments.mcaplog import (
+from ptlum.experiments import cli
+from ptlum.experiments.logs import mcap_records, mcaplog
+from ptlum.experiments.logs.mcaplog import (
     CONTROL_FIELDS,
     REFERENCE_FIELDS,
     CorruptLogError,
@@ -29,9 +28,10 @@ from ptlum.experiments.mcaplog import (
     read_run_log,
     write_run_log,
 )
-from ptlum.plant import NativePlant, presets
+from ptlum.experiments.paper import paper_case
+from ptlum.plant import NativePlant
 
-CASE = presets["sim1_pp"]
+CASE = paper_case("sim1_pp")
 STEP = 1e-3
 STEPS = 1001          # 1 s at 1 ms: 3003 per-step messages, 101 visual frames
 PLANNER_HISTORY = [(i, 1.0 / (i + 1) if i else math.inf, 50 * (i + 1)) for i in range(20)]
@@ -42,7 +42,7 @@ LAYOUT = Path(mcaplog.__file__).with_name("foxglove_layout.json")
 
 def _synthetic_run():
     """A Pendubot driven by a smooth torque, with reference and controller-like signals."""
-    arm = NativePlant(CASE.params, CASE.system)
+    arm = NativePlant(CASE.system, CASE.params)
     arm.reset(CASE.q0)
     time = np.arange(STEPS) * STEP
     tau1 = 0.4 * np.sin(2 * np.pi * time) + 0.05
@@ -493,7 +493,7 @@ def test_a_foreign_log_with_unknown_topics_reads_without_error(tmp_path):
 # -- inspect and the layout ----------------------------------------------------------------
 
 def test_inspect_prints_the_summary_recomputed_from_the_log(log_path, log, capsys, monkeypatch):
-    from ptlum.experiments.summary import summarize
+    from ptlum.experiments.cosim import summarize
     assert cli.main(["inspect", str(log_path), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     expected = summarize(log.time, log.state, log.tau, target=log.target, tf=log.tf,
@@ -514,8 +514,9 @@ def test_inspect_calls_summarize_with_the_logged_arrays(log_path, log, capsys, m
         seen.update(time=time, state=state, tau=tau, target=target, tf=tf, system=system)
         return {"ok": 1}
 
-    monkeypatch.setitem(sys.modules, "ptlum.experiments.summary",
-                        types.SimpleNamespace(summarize=fake_summarize))
+    from ptlum.experiments.reports import inspect
+
+    monkeypatch.setattr(inspect, "summarize", fake_summarize)
     assert cli.main(["inspect", str(log_path), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == {"name": CASE.name, "plant": "native", "ok": 1}
     assert np.array_equal(seen["state"], log.state) and np.array_equal(seen["tau"], log.tau)

@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 
+from ptlum.experiments.paper import paper_case
 from ptlum.planner import basis, kernel
 from ptlum.planner import optimize as opt
-from ptlum.planner.task import Task
-from ptlum.plant import presets
 
-TASK = Task.from_preset(presets["sim1_pp"])
+TASK = paper_case("sim1_pp").task
 LOWER, UPPER = basis.bounds(TASK.tf)
 SMALL = {
     "pso": {"particles": 12, "iterations": 4},
@@ -86,7 +85,7 @@ def test_polish_reaches_far_below_the_papers_h_min():
 def test_limits_are_priced_into_the_score():
     limits = opt.Limits(tau_max=1.0)
     objective = opt.Objective(TASK, limits, 0.03)
-    table3 = np.array([presets["sim1_pp"].table3])
+    table3 = np.array([paper_case("sim1_pp").table3])
     result = objective.evaluate(table3)
     excess = result.peak_abs_tau_a[0] / 0.99 - 1.0      # 2.45 N m against 1 N m
     assert objective(table3)[0] == pytest.approx(result.h[0] + excess, rel=1e-12)

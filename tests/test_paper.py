@@ -40,7 +40,7 @@ def test_command_exits_0_when_every_claim_holds(tmp_path, capsys):
     assert cli.main(["paper", "--plant", "native", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "6 of 6 cases hold every claim" in out
-    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == sorted(paper.CASES)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == sorted(paper.case_names())
 
 
 def test_command_exits_1_when_a_claim_fails(tmp_path, monkeypatch, capsys):
@@ -49,6 +49,6 @@ def test_command_exits_1_when_a_claim_fails(tmp_path, monkeypatch, capsys):
     def strict(outcome):  # a bound no run can meet: the command must say so and exit 1
         return replace(real_check(outcome), tau_bound=0.0)
 
-    monkeypatch.setattr(paper, "check_case", strict)
+    monkeypatch.setattr(paper.reproduce, "check_case", strict)
     assert cli.main(["paper", "--plant", "fmu-cs", "--out", str(tmp_path)]) == 1
     assert "0 of 6 cases hold every claim" in capsys.readouterr().out

@@ -9,14 +9,14 @@ from pathlib import Path
 import pytest
 
 from ptlum.experiments.cli import main
+from ptlum.experiments.paper import paper_config
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER = ROOT / "experiments" / "paper"
 
 
 def test_plan_writes_the_file_and_one_line(tmp_path, capsys):
     out = tmp_path / "p.json"
-    assert main(["plan", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--seed", "2"]) == 0
+    assert main(["plan", str(paper_config("sim2_pp")), "--out", str(out), "--seed", "2"]) == 0
     captured = capsys.readouterr()
     lines = captured.out.strip().splitlines()
     assert len(lines) == 1 and "h = " in lines[0] and "evaluations" in lines[0]
@@ -26,7 +26,7 @@ def test_plan_writes_the_file_and_one_line(tmp_path, capsys):
 
 
 def _toml_with(tmp_path, old, new):
-    text = (PAPER / "sim1_pp.toml").read_text()
+    text = (paper_config("sim1_pp")).read_text()
     assert old in text
     path = tmp_path / "cfg.toml"
     path.write_text(text.replace(old, new))
@@ -50,9 +50,9 @@ def test_bad_config_exits_2_with_one_line_and_no_file(tmp_path, capsys, old, new
 
 def test_bad_arguments_exit_2(tmp_path, capsys):
     out = tmp_path / "p.json"
-    assert main(["plan", str(PAPER / "sim1_pp.toml"), "--method", "x", "--out",
+    assert main(["plan", str(paper_config("sim1_pp")), "--method", "x", "--out",
                  str(out)]) == 2
-    assert main(["plan", str(PAPER / "sim1_pp.toml"), "--seed", "-1", "--out", str(out)]) == 2
+    assert main(["plan", str(paper_config("sim1_pp")), "--seed", "-1", "--out", str(out)]) == 2
     assert not out.exists()
     capsys.readouterr()
 
@@ -68,9 +68,12 @@ def test_unsatisfiable_limit_exits_1_and_writes_nothing(tmp_path, capsys):
 def test_console_script_is_quiet_off_a_terminal(tmp_path):
     out = tmp_path / "p.json"
     script = Path(sys.executable).parent / "ptlum"
-    done = subprocess.run([str(script), "plan", str(PAPER / "sim1_pa.toml"), "--out",
+    done = subprocess.run([str(script), "plan", str(paper_config("sim1_pa")), "--out",
                            str(out), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
                           env=dict(os.environ), timeout=120)
     assert done.returncode == 0, done.stderr
-    assert done.stderr == "" and done.stdout.count("\n") == 1
+    # One line, and one more saying that the Acrobot's target was snapped and by how much.
+    lines = done.stdout.splitlines()
+    assert done.stderr == "" and len(lines) == 2
+    assert "snapped" in lines[1] and "-2.83e-03 rad" in lines[1]
     assert out.exists()

@@ -2,37 +2,35 @@
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ptlum.errors import SimulationError, UsageError
 from ptlum.experiments.config import load_config
+from ptlum.experiments.paper import case_names, paper_case, paper_config
+from ptlum.experiments.planning import plan_experiment
 from ptlum.planner import (
     PlanningError,
     Task,
     UnreachableTargetError,
     acrobot_passive_at_rest,
     load_plan,
-    plan,
     plan_task,
     save_plan,
 )
-from ptlum.plant import dynamics, presets
-
-PAPER = Path(__file__).resolve().parent.parent / "experiments" / "paper"
+from ptlum.plant import dynamics
 
 
 @pytest.fixture(scope="module")
 def paper_plans():
-    return {name: plan(load_config(PAPER / f"{name}.toml")) for name in presets}
+    return {name: plan_experiment(load_config(paper_config(name))) for name in case_names()}
 
 
-@pytest.mark.parametrize("name", list(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_every_paper_case_plans_below_1e6_within_its_bound(paper_plans, name):
     result = paper_plans[name]
-    case = presets[name]
+    case = paper_case(name)
     assert result.fitness <= 1e-6
     assert result.peak_abs_tau_a <= case.tau_bound
     assert max(abs(r) for r in result.residuals) <= result.fitness
@@ -52,7 +50,7 @@ def test_acrobot_plans_record_the_requested_target(paper_plans):
     assert result.qd_requested == [0.8, -0.52]
     assert result.qd[1] == -0.52
     assert result.qd[0] == pytest.approx(
-        acrobot_passive_at_rest(presets["sim3_pa"].params, (0.36, 0.92), -0.52), abs=1e-12)
+        acrobot_passive_at_rest(paper_case("sim3_pa").params, (0.36, 0.92), -0.52), abs=1e-12)
 
 
 def test_plan_file_round_trip(paper_plans, tmp_path):
@@ -104,21 +102,21 @@ def test_unreadable_plan_files(tmp_path):
 
 
 def test_impossible_torque_bound_fails_cleanly():
-    task = Task.from_preset(presets["sim1_pp"])
+    task = paper_case("sim1_pp").task
     with pytest.raises(PlanningError, match=r"tau_max = 0\.001 N m") as caught:
         plan_task(task, tau_max=1e-3, settings={"starts": 4})
     assert isinstance(caught.value, SimulationError)
 
 
 def test_velocity_bound_is_held():
-    task = Task.from_preset(presets["sim2_pp"])
+    task = paper_case("sim2_pp").task
     result = plan_task(task, dq_max=4.0, tau_max=15.0)
     assert max(result.peak_abs_dq) <= 4.0 and result.fitness <= 1e-6
 
 
 def test_unreachable_acrobot_target_is_refused_with_the_nearest_q1d():
-    case = presets["sim1_pa"]
-    task = Task.from_preset(case)
+    case = paper_case("sim1_pa")
+    task = case.task
     reachable = acrobot_passive_at_rest(case.params, case.q0, case.qd[1])
     with pytest.raises(UnreachableTargetError, match=f"{reachable:.9f}"):
         plan_task(task)
@@ -137,7 +135,7 @@ def test_holonomy_matches_a_planned_acrobot_motion(paper_plans):
 
 
 def test_same_seed_same_plan():
-    task = Task.from_preset(presets["sim3_pp"])
+    task = paper_case("sim3_pp").task
     first, again = plan_task(task, seed=3), plan_task(task, seed=3)
     assert first.rho == again.rho and first.beta == again.beta
     assert first.evaluations == again.evaluations and first.history == again.history

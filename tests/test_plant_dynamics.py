@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ptlum.plant import PlantParams, dynamics, presets
+from ptlum.experiments.paper import case_names, paper_case, paper_cases
+from ptlum.plant import PlantParams, dynamics
 
-PRESET_NAMES = sorted(presets)
+PRESET_NAMES = list(case_names())
 
 
 def _symbolic_model():
@@ -54,7 +55,7 @@ def _random_states(rng, n):
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_mass_matrix_and_bias_match_lagrangian(symbolic, name):
     mass_fn, bias_fn = symbolic
-    params = presets[name].params
+    params = paper_case(name).params
     q, dq = _random_states(np.random.default_rng(1), 250)
     values = (params.m1, params.m2, params.L1, params.L2, params.J1, params.J2)
     expected_mass = np.array([np.array(mass_fn(*values, *q[i], *dq[i]), dtype=float)
@@ -67,7 +68,7 @@ def test_mass_matrix_and_bias_match_lagrangian(symbolic, name):
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_mass_matrix_symmetric_positive_definite(name):
-    params = presets[name].params
+    params = paper_case(name).params
     q, _ = _random_states(np.random.default_rng(2), 500)
     mass = dynamics.mass_matrix(params, q)
     assert np.array_equal(mass, np.swapaxes(mass, -1, -2))
@@ -76,7 +77,7 @@ def test_mass_matrix_symmetric_positive_definite(name):
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_inverse_dynamics_inverts_forward_dynamics(name):
-    params = presets[name].params
+    params = paper_case(name).params
     rng = np.random.default_rng(3)
     q, dq = _random_states(rng, 500)
     tau = rng.uniform(-40.0, 40.0, size=(500, 2))
@@ -85,7 +86,7 @@ def test_inverse_dynamics_inverts_forward_dynamics(name):
 
 
 def test_functions_broadcast_over_batch_dimensions():
-    params = presets["sim1_pp"].params
+    params = paper_case("sim1_pp").params
     rng = np.random.default_rng(4)
     q, dq = rng.normal(size=(3, 5, 2)), rng.normal(size=(3, 5, 2))
     assert dynamics.mass_matrix(params, q).shape == (3, 5, 2, 2)
@@ -97,7 +98,7 @@ def test_functions_broadcast_over_batch_dimensions():
 
 
 def test_kinetic_energy_is_half_dq_m_dq():
-    params = presets["sim2_pa"].params
+    params = paper_case("sim2_pa").params
     q, dq = np.array([0.3, -1.2]), np.array([2.0, -0.5])
     expected = 0.5 * dq @ dynamics.mass_matrix(params, q) @ dq
     assert math.isclose(float(dynamics.kinetic_energy(params, q, dq)), expected, rel_tol=1e-14)
@@ -118,7 +119,7 @@ def test_plant_params_reject_bad_values(field, bad):
 def test_plant_params_reject_non_numbers_and_are_immutable():
     with pytest.raises(ValueError, match="PlantParams.m1 must be a number"):
         PlantParams(m1="1", m2=1.0, L1=1.0, L2=1.0, J1=0.1, J2=0.1)
-    params = presets["sim1_pp"].params
+    params = paper_case("sim1_pp").params
     with pytest.raises(AttributeError):
         params.m1 = 3.0
     assert params.l1 == params.L1 / 2 and params.l2 == params.L2 / 2
@@ -126,7 +127,7 @@ def test_plant_params_reject_non_numbers_and_are_immutable():
 
 def test_slender_rod_inertias_of_the_corrected_presets():
     # NOTES section 1: Table 2's J_i are m_i L_i^2 / 12 (about the centre of mass).
-    for case in presets.values():
+    for case in paper_cases().values():
         p = case.params
         assert math.isclose(p.J1, p.m1 * p.L1**2 / 12, rel_tol=2e-2)
         assert math.isclose(p.J2, p.m2 * p.L2**2 / 12, rel_tol=2e-2)

@@ -4,9 +4,10 @@ import control
 import numpy as np
 import pytest
 
-from ptlum.plant import NativePlant, System, dynamics, plant_system, presets, rk4_step, substeps
+from ptlum.experiments.paper import case_names, paper_case
+from ptlum.plant import NativePlant, System, dynamics, plant_system, rk4_step, substeps
 
-PRESET_NAMES = sorted(presets)
+PRESET_NAMES = list(case_names())
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
@@ -15,18 +16,18 @@ def test_zero_torque_conserves_kinetic_energy(name):
     # RK4's global error at dt = 1 ms over 10 s is O(dt^4) ~ 1e-12 relative for
     # these speeds, so 1e-8 leaves room for rounding and is still 4 orders below
     # what a first-order error in the model (e.g. a wrong m12) would show.
-    case = presets[name]
+    case = paper_case(name)
     x0 = np.array([[*case.q0, 1.5, -2.0], [*case.q0, -3.0, 4.0]])  # a batch of two
     x = x0.copy()
     for _ in range(10_000):
-        x = rk4_step(case.params, case.system, x, np.zeros(2), 1e-3, 1e-3)
+        x = rk4_step(case.system, case.params, x, np.zeros(2), 1e-3, 1e-3)
     energy = dynamics.kinetic_energy(case.params, x[:, :2], x[:, 2:])
     energy0 = dynamics.kinetic_energy(case.params, x0[:, :2], x0[:, 2:])
     assert np.max(np.abs(energy / energy0 - 1.0)) <= 1e-8
 
 
 def _momentum_drift(case, max_step):
-    arm = NativePlant(case.params, case.system, max_step=max_step)
+    arm = NativePlant(case.system, case.params, max_step=max_step)
     arm.reset(case.q0, (0.4, -0.2))
     p1_start = dynamics.momentum(case.params, case.q0, (0.4, -0.2))[0]
     worst = 0.0
@@ -47,41 +48,41 @@ def test_acrobot_free_shoulder_conserves_momentum(name):
     # these speeds, at 0.25 ms ~1e-11. Halving the step must cut the drift ~16x,
     # which shows the drift is truncation, not a modelling error (a wrong m12
     # would drift at first order, whatever the step).
-    case = presets[name]
+    case = paper_case(name)
     assert _momentum_drift(case, 2.5e-4) <= 1e-9
     coarse, fine = _momentum_drift(case, 1e-3), _momentum_drift(case, 5e-4)
     assert 10.0 < coarse / fine < 20.0
 
 
 def test_passive_torque_is_ignored_and_disturbance_is_not():
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     x0 = [*case.q0, 0.0, 0.0]
-    with_command = rk4_step(case.params, System.PENDUBOT, x0, [0.3, 9.0], 1e-3, 1e-3)
-    without = rk4_step(case.params, System.PENDUBOT, x0, [0.3, 0.0], 1e-3, 1e-3)
+    with_command = rk4_step(System.PENDUBOT, case.params, x0, [0.3, 9.0], 1e-3, 1e-3)
+    without = rk4_step(System.PENDUBOT, case.params, x0, [0.3, 0.0], 1e-3, 1e-3)
     assert np.array_equal(with_command, without)
-    disturbed = rk4_step(case.params, System.PENDUBOT, x0, [0.3, 0.0], 1e-3, 1e-3,
+    disturbed = rk4_step(System.PENDUBOT, case.params, x0, [0.3, 0.0], 1e-3, 1e-3,
                          tau_dist=[0.0, 0.1])
     assert disturbed[3] > without[3]
 
 
 def test_communication_interval_is_split_into_equal_substeps():
-    case = presets["sim2_pp"]
+    case = paper_case("sim2_pp")
     x0 = np.array([*case.q0, 0.5, -0.5])
     tau = [1.0, 0.0]
     assert substeps(0.0035, 1e-3) == 4
     assert substeps(0.003, 1e-3) == 3       # 0.003/0.001 = 2.9999999999999996
     assert substeps(0.001, 1e-3) == 1
     assert substeps(1e-4, 1e-3) == 1
-    one_call = rk4_step(case.params, case.system, x0, tau, 0.0035, 1e-3)
+    one_call = rk4_step(case.system, case.params, x0, tau, 0.0035, 1e-3)
     x = x0
     for _ in range(4):
-        x = rk4_step(case.params, case.system, x, tau, 0.0035 / 4, 1.0)
+        x = rk4_step(case.system, case.params, x, tau, 0.0035 / 4, 1.0)
     assert np.array_equal(one_call, x)
 
 
 def test_native_plant_interface_and_errors():
-    case = presets["sim1_pp"]
-    arm = NativePlant(case.params, case.system)
+    case = paper_case("sim1_pp")
+    arm = NativePlant(case.system, case.params)
     arm.reset(case.q0)
     assert np.array_equal(arm.state, [*case.q0, 0.0, 0.0])
     for _ in range(10):
@@ -92,12 +93,12 @@ def test_native_plant_interface_and_errors():
     with pytest.raises(ValueError, match="communication interval"):
         arm.step(0.0, [0.0, 0.0])
     with pytest.raises(ValueError, match="max_step"):
-        NativePlant(case.params, case.system, max_step=-1.0)
+        NativePlant(case.system, case.params, max_step=-1.0)
 
 
 def test_nlsys_matches_stepper_and_has_prefixed_parameters():
-    case = presets["sim1_pp"]
-    arm = plant_system(case.params, case.system)
+    case = paper_case("sim1_pp")
+    arm = plant_system(case.system, case.params)
     assert arm.input_labels == ["tau1", "tau2"]
     assert arm.state_labels == ["q1", "q2", "dq1", "dq2"]
     assert sorted(arm.params) == sorted("plant_" + f for f in ("m1", "m2", "L1", "L2", "J1", "J2"))
@@ -108,7 +109,7 @@ def test_nlsys_matches_stepper_and_has_prefixed_parameters():
         method="DOP853", rtol=1e-11, atol=1e-12))
     x = np.array(x0)
     for _ in range(1000):
-        x = rk4_step(case.params, case.system, x, [0.2, 0.0], 1e-3, 1e-3)
+        x = rk4_step(case.system, case.params, x, [0.2, 0.0], 1e-3, 1e-3)
     # RK4 at 1 ms against a tight adaptive solution: global error far below 1e-8.
     assert np.max(np.abs(response.states[:, -1] - x)) <= 1e-8
     # A parameter passed at simulation time changes the model.

@@ -5,19 +5,18 @@ Co-Simulation FMU; Model Exchange runs one Pendubot and one Acrobot case.
 """
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ptlum.experiments.config import load_config
 from ptlum.experiments.cosim import continuous_response
-from ptlum.experiments.mcaplog import read_run_log
-from ptlum.experiments.run import reference_from_plan, run_experiment, simulate
-from ptlum.planner import plan
-from ptlum.smc import controller_system
+from ptlum.experiments.logs.mcaplog import read_run_log
+from ptlum.experiments.paper import paper_config
+from ptlum.experiments.planning import plan_experiment as plan
+from ptlum.experiments.run import run_experiment, simulate
+from ptlum.smc import controller_system, reference_from_plan
 
-PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper"
 CASES = ["sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa"]
 ME_CASES = ["sim1_pp", "sim1_pa"]
 # The paper's bounds on the peak active torque (NOTES section 6), N m.
@@ -29,7 +28,7 @@ RUNS = [(c, "native") for c in CASES] + [(c, "fmu-cs") for c in CASES] \
 
 @pytest.fixture(scope="module")
 def configs():
-    return {name: load_config(PAPER / f"{name}.toml") for name in CASES}
+    return {name: load_config(paper_config(name)) for name in CASES}
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +99,7 @@ def test_cosimulation_converges_to_the_continuous_loop(configs, plans, name):
     # 2 h lam (~0.26) either way; the difference must also stay a few mrad, which
     # is what the terminal-state claims can afford.
     config, plan_ = configs[name], plans[name]
-    controller = controller_system(config.system, config.gains, config.params)
+    controller = controller_system(config.system, config.params, config.gains)
     reference = reference_from_plan(plan_)
     h = config.simulation.step
     lam = config.gains.phi + config.gains.eps / config.gains.zeta
@@ -108,7 +107,7 @@ def test_cosimulation_converges_to_the_continuous_loop(configs, plans, name):
     for step in (h, h / 2):
         stepped = replace(config, simulation=replace(config.simulation, step=step))
         run = simulate(stepped, plan_, "native")
-        continuous = continuous_response(config.params, config.system, controller, reference,
+        continuous = continuous_response(config.system, config.params, controller, reference,
                                          config.q0, run.time)
         differences[step] = np.max(np.abs(continuous - run.state))
     predicted = 2 * differences[h / 2]

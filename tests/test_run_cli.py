@@ -11,13 +11,12 @@ from pathlib import Path
 import pytest
 
 from ptlum.experiments import cli, run
-from ptlum.experiments.mcaplog import read_run_log
-
-PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper"
+from ptlum.experiments.logs.mcaplog import read_run_log
+from ptlum.experiments.paper import paper_config
 
 
 def _config(tmp_path, **replacements) -> Path:
-    text = (PAPER / "sim3_pa.toml").read_text()
+    text = (paper_config("sim3_pa")).read_text()
     for old, new in replacements.items():
         assert old in text
         text = text.replace(old, new)
@@ -28,7 +27,7 @@ def _config(tmp_path, **replacements) -> Path:
 
 def test_run_writes_plan_summary_log_and_figure(tmp_path, capsys):
     out = tmp_path / "out"
-    assert cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["log.mcap", "plan.json", "run.png",
                                                       "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
@@ -44,7 +43,7 @@ def test_run_writes_plan_summary_log_and_figure(tmp_path, capsys):
 
 def test_replaying_a_plan_gives_the_same_run(tmp_path):
     first, second = tmp_path / "a", tmp_path / "b"
-    config = str(PAPER / "sim3_pa.toml")
+    config = str(paper_config("sim3_pa"))
     assert cli.main(["run", config, "--out", str(first), "--no-continuous", "--quiet"]) == 0
     assert cli.main(["run", config, "--plan", str(first / "plan.json"), "--out", str(second),
                      "--no-continuous", "--quiet"]) == 0
@@ -54,9 +53,9 @@ def test_replaying_a_plan_gives_the_same_run(tmp_path):
 
 
 def test_plan_for_another_task_is_refused(tmp_path, capsys):
-    assert cli.main(["plan", str(PAPER / "sim3_pa.toml"), "--out", str(tmp_path / "p.json"),
+    assert cli.main(["plan", str(paper_config("sim3_pa")), "--out", str(tmp_path / "p.json"),
                      "--quiet"]) == 0
-    status = cli.main(["run", str(PAPER / "sim1_pa.toml"), "--plan", str(tmp_path / "p.json"),
+    status = cli.main(["run", str(paper_config("sim1_pa")), "--plan", str(tmp_path / "p.json"),
                        "--out", str(tmp_path / "out")])
     assert status == 2
     assert "plan was made for" in capsys.readouterr().err
@@ -70,16 +69,16 @@ def _assert_one_line_error(capsys, message):
 
 def test_unknown_plant_implementation_exits_2(tmp_path, capsys):
     out = tmp_path / "out"
-    with pytest.raises(SystemExit) as stopped:  # argparse's own usage error
-        cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--plant", "simulink"])
-    assert stopped.value.code == 2
+    # argparse's own usage error, returned as the exit status
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--plant",
+                     "simulink"]) == 2
     _assert_one_line_error(capsys, "invalid choice: 'simulink'")
     assert not out.exists()
 
 
 def test_missing_fmu_exits_2(tmp_path, capsys):
     out = tmp_path / "out"
-    status = cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--plant",
+    status = cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--plant",
                        "fmu-cs", "--fmu", str(tmp_path / "absent.fmu"), "--quiet"])
     assert status == 2
     _assert_one_line_error(capsys, "FMU not found")
@@ -99,7 +98,7 @@ def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
 
 
 def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monkeypatch):
-    from ptlum.experiments.mcaplog import RunLogWriter
+    from ptlum.experiments.logs.mcaplog import RunLogWriter
 
     real_add_steps = RunLogWriter.add_steps
     blocks = []
@@ -111,7 +110,7 @@ def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monk
 
     monkeypatch.setattr(RunLogWriter, "add_steps", interrupted)
     out = tmp_path / "out"
-    status = cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out),
+    status = cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out),
                        "--no-continuous", "--quiet"])
     assert status == 130 and len(blocks) == 1
     assert not out.exists() or not any(out.iterdir())  # no log, no summary, no .part
@@ -137,7 +136,7 @@ def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
 def test_run_result_is_importable_from_python():
     from ptlum.experiments.config import load_config
 
-    outcome = run.run_experiment(load_config(PAPER / "sim3_pa.toml"), write_files=False,
+    outcome = run.run_experiment(load_config(paper_config("sim3_pa")), write_files=False,
                                  continuous=False)
     assert outcome.folder is None and outcome.files == {}
     assert outcome.summary["terminal_error"] < 1e-2
@@ -145,7 +144,7 @@ def test_run_result_is_importable_from_python():
 
 def test_inspect_recomputes_summary_json_from_the_log(tmp_path, capsys):
     out = tmp_path / "out"
-    assert cli.main(["run", str(PAPER / "sim1_pa.toml"), "--out", str(out), "--plant",
+    assert cli.main(["run", str(paper_config("sim1_pa")), "--out", str(out), "--plant",
                      "fmu-cs", "--quiet"]) == 0
     capsys.readouterr()
     assert cli.main(["inspect", str(out / "log.mcap"), "--json"]) == 0
@@ -158,7 +157,7 @@ def test_inspect_recomputes_summary_json_from_the_log(tmp_path, capsys):
 
 def test_inspect_reports_a_truncated_log_in_one_line(tmp_path, capsys):
     out = tmp_path / "out"
-    assert cli.main(["run", str(PAPER / "sim3_pa.toml"), "--out", str(out), "--no-continuous",
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--no-continuous",
                      "--quiet"]) == 0
     data = (out / "log.mcap").read_bytes()
     (out / "log.mcap").write_bytes(data[: len(data) // 2])

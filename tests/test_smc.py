@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from ptlum.experiments.cosim import cosimulate
-from ptlum.plant import NativePlant, SMCGains, System, dynamics, presets
-from ptlum.smc import Reference, controller_system, sliding_mode_control
+from ptlum.experiments.paper import case_names, paper_case
+from ptlum.plant import NativePlant, System, dynamics
+from ptlum.smc import Reference, SMCGains, controller_system, sliding_mode_control
 
 
 def _hand_computed_torque(params, system, gains, state, reference):
@@ -34,25 +35,25 @@ def _hand_computed_torque(params, system, gains, state, reference):
 
 @pytest.mark.parametrize("name", ["sim1_pp", "sim2_pa"])
 def test_law_matches_hand_computation(name):
-    case = presets[name]
+    case = paper_case(name)
     state = np.array([0.7, -1.1, 0.9, -2.3])
     reference = np.array([0.65, 1.2, -3.0])
     expected_tau, expected_s = _hand_computed_torque(case.params, case.system, case.gains,
                                                      state, reference)
-    out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+    out = sliding_mode_control(case.system, case.params, case.gains, state, reference)
     assert out.tau[case.system.active] == pytest.approx(expected_tau, rel=1e-13)
     assert out.tau[case.system.passive] == 0.0
     assert float(out.S) == pytest.approx(expected_s, rel=1e-14)
 
 
-@pytest.mark.parametrize("name", sorted(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_law_imposes_the_reaching_law(name):
     # Applying tau to the controller's own model must give dS/dt = -phi S - eps S/(|S|+zeta).
-    case = presets[name]
+    case = paper_case(name)
     rng = np.random.default_rng(5)
     state = rng.uniform(-3, 3, size=(200, 4))
     reference = rng.uniform(-3, 3, size=(200, 3))
-    out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+    out = sliding_mode_control(case.system, case.params, case.gains, state, reference)
     ddq = dynamics.forward_dynamics(case.params, state[:, :2], state[:, 2:], out.tau)
     a = case.system.active
     s_rate = case.gains.mu * out.de + ddq[:, a] - reference[:, 2]
@@ -62,8 +63,8 @@ def test_law_imposes_the_reaching_law(name):
 
 
 def test_iosys_output_equals_vectorised_law_and_params_are_prefixed():
-    case = presets["sim3_pa"]
-    smc = controller_system(case.system, case.gains, case.params)
+    case = paper_case("sim3_pa")
+    smc = controller_system(case.system, case.params, case.gains)
     assert smc.input_labels == ["q_a_ref", "dq_a_ref", "ddq_a_ref", "q1", "q2", "dq1", "dq2"]
     assert smc.output_labels == ["tau1", "tau2", "S", "e", "de"]
     assert all(key.startswith("smc_") for key in smc.params)
@@ -71,7 +72,7 @@ def test_iosys_output_equals_vectorised_law_and_params_are_prefixed():
     for _ in range(20):
         state, reference = rng.normal(size=4), rng.normal(size=3)
         y = smc.output(0.0, [], np.concatenate([reference, state]))
-        out = sliding_mode_control(case.system, case.gains, case.params, state, reference)
+        out = sliding_mode_control(case.system, case.params, case.gains, state, reference)
         assert np.allclose(y[:2], out.tau, rtol=1e-13, atol=1e-13)
         assert y[case.system.passive] == 0.0
     # The controller's model is a parameter: a heavier model changes the torque.
@@ -80,18 +81,18 @@ def test_iosys_output_equals_vectorised_law_and_params_are_prefixed():
     assert heavier[1] != smc.output(0.0, [], u)[1]
 
 
-@pytest.mark.parametrize("name", sorted(presets))
+@pytest.mark.parametrize("name", list(case_names()))
 def test_sliding_variable_starts_at_zero_on_the_reference(name):
-    case = presets[name]
+    case = paper_case(name)
     ref = Reference(case.system, case.table3, case.tf, case.q0)
     q, dq, ddq = ref.active([0.0])
-    out = sliding_mode_control(case.system, case.gains, case.params, [*case.q0, 0.0, 0.0],
+    out = sliding_mode_control(case.system, case.params, case.gains, [*case.q0, 0.0, 0.0],
                                [q[0], dq[0], ddq[0]])
     assert float(out.S) == 0.0 and float(out.e) == 0.0
 
 
 def test_reference_holds_after_tf_and_continues_passive_plan():
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     ref = Reference(case.system, case.table3, case.tf, case.q0,
                     passive=lambda t: (np.full_like(t, 0.9), np.full_like(t, 0.01)))
     q, dq, ddq = ref.active([2.999999, 3.0, 4.0])
@@ -102,11 +103,11 @@ def test_reference_holds_after_tf_and_continues_passive_plan():
 
 
 def _perturbed_run(gains):
-    case = presets["sim1_pp"]
+    case = paper_case("sim1_pp")
     ref = Reference(case.system, case.table3, case.tf, case.q0)
-    smc = controller_system(case.system, gains, case.params)
+    smc = controller_system(case.system, case.params, gains)
     q0 = np.array(case.q0) + [0.05, 0.0]
-    return cosimulate(NativePlant(case.params, case.system), smc, ref, q0, duration=2.0)
+    return cosimulate(NativePlant(case.system, case.params), smc, ref, q0, duration=2.0)
 
 
 def test_perturbed_start_reaches_the_surface_then_slides_at_rate_mu():
@@ -115,7 +116,7 @@ def test_perturbed_start_reaches_the_surface_then_slides_at_rate_mu():
     # error then decays as exp(-mu t) with mu = 0.2 (time constant 5 s). That is
     # the paper's design, and it is slow: 0.05 rad needs ln(50)/mu = 20 s to fall
     # below 1e-3.
-    gains = presets["sim1_pp"].gains
+    gains = paper_case("sim1_pp").gains
     run = _perturbed_run(gains)
     t, s, e = run.time, run.control["S"], run.control["e"]
     assert abs(s[0]) == pytest.approx(gains.mu * 0.05)
@@ -130,7 +131,7 @@ def test_perturbed_start_reaches_the_surface_then_slides_at_rate_mu():
 def test_perturbed_start_is_driven_back_with_a_steeper_surface():
     # The same law with mu = 4 (time constant 0.25 s) recovers 0.05 rad to 1e-3
     # well before t = 2 s: |e| < 1e-3 from t = 1.5 s on.
-    paper = presets["sim1_pp"].gains
+    paper = paper_case("sim1_pp").gains
     run = _perturbed_run(SMCGains(mu=4.0, phi=paper.phi, eps=paper.eps, zeta=paper.zeta))
     e = run.control["e"]
     assert abs(e[0]) == pytest.approx(0.05)

@@ -19,9 +19,11 @@ import numpy as np
 import pytest
 
 from ptlum.experiments import cli
-from ptlum.experiments.disturbance import TorqueNoise, band_limited_noise
-from ptlum.experiments.sweep import make_job, read_results, run_sample, run_sweep, sweep_client
-from ptlum.experiments.sweep_config import load_sweep
+from ptlum.experiments.sweeps.config import load_sweep
+from ptlum.experiments.sweeps.disturbance import TorqueNoise, band_limited_noise
+from ptlum.experiments.sweeps.runner import run_sweep, sweep_client
+from ptlum.experiments.sweeps.sample import make_job, run_sample
+from ptlum.experiments.sweeps.table import read_results
 from ptlum.fmu import ensure_fmu
 from ptlum.planner import load_plan
 
@@ -138,9 +140,9 @@ def test_without_resume_an_existing_table_is_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("change, culprit", [
-    (('"plant.m2"', '"plant.m3"'), 'unknown parameter path vary."plant.m3"'),
+    (('"plant.m2"', '"plant.m3"'), 'unknown key vary."plant.m3"; did you mean vary."plant.m2"?'),
     (("relative = 0.05", "relative = -0.05"), "must be >= 0, got -0.05"),
-    (("samples = 8", "samples = 0"), "samples must be an integer >= 1, got 0"),
+    (("samples = 8", "samples = 0"), "samples must be >= 1, got 0"),
     (('base = "base.toml"', 'base = "missing.toml"'), "missing.toml does not exist"),
     (("bandwidth_hz = 20", "bandwidth_hz = 20, gain = 1"), "disturbance.torque.gain"),
 ])

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ptlum.planner import Task, basis
-from ptlum.plant import dynamics, presets
+from ptlum.experiments.paper import paper_case
+from ptlum.planner import basis
+from ptlum.plant import dynamics
 
 # NOTES section 6, replay table: q_a(tf), q_p(tf), dq_p(tf), h, peak |tau_a|.
 REPLAY = {
@@ -44,7 +45,7 @@ def replay(case, samples=6001):
         h = dynamics.bias(case.params, q, dq)
         return -(mass[:, pas, a] * ddq_a + h[:, pas]) / mass[:, pas, pas]
 
-    rhs = Task.from_preset(case).constraint_rhs(p)
+    rhs = case.task.constraint_rhs(p)
     solution = solve_ivp(rhs, (0.0, tf), [case.q0[pas], 0.0], method="DOP853", rtol=1e-11,
                          atol=1e-12, dense_output=True, max_step=0.01)
     t = np.linspace(0.0, tf, samples)
@@ -58,7 +59,7 @@ def replay(case, samples=6001):
 
 @pytest.mark.parametrize("name", sorted(REPLAY))
 def test_table3_lands_where_notes_say(name):
-    case = presets[name]
+    case = paper_case(name)
     q_a_end, q_p_end, dq_p_end, tau = replay(case)
     expected_qa, expected_qp, expected_dqp, expected_h, expected_tau = REPLAY[name]
     a, pas = case.system.active, case.system.passive

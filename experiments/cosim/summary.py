@@ -10,7 +10,7 @@ import numpy as np
 
 from ptlum.plant import System
 
-__all__ = ["summarize", "SETTLE_ANGLE", "SETTLE_SPEED"]
+__all__ = ["summarize", "settling_time", "SETTLE_ANGLE", "SETTLE_SPEED"]
 
 #: Settled means |q - qd| below this on both joints (rad) ...
 SETTLE_ANGLE = 1e-3

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .build import DEFAULT_FMU_PATH, build_fmu, fmu_is_current
+from ptlum.fmu import DEFAULT_FMU_PATH, build_fmu, fmu_is_current
 
 __all__ = ["configure_parser", "main"]
 

@@ -38,8 +38,8 @@ back by ``mcap``'s readers in the tests, index by index.
 Examples
 --------
 >>> import tempfile, pathlib, numpy as np
->>> from ptlum.plant import presets
->>> case = presets["sim1_pp"]
+>>> from ptlum.experiments.paper import paper_case
+>>> case = paper_case("sim1_pp")
 >>> t = np.linspace(0.0, 0.01, 11)
 >>> x = np.zeros((11, 4)); x[:, :2] = case.q0
 >>> zeros = np.zeros(11)
@@ -921,8 +921,8 @@ class RunLogWriter:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from ptlum.plant import presets
-    >>> case = presets["sim1_pp"]
+    >>> from ptlum.experiments.paper import paper_case
+    >>> case = paper_case("sim1_pp")
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "log.mcap"
     >>> with RunLogWriter(path, params=case.params, target=case.qd, tf=3.0,
     ...                   system=case.system) as log:
@@ -1294,13 +1294,13 @@ def write_run_log(path: str | os.PathLike, *, time, state, control: Mapping[str,
     Examples
     --------
     >>> import tempfile, pathlib, numpy as np
-    >>> from ptlum.plant import presets
+    >>> from ptlum.experiments.paper import paper_case
     >>> t = np.array([0.0, 0.001])
     >>> path = write_run_log(pathlib.Path(tempfile.mkdtemp()) / "log.mcap", time=t,
     ...                      state=np.zeros((2, 4)),
     ...                      control=dict.fromkeys(CONTROL_FIELDS, np.zeros(2)),
     ...                      reference=dict.fromkeys(REFERENCE_FIELDS, np.zeros(2)),
-    ...                      params=presets["sim1_pp"].params)
+    ...                      params=paper_case("sim1_pp").params)
     >>> path.name
     'log.mcap'
     """

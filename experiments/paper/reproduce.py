@@ -1,4 +1,4 @@
-"""``ptlum paper``: plan and run the paper's six cases and check its claims.
+"""The paper reproduced: plan and run its six cases and hold each against its claims.
 
 For every case the table puts the paper's claim beside ptlum's result:
 
@@ -7,32 +7,33 @@ For every case the table puts the paper's claim beside ptlum's result:
 - peak |tau_a| below the paper's bound (3, 10, 15, 40, 25, 3 N m);
 - the planner's h below the paper's h_min = 5e-4 (ptlum plans to <= 1e-6);
 - peak |dq| and the simulated terminal error, reported (the paper's velocity
-  figures are read off plots and are loose, NOTES section 6, so they are not
+  figures are read off plots and are loose, ``docs/cases.md``, so they are not
   held as claims).
 
-The command exits 0 only if every claim holds, and writes the table as
-Markdown (``paper.md``) and JSON (``paper.json``) beside the six run folders.
+:func:`reproduce_paper` writes the table as Markdown (``paper.md``) and JSON
+(``paper.json``) beside the six run folders, all assembled as one folder that
+appears only when every case has run (``ptlum paper`` exits 0 only if every
+claim holds).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
-from ptlum.atomic import check_writable_folder, write_text_atomic
-from ptlum.fmu import IMPLEMENTATIONS
-from ptlum.plant import PAPER_H_MIN, presets
+from ptlum.atomic import assembled_folder, write_text_atomic
+from ptlum.planner.optimize import DEFAULT_SETTINGS
 
-from .config import load_config
-from .run import RunOutcome, run_experiment
+from ..run import RunOutcome, run_experiment
+from .cases import case_names, paper_case
 
-__all__ = ["CASES", "REACH_ANGLE", "REACH_SPEED", "PLAN_H", "CaseVerdict", "paper_config",
-           "check_case", "reproduce_paper", "format_table", "configure_parser", "main"]
+__all__ = ["REACH_ANGLE", "REACH_SPEED", "PLAN_H", "PAPER_H_MIN", "CaseVerdict", "check_case",
+           "reproduce_paper", "format_table", "default_paper_folder", "paper_folder_entries"]
 
-CASES = ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")
+#: The paper's PSO stopping threshold on h: the ``pso`` method's default ``h_min``.
+PAPER_H_MIN = DEFAULT_SETTINGS["pso"]["h_min"]
 #: "Reached at tf": |q - qd| within this on both joints (rad) ...
 REACH_ANGLE = 2e-3
 #: ... and |dq| below this (rad/s).
@@ -70,9 +71,14 @@ class CaseVerdict:
         return self.reached and self.torque_ok and self.plan_ok
 
 
-def paper_config(case: str) -> Path:
-    """Path of the shipped config of one of the six cases."""
-    return Path(str(resources.files("ptlum.experiments") / "paper" / f"{case}.toml"))
+def default_paper_folder() -> Path:
+    """``runs/paper`` in the current folder."""
+    return Path("runs") / "paper"
+
+
+def paper_folder_entries() -> set[str]:
+    """What a paper folder holds: a run folder per case and the two tables."""
+    return set(case_names()) | {"paper.md", "paper.json"}
 
 
 def check_case(outcome: RunOutcome) -> CaseVerdict:
@@ -96,13 +102,14 @@ def check_case(outcome: RunOutcome) -> CaseVerdict:
         case=config.name, plant=summary["plant"], reached=reached,
         settling_time=summary["settling_time"],
         peak_tau_a=summary["peak_abs_tau"][config.system.active],
-        tau_bound=presets[config.name].tau_bound, peak_dq=summary["peak_abs_dq"],
+        tau_bound=config.paper.tau_bound, peak_dq=summary["peak_abs_dq"],
         terminal_error=summary["terminal_error"], plan_h=outcome.plan.fitness,
         plan_wall_s=outcome.plan.wall_s)
 
 
-def reproduce_paper(implementation: str = "fmu-cs", folder=None, cases=CASES,
-                    report=None) -> list[CaseVerdict]:
+def reproduce_paper(implementation: str = "fmu-cs", folder=None,
+                    cases: Sequence[str] | None = None,
+                    report: Callable[[CaseVerdict], None] | None = None) -> list[CaseVerdict]:
     """Plan and run each case, writing ``<folder>/<case>/`` and the tables.
 
     Parameters
@@ -110,9 +117,10 @@ def reproduce_paper(implementation: str = "fmu-cs", folder=None, cases=CASES,
     implementation : str, default "fmu-cs"
         Plant implementation for every case.
     folder : path-like, optional
-        Output folder, default ``runs/paper``.
-    cases : sequence of str
-        Which of the six cases to run.
+        Output folder, default ``runs/paper``; it appears (replacing an older one)
+        only when every case has run.
+    cases : sequence of str, optional
+        Which cases to run (default all six, :func:`case_names`).
     report : callable, optional
         ``report(verdict)`` after each case (progress on long work).
 
@@ -120,18 +128,20 @@ def reproduce_paper(implementation: str = "fmu-cs", folder=None, cases=CASES,
     -------
     list of CaseVerdict
     """
-    folder = Path(folder) if folder is not None else Path("runs") / "paper"
+    cases = case_names() if cases is None else tuple(cases)
+    target = Path(folder) if folder is not None else default_paper_folder()
     verdicts = []
-    for case in cases:
-        outcome = run_experiment(load_config(paper_config(case)), implementation,
-                                 folder=folder / case, continuous=False)
-        verdict = check_case(outcome)
-        verdicts.append(verdict)
-        if report is not None:
-            report(verdict)
-    write_text_atomic(folder / "paper.md", format_table(verdicts) + "\n")
-    write_text_atomic(folder / "paper.json", json.dumps(
-        [dict(vars(v), holds=v.holds) for v in verdicts], indent=2) + "\n")
+    with assembled_folder(target, paper_folder_entries(), "paper folder") as tmp:
+        for case in cases:
+            outcome = run_experiment(paper_case(case).config, implementation,
+                                     folder=tmp / case, continuous=False)
+            verdict = check_case(outcome)
+            verdicts.append(verdict)
+            if report is not None:
+                report(verdict)
+        write_text_atomic(tmp / "paper.md", format_table(verdicts) + "\n")
+        write_text_atomic(tmp / "paper.json", json.dumps(
+            [dict(vars(v), holds=v.holds) for v in verdicts], indent=2) + "\n")
     return verdicts
 
 
@@ -165,28 +175,3 @@ def format_table(verdicts: list[CaseVerdict]) -> str:
             f"| {v.plan_h:.1e} | {PAPER_H_MIN:g} {'ok' if v.plan_ok else '**MISSED**'} "
             f"| {_yes(v.holds)} |")
     return "\n".join(lines)
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``ptlum paper``."""
-    parser.add_argument("--plant", choices=IMPLEMENTATIONS, default="fmu-cs",
-                        help="plant implementation for every case (default fmu-cs)")
-    parser.add_argument("--out", default=None, help="output folder (default runs/paper)")
-
-
-def main(args: argparse.Namespace) -> int:
-    """Run ``ptlum paper``; exit 0 only if every claim holds."""
-
-    def report(verdict: CaseVerdict) -> None:
-        print(f"{verdict.case}: {'claims hold' if verdict.holds else 'CLAIM FAILED'} "
-              f"(h = {verdict.plan_h:.1e}, peak |tau_a| = {verdict.peak_tau_a:.3f} N m, "
-              f"terminal error {verdict.terminal_error:.2e})", flush=True)
-
-    folder = check_writable_folder(Path(args.out) if args.out else Path("runs") / "paper",
-                                   "--out")
-    verdicts = reproduce_paper(args.plant, folder, report=report)
-    print()
-    print(format_table(verdicts))
-    held = sum(v.holds for v in verdicts)
-    print(f"\n{held} of {len(verdicts)} cases hold every claim; table in {folder / 'paper.md'}")
-    return 0 if held == len(verdicts) else 1

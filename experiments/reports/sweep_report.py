@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 
 from ptlum.atomic import atomic_path
 
-from .sweep_config import SweepConfig
+from ..sweeps.config import SweepConfig
 
 __all__ = ["sweep_statistics", "format_summary", "plot_terminal_error", "plot_success_rate",
            "write_report", "QUANTILES"]
@@ -41,7 +41,7 @@ def sweep_statistics(rows: Sequence[dict]) -> dict:
     Parameters
     ----------
     rows : sequence of dict
-        Rows as :func:`experiments.sweep.read_results` returns them.
+        Rows as :func:`ptlum.experiments.sweeps.table.read_results` returns them.
 
     Returns
     -------
@@ -94,7 +94,7 @@ def format_summary(sweep: SweepConfig, rows: Sequence[dict], *, ran: int | None 
 
     Examples
     --------
-    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> from ptlum.experiments.sweeps.config import example_sweep, load_sweep
     >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> print(format_summary(sweep, []).splitlines()[0])
     sim1_pp_mass (fmu-cs): 0 samples, 0 completed, 0 failed; success n/a at terminal error <= 0.01
@@ -151,7 +151,7 @@ def plot_terminal_error(path: str | os.PathLike, sweep: SweepConfig,
     Examples
     --------
     >>> import pathlib, tempfile
-    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> from ptlum.experiments.sweeps.config import example_sweep, load_sweep
     >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> rows = [{"sample": 0, "plant.m1": 0.21, "plant.m2": 0.48, "completed": True,
     ...          "success": True, "terminal_error": 2e-3, "failure": ""}]
@@ -273,7 +273,7 @@ def write_report(sweep: SweepConfig, rows: Sequence[dict],
     Examples
     --------
     >>> import tempfile
-    >>> from ptlum.experiments.sweep_config import example_sweep, load_sweep
+    >>> from ptlum.experiments.sweeps.config import example_sweep, load_sweep
     >>> sweep = load_sweep(example_sweep("sim1_pp_mass"))
     >>> sorted(write_report(sweep, [], tempfile.mkdtemp()))
     ['terminal_error']

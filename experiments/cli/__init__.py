@@ -1,8 +1,9 @@
 """The ``ptlum`` command line: a thin layer over library functions.
 
-Every subcommand lives in the module that does its work, as a pair
-``configure_parser(parser)`` and ``main(args) -> int``; this file only wires
-them and turns the two kinds of failure into one line and an exit status.
+Every subcommand is a module of this package with a pair ``configure_parser(parser)``
+and ``main(args) -> int`` that calls the library; argparse lives here only. This file
+wires them and turns the kinds of failure into one line and an exit status: 0 done,
+1 the simulation or search failed, 2 bad input, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -12,18 +13,20 @@ import importlib
 import signal
 import sys
 
+from ptlum import __version__
 from ptlum.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, SimulationError, UsageError
 
 __all__ = ["main", "COMMANDS"]
 
-#: subcommand -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "plan": ("ptlum.experiments.planning", "plan a trajectory for a config, write the plan file"),
-    "run": ("ptlum.experiments.run", "plan (or load a plan), co-simulate, write summary and log"),
-    "inspect": ("ptlum.experiments.inspect", "print a run's summary recomputed from its log"),
-    "paper": ("ptlum.experiments.paper", "reproduce the paper's six cases and check its claims"),
-    "sweep": ("ptlum.experiments.sweep", "Monte Carlo robustness sweep on Dask"),
-    "fmu": ("ptlum.fmu.cli", "build the plant FMU"),
+#: subcommand -> one-line help; the module is ``ptlum.experiments.cli.<subcommand>``.
+COMMANDS: dict[str, str] = {
+    "plan": "plan a trajectory for a config, write the plan file",
+    "run": "plan (or load a plan), co-simulate, write the run folder",
+    "inspect": "print a run's summary recomputed from its log",
+    "paper": "reproduce the paper's six cases and check its claims",
+    "sweep": "Monte Carlo robustness sweep on Dask",
+    "config": "a config's JSON Schema, a starter config, or a check",
+    "fmu": "build the plant FMU",
 }
 
 
@@ -32,15 +35,20 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+def _module(name: str):
+    return importlib.import_module(f"{__name__}.{name}")
+
+
 def _build_parser(only: str | None) -> argparse.ArgumentParser:
     parser = _Parser(prog="ptlum", description="Planar two-link underactuated manipulators: "
                      "planning, sliding-mode control, FMI co-simulation.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name, (module, help_text) in COMMANDS.items():
+    parser.add_argument("--version", action="version", version=f"ptlum {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, help_text in COMMANDS.items():
         command = sub.add_parser(name, help=help_text, description=help_text)
         # Only the command being run imports its module: start-up stays fast.
         if only == name:
-            importlib.import_module(module).configure_parser(command)
+            _module(name).configure_parser(command)
         else:
             command.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     return parser
@@ -59,9 +67,14 @@ def main(argv: list[str] | None = None) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     try:
         parser = _build_parser(command if command in COMMANDS else None)
-        args = parser.parse_args(argv)
-        module = importlib.import_module(COMMANDS[args.command][0])
-        return int(module.main(args) or 0)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:   # --help, --version, or a usage error already printed
+            return int(exc.code or 0)
+        if args.command is None:      # bare `ptlum`: say what there is
+            parser.print_help()
+            return 0
+        return int(_module(args.command).main(args) or 0)
     except UsageError as exc:
         print(f"ptlum {command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -75,6 +88,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ptlum {command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -10,7 +10,7 @@ only in the size of the error).
 
 Run it with::
 
-    python -m experiments.sweep_study --workers 2          # 5 levels x 200 samples, fmu-cs
+    python -m ptlum.experiments.sweeps.study --workers 2          # 5 levels x 200 samples, fmu-cs
 
 Each level is an ordinary sweep folder under ``--out`` (default
 ``runs/sweeps/study_sim1_pp_mass/``, with its report figures), resumed if it exists;
@@ -29,13 +29,13 @@ from matplotlib.figure import Figure
 
 from ptlum.atomic import atomic_path, write_text_atomic
 
-from .sweep import run_sweep, sweep_client
-from .sweep_config import SweepConfig, sweep_from_dict
-from .sweep_report import sweep_statistics, write_report
+from ..reports.sweep_report import sweep_statistics, write_report
+from .config import SweepConfig, sweep_from_dict
+from .runner import run_sweep, sweep_client
 
 __all__ = ["mass_error_sweep", "mass_error_study", "format_study", "main"]
 
-_PAPER_SIM1_PP = Path(__file__).resolve().parent / "paper" / "sim1_pp.toml"
+_PAPER_SIM1_PP = Path(__file__).resolve().parent.parent / "paper" / "sim1_pp.toml"
 LEVELS = (0.0, 0.05, 0.10, 0.15, 0.20)
 
 
@@ -167,7 +167,7 @@ def _plot(path: Path, table: Sequence[dict], threshold: float) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m experiments.sweep_study``: run the study and print its table."""
+    """``python -m ptlum.experiments.sweeps.study``: run the study and print its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--samples", type=int, default=200)

@@ -14,9 +14,10 @@ A sweep file (TOML)::
     "plant.L1" = { absolute = 0.01 }   # +-0.01 m
     "task.q0" = { absolute = 0.02 }    # rad, drawn independently on every joint
 
-    [disturbance]                      # optional, see experiments.disturbance
+    [disturbance]                      # optional, see ptlum.experiments.sweeps.disturbance
     torque = { std = 0.02, bandwidth_hz = 20 }
 
+Every key is declared in :class:`ptlum.experiments.config.schema.SweepFile`.
 Parameter paths: ``plant.m1 m2 L1 L2 J1 J2`` (the true plant's value; the controller
 and the planner keep the nominal model), ``task.q0`` (the true initial angles; the
 plan still starts from the nominal ``q0``) or one joint of it, ``task.q0.q1`` /
@@ -32,7 +33,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import tomllib
 import zlib
@@ -42,12 +42,11 @@ from pathlib import Path
 import numpy as np
 
 from ptlum.errors import UsageError
-from ptlum.fmu import IMPLEMENTATIONS
-from ptlum.plant import PlantParams
+from ptlum.plant import PARAMETER_UNITS, PlantParams
 
-from .config import ExperimentConfig, load_config
-from .cosim import communication_points
-from .disturbance import TorqueNoise, parse_disturbance
+from ..config import ExperimentConfig, convert, load_config, read_toml
+from ..config.schema import VARY_PATHS, SweepFile
+from .disturbance import TorqueNoise
 
 __all__ = ["Variation", "Sample", "SweepConfig", "PARAMETER_PATHS", "DEFAULT_THRESHOLD",
            "load_sweep", "sweep_from_dict", "sample_rng", "example_sweep"]
@@ -55,12 +54,8 @@ __all__ = ["Variation", "Sample", "SweepConfig", "PARAMETER_PATHS", "DEFAULT_THR
 #: Default success criterion: terminal error (h at tf) at most this (rad, rad/s).
 DEFAULT_THRESHOLD = 1e-2
 
-_PLANT_UNITS = {"m1": "kg", "m2": "kg", "L1": "m", "L2": "m", "J1": "kg m^2", "J2": "kg m^2"}
 #: Every path ``[vary]`` accepts.
-PARAMETER_PATHS = tuple(f"plant.{key}" for key in _PLANT_UNITS) + (
-    "task.q0", "task.q0.q1", "task.q0.q2")
-_TOP_KEYS = ("name", "base", "samples", "seed", "success_threshold", "implementation",
-             "vary", "disturbance")
+PARAMETER_PATHS = VARY_PATHS
 _DISTURBANCE_STREAM = "disturbance.torque"
 
 
@@ -72,7 +67,7 @@ def example_sweep(name: str) -> Path:
     >>> example_sweep("sim1_pp_mass").name
     'sim1_pp_mass.toml'
     """
-    path = Path(__file__).resolve().parent / "sweeps" / f"{name}.toml"
+    path = Path(__file__).resolve().parent / f"{name}.toml"
     if not path.is_file():
         raise UsageError(f"no example sweep {name!r}")
     return path
@@ -268,52 +263,21 @@ class SweepConfig:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _integer(data: dict, key: str, minimum: int, default: int | None = None) -> int:
-    if key not in data:
-        if default is None:
-            raise UsageError(f"missing key {key}")
-        return default
-    value = data[key]
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise UsageError(f"{key} must be an integer >= {minimum}, got {value!r}")
-    return value
-
-
-def _variation(path: str, spec, base: ExperimentConfig) -> Variation:
-    name = f'vary."{path}"' if "." in path else f"vary.{path}"
-    if path not in PARAMETER_PATHS:
-        raise UsageError(f"unknown parameter path {name}; expected one of "
-                         f"{', '.join(PARAMETER_PATHS)}")
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in (
-            "relative", "absolute"):
-        raise UsageError(f"{name} must be {{ relative = FRACTION }} or "
-                         f"{{ absolute = VALUE }}, got {spec!r}")
-    (kind, spread), = spec.items()
-    if isinstance(spread, bool) or not isinstance(spread, int | float) or not math.isfinite(
-            spread):
-        raise UsageError(f"{name}.{kind} must be a finite number, got {spread!r}")
-    if spread < 0:
-        raise UsageError(f"{name}.{kind} is a spread and must be >= 0, got {spread!r}")
-    spread = float(spread)
+def _variation(path: str, kind: str, spread: float, base: ExperimentConfig) -> Variation:
+    name = f'vary."{path}"'
     if path.startswith("plant."):
         key = path.removeprefix("plant.")
         nominal = getattr(base.params, key)
-        low = nominal * (1 - spread) if kind == "relative" else nominal - spread
-        if low <= 0:
-            raise UsageError(f"{name}.{kind} = {spread!r} would draw {key} <= 0 (nominal "
-                             f"{nominal!r}); it must stay below "
-                             + ("1" if kind == "relative" else f"{nominal!r}"))
-        return Variation(path, kind, spread, (path,), (nominal,), _PLANT_UNITS[key])
-    if kind != "absolute":
-        raise UsageError(f"{name} is an angle: give {{ absolute = RAD }}, not relative")
+        if kind == "absolute" and spread >= nominal:
+            raise UsageError(f"{name}.absolute = {spread!r} would draw {key} <= 0 (nominal "
+                             f"{nominal!r}); it must stay below {nominal!r}")
+        return Variation(path, kind, spread, (path,), (nominal,), PARAMETER_UNITS[key])
     joints = (1, 2) if path == "task.q0" else (int(path[-1]),)
     return Variation(path, kind, spread, tuple(f"task.q0.q{j}" for j in joints),
                      tuple(base.q0[j - 1] for j in joints), "rad")
 
 
-def _base_config(base, sweep_path: Path | None) -> ExperimentConfig:
-    if not isinstance(base, str) or not base:
-        raise UsageError(f"base must be the path of an experiment config, got {base!r}")
+def _base_config(base: str, sweep_path: Path | None) -> ExperimentConfig:
     path = Path(base)
     if not path.is_absolute() and sweep_path is not None:
         path = sweep_path.parent / path
@@ -324,7 +288,8 @@ def _base_config(base, sweep_path: Path | None) -> ExperimentConfig:
 
 def sweep_from_dict(data: dict, *, source: str = "",
                     path: str | os.PathLike | None = None,
-                    implementation: str | None = None) -> SweepConfig:
+                    implementation: str | None = None,
+                    samples: int | None = None) -> SweepConfig:
     """Validate a sweep given as nested mappings (as :mod:`tomllib` returns them).
 
     Parameters
@@ -337,6 +302,8 @@ def sweep_from_dict(data: dict, *, source: str = "",
         without one), and its stem is the default name.
     implementation : str, optional
         Override the plant implementation (``--plant``).
+    samples : int, optional
+        Override the number of samples (``--samples``).
 
     Returns
     -------
@@ -353,52 +320,40 @@ def sweep_from_dict(data: dict, *, source: str = "",
     >>> sweep_from_dict({"base": str(paper_config("sim1_pp")), "samples": 0})
     Traceback (most recent call last):
     ...
-    ptlum.errors.UsageError: samples must be an integer >= 1, got 0
+    ptlum.errors.UsageError: samples must be >= 1, got 0
     """
-    if not isinstance(data, dict):
-        raise UsageError(f"a sweep must be a table, got {type(data).__name__}")
-    unknown = [key for key in data if key not in _TOP_KEYS]
-    if unknown:
-        raise UsageError(f"unknown key {unknown[0]}; expected one of {', '.join(_TOP_KEYS)}")
+    from ptlum.fmu import check_implementation
+
+    spec = convert(data, SweepFile, "sweep")
     path = Path(path) if path is not None else None
-    if "base" not in data:
-        raise UsageError("missing key base (the experiment config to perturb)")
-    samples = _integer(data, "samples", 1)
-    seed = _integer(data, "seed", 0, default=0)
-    name = data.get("name", path.stem if path is not None else "sweep")
-    if not isinstance(name, str) or not name.strip() or "/" in name:
-        raise UsageError(f"name must be a non-empty string without '/', got {name!r}")
-    threshold = data.get("success_threshold", DEFAULT_THRESHOLD)
-    if (isinstance(threshold, bool) or not isinstance(threshold, int | float)
-            or not math.isfinite(threshold) or threshold <= 0):
-        raise UsageError(f"success_threshold must be a finite number > 0, got {threshold!r}")
-    vary = data.get("vary", {})
-    if not isinstance(vary, dict):
-        raise UsageError(f"vary must be a table [vary], got {vary!r}")
-    disturbance = parse_disturbance(data.get("disturbance", {}))
-    chosen = implementation or data.get("implementation")
-    if chosen is not None and chosen not in IMPLEMENTATIONS:
-        raise UsageError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, "
-                         f"got {chosen!r}")
-    base = _base_config(data["base"], path)
-    variations = tuple(_variation(key, spec, base) for key, spec in vary.items())
-    columns = [c for v in variations for c in v.columns]
-    repeated = next((c for c in columns if columns.count(c) > 1), None)
-    if repeated is not None:
-        raise UsageError(f"vary: {repeated} is varied twice (task.q0 already covers "
-                         f"task.q0.q1 and task.q0.q2)")
+    name = spec.name or (path.stem if path is not None else "sweep")
+    base = _base_config(spec.base, path)
+    # [vary] in the file's order: the table's columns follow it.
+    given = [key for key in (data.get("vary") or {}) if key in VARY_PATHS]
+    variations = []
+    for key in given:
+        spread = getattr(spec.vary, key.replace(".", "_"))
+        kind = "relative" if spread.relative is not None else "absolute"
+        variations.append(_variation(key, kind, getattr(spread, kind), base))
+    noise = spec.disturbance.torque
+    disturbance = None if noise is None else TorqueNoise(noise.std, noise.bandwidth_hz)
     step = base.simulation.step
-    communication_points(step, base.simulation.duration)
     if disturbance is not None and disturbance.bandwidth_hz > 0.5 / step:
         raise UsageError(f"disturbance.torque.bandwidth_hz = {disturbance.bandwidth_hz:g} "
                          f"exceeds the Nyquist frequency of the base's step "
                          f"({0.5 / step:g} Hz)")
-    return SweepConfig(name=name, base=base, samples=samples, seed=seed, vary=variations,
-                       disturbance=disturbance, success_threshold=float(threshold),
-                       implementation=chosen or base.implementation, source=source, path=path)
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or samples < 1):
+        raise UsageError(f"--samples must be an integer >= 1, got {samples!r}")
+    chosen = check_implementation(implementation or spec.implementation or base.implementation)
+    return SweepConfig(name=name, base=base, samples=samples or spec.samples, seed=spec.seed,
+                       vary=tuple(variations), disturbance=disturbance,
+                       success_threshold=spec.success_threshold, implementation=chosen,
+                       source=source, path=path)
 
 
-def load_sweep(path: str | os.PathLike, implementation: str | None = None) -> SweepConfig:
+def load_sweep(path: str | os.PathLike, implementation: str | None = None,
+               samples: int | None = None) -> SweepConfig:
     """Read and validate a sweep file.
 
     Parameters
@@ -406,6 +361,8 @@ def load_sweep(path: str | os.PathLike, implementation: str | None = None) -> Sw
     path : path-like
     implementation : str, optional
         Override the plant implementation.
+    samples : int, optional
+        Override the number of samples.
 
     Returns
     -------
@@ -423,18 +380,9 @@ def load_sweep(path: str | os.PathLike, implementation: str | None = None) -> Sw
     >>> sweep.columns
     ('plant.m1', 'plant.m2')
     """
-    path = Path(path)
+    text, data = read_toml(path, "sweep")
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UsageError(f"sweep {path}: cannot read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise UsageError(f"sweep {path}: not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"sweep {path}: not valid TOML ({exc})") from None
-    try:
-        return sweep_from_dict(data, source=text, path=path, implementation=implementation)
+        return sweep_from_dict(data, source=text, path=path, implementation=implementation,
+                               samples=samples)
     except UsageError as exc:
         raise UsageError(f"sweep {path}: {exc}") from None

@@ -17,15 +17,13 @@ generator from (seed, sample index) reproduces every sample's noise bit for bit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ptlum.errors import UsageError
 from ptlum.plant import System
 
-__all__ = ["TorqueNoise", "parse_disturbance", "band_limited_noise", "disturbance_torque"]
+__all__ = ["TorqueNoise", "band_limited_noise", "disturbance_torque"]
 
 
 @dataclass(frozen=True)
@@ -43,63 +41,6 @@ class TorqueNoise:
 
     std: float
     bandwidth_hz: float
-
-
-def _finite_number(value, name: str, *, allow_zero: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise UsageError(f"{name} must be a finite number, got {value!r}")
-    if value < 0 or (value == 0 and not allow_zero):
-        raise UsageError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
-    return float(value)
-
-
-def parse_disturbance(table: dict, where: str = "disturbance") -> TorqueNoise | None:
-    """Validate a ``[disturbance]`` table.
-
-    Parameters
-    ----------
-    table : dict
-        The table as :mod:`tomllib` returns it (``{}`` when absent).
-    where : str, default "disturbance"
-        Prefix of the key names in error messages.
-
-    Returns
-    -------
-    TorqueNoise or None
-        None when the table is empty.
-
-    Raises
-    ------
-    UsageError
-        Naming the bad key (``disturbance.torque.std`` ...).
-
-    Examples
-    --------
-    >>> parse_disturbance({"torque": {"std": 0.02, "bandwidth_hz": 20}})
-    TorqueNoise(std=0.02, bandwidth_hz=20.0)
-    >>> parse_disturbance({})
-    """
-    if not isinstance(table, dict):
-        raise UsageError(f"{where} must be a table [{where}], got {table!r}")
-    unknown = [key for key in table if key != "torque"]
-    if unknown:
-        raise UsageError(f"unknown key {where}.{unknown[0]}; expected torque")
-    if "torque" not in table:
-        return None
-    torque = table["torque"]
-    name = f"{where}.torque"
-    if not isinstance(torque, dict):
-        raise UsageError(f"{name} must be a table {{ std = ..., bandwidth_hz = ... }}, "
-                         f"got {torque!r}")
-    unknown = [key for key in torque if key not in ("std", "bandwidth_hz")]
-    if unknown:
-        raise UsageError(f"unknown key {name}.{unknown[0]}; expected std, bandwidth_hz")
-    missing = [key for key in ("std", "bandwidth_hz") if key not in torque]
-    if missing:
-        raise UsageError(f"missing key {name}.{missing[0]}")
-    return TorqueNoise(std=_finite_number(torque["std"], f"{name}.std", allow_zero=True),
-                       bandwidth_hz=_finite_number(torque["bandwidth_hz"],
-                                                   f"{name}.bandwidth_hz", allow_zero=False))
 
 
 def band_limited_noise(rng: np.random.Generator, n: int, step: float, std: float,

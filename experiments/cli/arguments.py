@@ -1,0 +1,63 @@
+"""Argument types and messages shared by the ``ptlum`` subcommands."""
+
+from __future__ import annotations
+
+import argparse
+
+from ptlum.planner import Plan
+
+__all__ = ["positive_int", "nonnegative_int", "positive_float", "plan_note"]
+
+
+def _integer(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}") \
+            from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    return _integer(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    return _integer(text, 0)
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (0.0 < value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def plan_note(plan: Plan) -> list[str]:
+    """What a user must be told about a plan beyond its h: a moved target, no landing.
+
+    Examples
+    --------
+    >>> from ptlum.experiments.paper import paper_case
+    >>> from ptlum.experiments.planning import plan_experiment
+    >>> for line in plan_note(plan_experiment(paper_case("sim1_pa").config)):
+    ...     print(line)
+      target snapped onto the acrobot's reachable curve: q1d -1.999 -> -2.001834 (moved ...)
+    """
+    notes = []
+    if plan.qd_requested is not None:
+        requested, planned = plan.qd_requested[0], plan.qd[0]
+        notes.append(f"  target snapped onto the acrobot's reachable curve: q1d {requested:g} "
+                     f"-> {planned:.6f} (moved {planned - requested:+.2e} rad)")
+    if not plan.converged:
+        notes.append(f"  NOT CONVERGED: h = {plan.fitness:.3g} > tolerance {plan.tolerance:g}; "
+                     f"kept for study (the plan file says converged: false)")
+    return notes

@@ -1,0 +1,105 @@
+"""``ptlum run CONFIG``: plan (or replay a plan), co-simulate, write ``runs/<name>/``.
+
+The run folder appears whole or not at all (:func:`ptlum.experiments.run.run_experiment`
+assembles it under a temporary name); bad input exits 2 before any work and leaves
+no folder; Ctrl-C exits 130 only when the run did not complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ptlum.atomic import check_replaceable, check_writable_folder
+from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.planner import load_plan
+
+from ..config import load_config
+from ..run import RUN_FILES, check_plan_matches, default_run_folder, run_experiment
+from .arguments import plan_note
+from .progress import planner_progress
+
+__all__ = ["configure_parser", "main", "format_summary"]
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``ptlum run``.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser()
+    >>> configure_parser(parser)
+    >>> parser.parse_args(["a.toml", "--plant", "fmu-cs"]).plant
+    'fmu-cs'
+    """
+    parser.add_argument("config", help="experiment config (TOML)")
+    parser.add_argument("--plant", choices=IMPLEMENTATIONS, default=None,
+                        help="plant implementation (default: the config's [plant] "
+                             "implementation)")
+    parser.add_argument("--plan", default=None, help="replay this plan file instead of planning")
+    parser.add_argument("--out", default=None,
+                        help="run folder (default runs/<name>); an existing one is replaced "
+                             "only if it holds nothing but a run's files")
+    parser.add_argument("--fmu", default=None,
+                        help="use this FMU file (default: build ptlum's on demand)")
+    parser.add_argument("--no-continuous", action="store_true",
+                        help="skip the continuous reference run (native plant)")
+    parser.add_argument("--allow-unconverged", action="store_true", default=None,
+                        help="run a plan whose h stays above its tolerance instead of "
+                             "exiting 1")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def format_summary(summary: dict) -> str:
+    """The lines ``ptlum run`` prints about a finished run."""
+    settled = summary["settling_time"]
+    lines = [
+        f"{summary['name']} ({summary['plant']}): terminal error {summary['terminal_error']:.3e}"
+        f" at tf = {summary['at_tf']['t']:g} s, settled "
+        + (f"at {settled:.3f} s" if settled is not None else "never"),
+        f"  peak |tau| = [{summary['peak_abs_tau'][0]:.3f}, {summary['peak_abs_tau'][1]:.3f}]"
+        f" N m, peak |dq| = [{summary['peak_abs_dq'][0]:.3f}, {summary['peak_abs_dq'][1]:.3f}]"
+        f" rad/s, closed loop {summary['cosim_wall_s']:.3f} s",
+    ]
+    if "continuous_reference_max_abs_diff" in summary:
+        worst = max(summary["continuous_reference_max_abs_diff"])
+        lines.append(f"  largest state difference to the continuous reference: {worst:.3e}")
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``ptlum run``; return the exit status."""
+    config = load_config(args.config)
+    plan = load_plan(args.plan) if args.plan else None
+    if plan is not None:
+        check_plan_matches(config, plan)  # before anything is created
+    folder = Path(args.out) if args.out else default_run_folder(config)
+    check_writable_folder(folder, "--out")
+    check_replaceable(folder, RUN_FILES, "--out")
+    if args.allow_unconverged is not None:
+        from dataclasses import replace
+
+        config = replace(config, planner=replace(config.planner, allow_unconverged=True))
+    bar = planner_progress(config.name, args.quiet) if plan is None else None
+    outcome = None
+    try:
+        try:
+            outcome = run_experiment(config, args.plant, plan, folder,
+                                     continuous=False if args.no_continuous else None,
+                                     planner_callback=bar, fmu_path=args.fmu)
+        finally:
+            if bar is not None:
+                bar.close()
+        for line in plan_note(outcome.plan):
+            print(line)
+        print(format_summary(outcome.summary))
+        print(f"  -> {outcome.folder}/")
+    except KeyboardInterrupt:
+        if outcome is None:
+            raise
+        # The run folder is complete and in place: an interruption now stops nothing.
+        sys.stdout.flush()
+    return 0 if math.isfinite(outcome.summary["terminal_error"]) else 1

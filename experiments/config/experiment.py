@@ -1,0 +1,255 @@
+"""Experiment configs: TOML files checked against their schema before any work starts.
+
+A config names the arm, its parameters, the task, the planner, the controller and the
+simulation (every key: :class:`~ptlum.experiments.config.schema.ExperimentFile`, or
+``ptlum config template``)::
+
+    name = "sim1_pp"
+    system = "pendubot"            # "pendubot" (joint 2 passive) | "acrobot" (joint 1 passive)
+    [plant]
+    m1 = 0.2; m2 = 0.5; L1 = 0.5; L2 = 0.8; J1 = 0.0042; J2 = 0.0267
+    [task]
+    q0 = [2.80, 1.90]; qd = [2.010, 0.940]; tf = 3.0
+    [planner]                      # optional: method "default", seed 0
+    tau_max = 3.0
+    [controller]
+    mu = 0.20; phi = 1.00; eps = 1.30; zeta = 0.01
+
+Every problem (unknown or missing key, wrong type, out-of-range value, NaN, unknown
+system or method) raises :class:`~ptlum.errors.UsageError` in one line naming the key.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+
+from ptlum.errors import UsageError
+from ptlum.planner import Task
+from ptlum.plant import PlantParams, System
+from ptlum.smc import SMCGains
+
+from .schema import ExperimentFile, PaperSection
+from .validation import convert
+
+__all__ = ["ExperimentConfig", "PlannerSpec", "SimulationSpec", "load_config",
+           "config_from_dict", "config_from_text", "read_toml"]
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """The ``[planner]`` section.
+
+    Attributes
+    ----------
+    method : str
+    seed : int
+    settings : Mapping
+        The optimiser's own settings as given (defaults filled in by the planner).
+    tau_max, dq_max : float or None
+        Limits on the planned motion (N m on the active joint; rad/s on both joints).
+    allow_unconverged : bool
+        Keep a plan whose h stays above its tolerance (marked as such).
+    """
+
+    method: str
+    seed: int
+    settings: Mapping[str, object]
+    tau_max: float | None = None
+    dq_max: float | None = None
+    allow_unconverged: bool = False
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """The ``[simulation]`` section: duration (s) and communication step (s)."""
+
+    duration: float = 5.0
+    step: float = 0.001
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment config, as the domain objects the layers below take.
+
+    Attributes
+    ----------
+    name : str
+    system : System
+    params : PlantParams
+    implementation : str
+        "native", "fmu-cs" or "fmu-me".
+    max_step : float
+        Largest internal integration step of the plant (s).
+    task : Task
+    snap_to_reachable : bool
+    snap_tolerance : float
+        Largest move of q1d (rad) that snapping may make.
+    planner : PlannerSpec
+    gains : SMCGains
+    simulation : SimulationSpec
+    paper : PaperSection or None
+        The paper's claims, for its six cases.
+    source : str
+        The TOML text as read (empty when built from a dict).
+    path : Path or None
+    """
+
+    name: str
+    system: System
+    params: PlantParams
+    implementation: str
+    max_step: float
+    task: Task
+    snap_to_reachable: bool
+    snap_tolerance: float
+    planner: PlannerSpec
+    gains: SMCGains
+    simulation: SimulationSpec
+    paper: PaperSection | None = None
+    source: str = ""
+    path: Path | None = None
+
+    @property
+    def q0(self) -> tuple[float, float]:
+        return self.task.q0
+
+    @property
+    def qd(self) -> tuple[float, float]:
+        return self.task.qd
+
+    @property
+    def tf(self) -> float:
+        return self.task.tf
+
+
+def config_from_dict(data: Mapping, source: str = "",
+                     path: str | os.PathLike | None = None) -> ExperimentConfig:
+    """Validate a config given as nested mappings (as :mod:`tomllib` returns them).
+
+    Parameters
+    ----------
+    data : mapping
+    source : str, optional
+        The text it came from, kept for logs.
+    path : path-like, optional
+
+    Returns
+    -------
+    ExperimentConfig
+
+    Raises
+    ------
+    UsageError
+        Naming the first bad key.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> from ptlum.experiments.paper import paper_config
+    >>> data = tomllib.loads(paper_config("sim1_pp").read_text())
+    >>> data["planner"]["seed"] = 7
+    >>> config_from_dict(data).planner.seed
+    7
+    >>> data["plant"]["m2"] = -0.5
+    >>> config_from_dict(data)
+    Traceback (most recent call last):
+    ...
+    ptlum.errors.UsageError: plant.m2 must be > 0, got -0.5
+    """
+    spec = convert(dict(data) if isinstance(data, Mapping) else data, ExperimentFile)
+    system = System.parse(spec.system)
+    plant, task = spec.plant, spec.task
+    params = PlantParams(plant.m1, plant.m2, plant.L1, plant.L2, plant.J1, plant.J2)
+    planner = spec.planner
+    return ExperimentConfig(
+        name=spec.name, system=system, params=params, implementation=plant.implementation,
+        max_step=plant.max_step, task=Task(system, params, task.q0, task.qd, task.tf),
+        snap_to_reachable=task.snap_to_reachable, snap_tolerance=task.snap_tolerance,
+        planner=PlannerSpec(planner.method, planner.seed,
+                            MappingProxyType(planner.settings()), planner.tau_max,
+                            planner.dq_max, planner.allow_unconverged),
+        gains=SMCGains(spec.controller.mu, spec.controller.phi, spec.controller.eps,
+                       spec.controller.zeta),
+        simulation=SimulationSpec(spec.simulation.duration, spec.simulation.step),
+        paper=spec.paper, source=source, path=Path(path) if path is not None else None,
+    )
+
+
+def read_toml(path: str | os.PathLike, what: str) -> tuple[str, dict]:
+    """The text of a TOML file and what it parses to, or UsageError naming the file.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str
+        What the file is ("config", "sweep"), for the message.
+
+    Returns
+    -------
+    text : str
+    data : dict
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UsageError(f"{what} {path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{what} {path}: not UTF-8 text") from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{what} {path}: not valid TOML ({exc})") from None
+
+
+def config_from_text(text: str, path: str | os.PathLike | None = None) -> ExperimentConfig:
+    """Parse and validate TOML text; see :func:`config_from_dict`.
+
+    Examples
+    --------
+    >>> config_from_text('name = "x"')
+    Traceback (most recent call last):
+    ...
+    ptlum.errors.UsageError: missing key system
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"not valid TOML ({exc})") from None
+    return config_from_dict(data, source=text, path=path)
+
+
+def load_config(path: str | os.PathLike) -> ExperimentConfig:
+    """Read and validate an experiment config file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    ExperimentConfig
+        With the file's text in ``source``.
+
+    Raises
+    ------
+    UsageError
+        Unreadable file, invalid TOML, or a bad key (the message names file and key).
+
+    Examples
+    --------
+    >>> from ptlum.experiments.paper import paper_config
+    >>> config = load_config(paper_config("sim1_pp"))
+    >>> config.system.value, config.planner.tau_max
+    ('pendubot', 3.0)
+    """
+    text, data = read_toml(path, "config")
+    try:
+        return config_from_dict(data, source=text, path=path)
+    except UsageError as exc:
+        raise UsageError(f"config {path}: {exc}") from None

@@ -1,0 +1,241 @@
+"""The config files, declared: one msgspec schema per kind (experiment, sweep).
+
+Every key, its type, its range, its default and its meaning is written here once;
+loading (:mod:`~ptlum.experiments.config.validation`) checks a file against these
+declarations, and ``ptlum config schema`` exports them as JSON Schema for editors.
+Rules that tie keys together (a duration that covers tf, settings that belong to
+the chosen method) are checked in ``__post_init__``, where a message names both keys.
+
+Why msgspec (not pydantic): it does the same job here (typed structs, ranges,
+unknown keys refused, JSON Schema export) and imports in about 2 ms against
+pydantic's 90-110 ms measured on this machine, a cost every ``ptlum`` command and
+every sweep worker would pay.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+
+from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
+from ptlum.planner.reachable import SNAP_TOLERANCE
+
+__all__ = ["ExperimentFile", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT", "VARY_PATHS",
+           "SETTING_NAMES"]
+
+#: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
+ANGLE_LIMIT = 1e3
+#: Most RK4 substeps per communication step (simulation.step / plant.max_step) accepted.
+SUBSTEP_LIMIT = 100_000
+
+
+def _positive(description: str, **extra) -> object:
+    return Annotated[float, msgspec.Meta(gt=0, description=description, **extra)]
+
+
+Angle = Annotated[float, msgspec.Meta(ge=-ANGLE_LIMIT, le=ANGLE_LIMIT)]
+Angles = Annotated[tuple[Angle, Angle], msgspec.Meta(
+    description="[q1, q2] in rad, each within +-1000")]
+Name = Annotated[str, msgspec.Meta(min_length=1, pattern=r"^[^/\s][^/]*$",
+                                   description="a name without '/'")]
+
+
+class _Section(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
+    """A table of a config file: unknown keys are refused."""
+
+
+class PlantSection(_Section):
+    m1: _positive("mass of link 1 (kg)")
+    m2: _positive("mass of link 2 (kg)")
+    L1: _positive("length of link 1 (m); its centre of mass at L1/2")
+    L2: _positive("length of link 2 (m); its centre of mass at L2/2")
+    J1: _positive("moment of inertia of link 1 about its centre of mass (kg m^2)")
+    J2: _positive("moment of inertia of link 2 about its centre of mass (kg m^2)")
+    implementation: Annotated[Literal[IMPLEMENTATIONS], msgspec.Meta(
+        description="which plant runs: the native RK4 or ptlum's FMU (CS or ME)")] = "native"
+    max_step: _positive("largest internal integration step of the plant (s)") = 1e-3
+
+
+class TaskSection(_Section):
+    q0: Angles
+    qd: Angles
+    tf: Annotated[float, msgspec.Meta(
+        gt=1.53, description="motion time (s); the basis needs tf/3 - 0.5 > 0.01")]
+    snap_to_reachable: Annotated[bool, msgspec.Meta(
+        description="acrobot only: plan for the reachable q1d of the given q2d")] = False
+    snap_tolerance: _positive(
+        "largest move of q1d (rad) that snap_to_reachable may make") = SNAP_TOLERANCE
+
+
+#: Every optimiser setting a [planner] table may hold, whichever method uses it.
+SETTING_NAMES = tuple(dict.fromkeys(
+    [name for settings in DEFAULT_SETTINGS.values() for name in settings]
+    + list(COMMON_SETTINGS)))
+_SETTING_HELP = {
+    "particles": "PSO swarm size", "iterations": "iterations of the global method",
+    "w": "PSO inertia", "c1": "PSO cognitive weight", "c2": "PSO social weight",
+    "h_min": "global method's stopping threshold on h",
+    "popsize": "population of CMA-ES / DE", "sigma0": "CMA-ES initial step (unit box)",
+    "mutation": "DE mutation", "recombination": "DE recombination",
+    "starts": "starting points of the polish", "max_nfev": "residual evaluations per polish",
+    "h_tol": "the polish stops once h is below this",
+    "candidates": "random points drawn per polish start",
+    "search_max_step": "largest kernel step of the search (s)",
+    "tolerance": "h a plan must reach to count as landed (default: 1e-6 after a polish, "
+                 "else the method's h_min)",
+}
+_INTEGER = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates"}
+
+
+def _setting_type(name: str):
+    kind = int if name in _INTEGER else float
+    return Annotated[kind | None, msgspec.Meta(description=_SETTING_HELP[name])]
+
+
+PlannerSettings = msgspec.defstruct(
+    "PlannerSettings", [(name, _setting_type(name), None) for name in SETTING_NAMES],
+    bases=(_Section,), kw_only=True, frozen=True, forbid_unknown_fields=True)
+
+
+class PlannerSection(PlannerSettings):
+    method: Annotated[Literal[METHODS], msgspec.Meta(
+        description="search method; 'default' is the measured best")] = "default"
+    seed: Annotated[int, msgspec.Meta(ge=0, description="random seed of the search")] = 0
+    tau_max: _positive("bound on the planned peak |tau_a| (N m)") | None = None
+    dq_max: _positive("bound on the planned peak |dq| of both joints (rad/s)") | None = None
+    allow_unconverged: Annotated[bool, msgspec.Meta(
+        description="keep a plan whose h stays above the tolerance (marked "
+                    "converged = false) instead of failing")] = False
+
+    def settings(self) -> dict[str, object]:
+        """The optimiser settings given (those left out take the method's defaults)."""
+        return {name: getattr(self, name) for name in SETTING_NAMES
+                if getattr(self, name) is not None}
+
+
+class ControllerSection(_Section):
+    mu: _positive("slope of the sliding surface S = mu e + de (1/s)")
+    phi: _positive("proportional term of the reaching law (1/s)")
+    eps: Annotated[float, msgspec.Meta(ge=0, description="switching term (rad/s^2)")]
+    zeta: _positive("boundary-layer width of the switching term (rad/s)")
+
+
+class SimulationSection(_Section):
+    duration: _positive("simulated time (s), a whole number of steps, at least tf") = 5.0
+    step: _positive("communication step (s)") = 1e-3
+
+
+class PaperSection(_Section):
+    """What the paper claims for one of its cases (present in the paper's configs)."""
+
+    simulation: Annotated[int, msgspec.Meta(ge=1, le=3, description="the paper's Simulation "
+                                                                    "I, II or III")]
+    tau_bound: _positive("the paper's bound on the peak active torque (N m)")
+    table3: Annotated[tuple[float, float, float, float, float, float, float, float, float],
+                      msgspec.Meta(description="the paper's Table 3 vector [rho1..3, "
+                                               "b11, b21, b22, b31, b32, b33]")]
+
+
+class ExperimentFile(_Section):
+    """An experiment config: the arm, the task, the planner, the controller, the run."""
+
+    name: Name
+    system: Annotated[Literal["pendubot", "acrobot"], msgspec.Meta(
+        description="pendubot: joint 2 passive; acrobot: joint 1 passive")]
+    plant: PlantSection
+    task: TaskSection
+    controller: ControllerSection
+    planner: PlannerSection = msgspec.field(default_factory=PlannerSection)
+    simulation: SimulationSection = msgspec.field(default_factory=SimulationSection)
+    paper: PaperSection | None = None
+
+    def __post_init__(self) -> None:
+        if self.task.snap_to_reachable and self.system != "acrobot":
+            raise ValueError("task.snap_to_reachable applies to the acrobot only")
+        duration, step = self.simulation.duration, self.simulation.step
+        if duration < self.task.tf:
+            raise ValueError(f"simulation.duration ({duration}) must be at least task.tf "
+                             f"({self.task.tf}): the run is checked at tf")
+        if step > duration:
+            raise ValueError(f"simulation.step ({step}) must not exceed simulation.duration "
+                             f"({duration})")
+        steps = round(duration / step)
+        if abs(steps * step - duration) > 1e-9 * duration:
+            raise ValueError(f"simulation.duration ({duration}) must be a whole number of "
+                             f"simulation.step ({step})")
+        if step / self.plant.max_step > SUBSTEP_LIMIT:
+            raise ValueError(f"plant.max_step ({self.plant.max_step}) would take "
+                             f"{step / self.plant.max_step:.3g} RK4 substeps per "
+                             f"communication step; at most {SUBSTEP_LIMIT} are allowed")
+        from ptlum.planner.optimize import check_settings
+
+        try:
+            check_settings(self.planner.method, self.planner.settings())
+        except ValueError as exc:
+            raise ValueError(f"planner: {exc}") from None
+
+
+# --------------------------------------------------------------------------- sweeps
+
+#: The quantities a sweep may draw: the true plant's parameters and initial angles.
+VARY_PATHS = ("plant.m1", "plant.m2", "plant.L1", "plant.L2", "plant.J1", "plant.J2",
+              "task.q0", "task.q0.q1", "task.q0.q2")
+
+
+class Spread(_Section):
+    """Half-width of a uniform draw around the nominal value: exactly one of the two."""
+
+    relative: Annotated[float, msgspec.Meta(ge=0, lt=1, description=(
+        "a fraction of the nominal value (plant parameters only)"))] | None = None
+    absolute: Annotated[float, msgspec.Meta(ge=0, description=(
+        "in the quantity's unit (rad for angles)"))] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.relative is None) == (self.absolute is None):
+            raise ValueError("give exactly one of relative = FRACTION or absolute = VALUE")
+
+
+Vary = msgspec.defstruct(
+    "Vary", [(path.replace(".", "_"), Spread | None, msgspec.field(default=None, name=path))
+             for path in VARY_PATHS],
+    bases=(_Section,), kw_only=True, frozen=True, forbid_unknown_fields=True)
+
+
+class TorqueNoiseSection(_Section):
+    std: Annotated[float, msgspec.Meta(ge=0, description=(
+        "standard deviation of the noise torque on the active joint (N m)"))]
+    bandwidth_hz: _positive("highest frequency of the noise (Hz), at most the Nyquist "
+                            "frequency of the base's step")
+
+
+class DisturbanceSection(_Section):
+    torque: TorqueNoiseSection | None = None
+
+
+class SweepFile(_Section):
+    """A sweep: a base experiment, what varies around it, how many samples."""
+
+    base: Annotated[str, msgspec.Meta(min_length=1, description=(
+        "the experiment config to perturb, relative to the sweep file"))]
+    samples: Annotated[int, msgspec.Meta(ge=1, description="number of samples")]
+    name: Name | None = None
+    seed: Annotated[int, msgspec.Meta(ge=0, description=(
+        "draws depend on (seed, sample index, column) only"))] = 0
+    success_threshold: _positive(
+        "a sample succeeds when its terminal error h(tf) is at most this") = 1e-2
+    implementation: Literal[IMPLEMENTATIONS] | None = None
+    vary: Vary = msgspec.field(default_factory=Vary)
+    disturbance: DisturbanceSection = msgspec.field(default_factory=DisturbanceSection)
+
+    def __post_init__(self) -> None:
+        for path in VARY_PATHS:
+            spread = getattr(self.vary, path.replace(".", "_"))
+            if spread is not None and path.startswith("task.") and spread.relative is not None:
+                raise ValueError(f'vary."{path}" is an angle: give {{ absolute = RAD }}, '
+                                 f"not relative")
+        if self.vary.task_q0 is not None and (self.vary.task_q0_q1 is not None
+                                              or self.vary.task_q0_q2 is not None):
+            raise ValueError('vary: "task.q0" already covers "task.q0.q1" and "task.q0.q2"')
+

@@ -1,0 +1,253 @@
+"""The co-simulation master: a fixed-step closed loop of controller and plant.
+
+At each communication point t_k = k h the master reads the plant's outputs,
+evaluates the controller through its python-control system's ``output()``,
+holds the torque over [t_k, t_k + h) and steps the plant. The plant is any
+object with the interface of :class:`ptlum.plant.NativePlant` (the native stepper,
+or an FMU in Co-Simulation or Model Exchange), so nothing else changes when the
+implementation does. :class:`CoSimulation` runs the loop in pieces (a live view
+paces it against the wall clock); :func:`cosimulate` runs it to the end.
+"""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from ptlum.errors import SimulationError, UsageError
+from ptlum.smc import OUTPUT_NAMES, Reference
+
+__all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points"]
+
+
+@dataclass
+class CosimResult:
+    """Sampled signals of a co-simulation, one entry per communication point.
+
+    Attributes
+    ----------
+    time : ndarray, shape (T,)
+    state : ndarray, shape (T, 4)
+        [q1, q2, dq1, dq2] read from the plant at each point.
+    control : dict of ndarray
+        ``tau1, tau2, S, e, de``: the controller's output at each point (the
+        torque then held over the next interval).
+    reference : dict of ndarray
+        ``q_a_ref, dq_a_ref, ddq_a_ref`` and the planned passive ``q_p, dq_p``.
+    disturbance : ndarray, shape (T, 2)
+        External torque added to the plant over each interval (zeros if none).
+    wall_s : float
+        Seconds spent in the closed loop alone.
+    plant : str
+        The plant's implementation name.
+    """
+
+    time: np.ndarray
+    state: np.ndarray
+    control: dict[str, np.ndarray]
+    reference: dict[str, np.ndarray]
+    disturbance: np.ndarray
+    wall_s: float
+    plant: str = "native"
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Applied torques, shape (T, 2)."""
+        return np.column_stack([self.control["tau1"], self.control["tau2"]])
+
+
+def communication_points(step: float, duration: float) -> np.ndarray:
+    """The grid t_k = k h, k = 0..n with n h = duration (duration must be a whole number of steps).
+
+    Parameters
+    ----------
+    step, duration : float
+
+    Returns
+    -------
+    ndarray, shape (n + 1,)
+
+    Examples
+    --------
+    >>> communication_points(0.25, 1.0).tolist()
+    [0.0, 0.25, 0.5, 0.75, 1.0]
+    """
+    if not (step > 0 and math.isfinite(step)):
+        raise UsageError(f"simulation.step must be finite and > 0, got {step!r}")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise UsageError(f"simulation.duration must be finite and > 0, got {duration!r}")
+    n = round(duration / step)
+    if n < 1 or abs(n * step - duration) > 1e-9 * duration:
+        raise UsageError(f"simulation.duration ({duration}) must be a whole number of steps "
+                         f"({step})")
+    return np.arange(n + 1) * step
+
+
+def _raise_non_finite(values, what: str, k: int, t: float):
+    raise SimulationError(f"non-finite {what} at t = {t:.6g} s (step {k}): "
+                          f"{[float(v) for v in values]}")
+
+
+class CoSimulation:
+    """A closed loop that advances on request; :func:`cosimulate` runs one to the end.
+
+    Parameters
+    ----------
+    plant, controller, reference, q0, step, duration, dq0, disturbance
+        As for :func:`cosimulate`.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n + 1,)
+        The communication points.
+    done : int
+        How many points have been evaluated (the rows of :meth:`result` filled).
+
+    Examples
+    --------
+    >>> from ptlum.plant import NativePlant, PlantParams
+    >>> from ptlum.smc import Reference, SMCGains, controller_system
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> loop = CoSimulation(NativePlant("pendubot", arm),
+    ...                     controller_system("pendubot", arm, SMCGains(0.2, 1.0, 1.3, 0.01)),
+    ...                     Reference("pendubot", table3, 3.0, (2.8, 1.9)), (2.8, 1.9),
+    ...                     duration=0.01)
+    >>> loop.advance(5), loop.advance(100), loop.finished
+    (5, 11, True)
+    """
+
+    def __init__(self, plant, controller: control.NonlinearIOSystem, reference: Reference,
+                 q0, step: float = 1e-3, duration: float = 5.0, dq0=(0.0, 0.0),
+                 disturbance: np.ndarray | None = None):
+        self.time = time = communication_points(step, duration)
+        self.step = step
+        q_ref, dq_ref, ddq_ref = reference.active(time)
+        q_p, dq_p = reference.passive(time)
+        self._reference = {"q_a_ref": q_ref, "dq_a_ref": dq_ref, "ddq_a_ref": ddq_ref,
+                           "q_p": q_p, "dq_p": dq_p}
+        self._references = np.column_stack([q_ref, dq_ref, ddq_ref])
+        if disturbance is None:
+            disturbance = np.zeros((len(time), 2))
+        disturbance = np.asarray(disturbance, dtype=float)
+        if disturbance.shape != (len(time), 2):
+            raise UsageError(f"disturbance must have shape {(len(time), 2)}, got "
+                             f"{disturbance.shape}")
+        self._disturbance = disturbance
+        self._states = np.empty((len(time), 4))
+        self._outputs = np.empty((len(time), len(OUTPUT_NAMES)))
+        self._plant, self._controller = plant, controller
+        self.done = 0
+        self.wall_s = 0.0
+        plant.reset(q0, dq0, 0.0)
+        self._x = plant.state
+
+    @property
+    def finished(self) -> bool:
+        """Every communication point has been evaluated."""
+        return self.done == len(self.time)
+
+    def advance(self, until: int) -> int:
+        """Evaluate the points up to index ``until`` (excluded); return how many are done.
+
+        Raises
+        ------
+        SimulationError
+            At the first step where a state or torque is not finite, or when the
+            plant reports an error (its message is kept).
+        """
+        time, states, outputs = self.time, self._states, self._outputs
+        references, disturbance = self._references, self._disturbance
+        has_disturbance = bool(np.any(disturbance))
+        plant, output, step = self._plant, self._controller.output, self.step
+        last = len(time) - 1
+        x = self._x
+        measured = np.empty(7)
+        started = wallclock.perf_counter()
+        k = self.done
+        try:
+            for k in range(self.done, min(until, last + 1)):
+                t = time[k]
+                # A sum is finite only if every term is: one test per step instead of four.
+                if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
+                    _raise_non_finite(x, "plant state", k, t)
+                measured[:3] = references[k]
+                measured[3:] = x
+                y = output(t, (), measured)
+                if not math.isfinite(y[0] + y[1]):
+                    _raise_non_finite(y[:2], "torque", k, t)
+                states[k] = x
+                outputs[k] = y
+                if k < last:
+                    x = plant.step(step, y[:2], disturbance[k] if has_disturbance else None)
+            else:
+                k = min(until, last + 1)
+        finally:
+            self.wall_s += wallclock.perf_counter() - started
+        self._x, self.done = x, max(self.done, k)
+        return self.done
+
+    def result(self) -> CosimResult:
+        """The signals of the points evaluated so far."""
+        n = self.done
+        return CosimResult(
+            time=self.time[:n], state=self._states[:n],
+            control={name: self._outputs[:n, i].copy() for i, name in enumerate(OUTPUT_NAMES)},
+            reference={name: values[:n] for name, values in self._reference.items()},
+            disturbance=self._disturbance[:n], wall_s=self.wall_s,
+            plant=getattr(self._plant, "implementation", type(self._plant).__name__))
+
+
+def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Reference, q0,
+               step: float = 1e-3, duration: float = 5.0, dq0=(0.0, 0.0),
+               disturbance: np.ndarray | None = None) -> CosimResult:
+    """Run the closed loop with a fixed communication step.
+
+    Parameters
+    ----------
+    plant : NativePlant or an FMU plant
+        Anything with ``reset(q0, dq0, t0)``, ``step(h, tau, tau_dist)`` and ``state``.
+    controller : control.NonlinearIOSystem
+        Static system with inputs ``q_a_ref, dq_a_ref, ddq_a_ref, q1, q2, dq1, dq2``
+        and outputs ``tau1, tau2, S, e, de`` (:func:`ptlum.smc.controller_system`).
+    reference : Reference
+    q0 : array_like, shape (2,)
+        Initial angles (rad).
+    step : float, default 1e-3
+        Communication step h (s).
+    duration : float, default 5.0
+        Simulated time (s), a whole number of steps.
+    dq0 : array_like, shape (2,), default (0, 0)
+    disturbance : ndarray, shape (T, 2), optional
+        External torque held over each interval (one row per communication point).
+
+    Returns
+    -------
+    CosimResult
+
+    Raises
+    ------
+    SimulationError
+        At the first step where a state or torque is not finite, or when the
+        plant reports an error (its message is kept).
+
+    Examples
+    --------
+    >>> from ptlum.plant import NativePlant, PlantParams
+    >>> from ptlum.smc import Reference, SMCGains, controller_system
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> run = cosimulate(NativePlant("pendubot", arm),
+    ...                  controller_system("pendubot", arm, SMCGains(0.2, 1.0, 1.3, 0.01)),
+    ...                  Reference("pendubot", table3, 3.0, (2.8, 1.9)), (2.8, 1.9),
+    ...                  duration=0.01)
+    >>> run.state.shape
+    (11, 4)
+    """
+    loop = CoSimulation(plant, controller, reference, q0, step, duration, dq0, disturbance)
+    loop.advance(len(loop.time))
+    return loop.result()

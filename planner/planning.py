@@ -1,0 +1,147 @@
+"""Planning a task: check it, search, verify the plan on the reference grid.
+
+:func:`plan_task` is the planner's front door. It refuses a task that cannot be
+planned (an unreachable Acrobot target, bad settings), runs the chosen search, and
+holds its best vector to the landing tolerance and to the torque and speed limits
+on the 1 ms reference grid (:data:`ptlum.planner.kernel.REFERENCE_MAX_STEP`),
+which is where a plan's reported h and peaks are measured.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from ptlum.errors import SimulationError, UsageError
+
+from . import basis, kernel
+from .optimize import METHODS, Limits, check_settings, optimize
+from .plans import Plan
+from .reachable import SNAP_TOLERANCE, check_reachable, reachable_task
+from .task import Task
+
+__all__ = ["PlanningError", "plan_task"]
+
+
+class PlanningError(SimulationError):
+    """The search ran but found no plan that lands within the limits (the CLI exits 1)."""
+
+
+def _reference(task: Task, p: np.ndarray):
+    """Residuals, h and peaks of one vector on the reference grid."""
+    motion = kernel.passive_trajectory(task, p)
+    a, pj = task.system.active, task.system.passive
+    residuals = np.array([motion.q[-1, a] - task.q_ad, motion.q[-1, pj] - task.q_pd,
+                          motion.dq[-1, pj]])
+    return (residuals, float(np.abs(residuals).sum()), float(np.abs(motion.tau_a).max()),
+            np.abs(motion.dq).max(axis=0))
+
+
+def _within(limits: Limits, peak_tau: float, peak_dq: np.ndarray) -> bool:
+    if limits.tau_max is not None and peak_tau > limits.tau_max:
+        return False
+    return not (limits.dq_max is not None and np.any(peak_dq > limits.dq_max))
+
+
+def plan_task(task: Task, method: str = "default", seed: int = 0,
+              settings: Mapping[str, object] | None = None, tau_max: float | None = None,
+              dq_max: float | None = None, *, snap_to_reachable: bool = False,
+              snap_tolerance: float = SNAP_TOLERANCE, allow_unconverged: bool = False,
+              callback: Callable[[int, float, int], None] | None = None) -> Plan:
+    """Plan a task: check it, search, verify the landing and the limits.
+
+    Parameters
+    ----------
+    task : Task
+    method : str, default "default"
+        One of :data:`ptlum.planner.optimize.METHODS`.
+    seed : int, default 0
+    settings : mapping, optional
+        Optimiser settings (:data:`ptlum.planner.optimize.DEFAULT_SETTINGS`), including
+        ``tolerance``: the h the plan must reach (default
+        :func:`ptlum.planner.optimize.default_tolerance`).
+    tau_max : float, optional
+        Bound on the peak |tau_a| (N m).
+    dq_max : float, optional
+        Bound on the peak |dq| of both joints (rad/s).
+    snap_to_reachable : bool, default False
+        Acrobot only: plan for the reachable q1d of the requested q2d instead of
+        refusing an off-curve target (the plan records both).
+    snap_tolerance : float, default SNAP_TOLERANCE
+        The largest move of q1d (rad) that snapping may make.
+    allow_unconverged : bool, default False
+        Return the best plan even when its h stays above the tolerance (for studying a
+        method); the plan then says ``converged = False``.
+    callback : callable, optional
+        ``callback(iteration, best_score, evaluations)``.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    UsageError
+        Bad method, settings or limits; an unreachable Acrobot target, or a snap that
+        would move it more than ``snap_tolerance``.
+    PlanningError
+        No plan within the limits, or (unless ``allow_unconverged``) none that lands.
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> result = plan_task(Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0), tau_max=3.0)
+    >>> result.converged and result.fitness < 1e-6 and result.peak_abs_tau_a <= 3.0
+    True
+    """
+    kernel.warm_up()  # compile or cache load: a one-time cost, not part of wall_s
+    started = time.perf_counter()
+    if method not in METHODS:
+        raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    try:
+        checked = check_settings(method, settings or {})
+        limits = Limits(tau_max=tau_max, dq_max=dq_max)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    requested = task.qd
+    if snap_to_reachable:
+        task, _ = reachable_task(task, snap_tolerance)
+    check_reachable(task)
+
+    def accept(p: np.ndarray) -> bool:
+        _, _, peak_tau, peak_dq = _reference(task, p)
+        return _within(limits, peak_tau, peak_dq)
+
+    found = optimize(task, method, int(seed), checked, limits, callback, accept)
+    p = np.clip(found.p, *basis.bounds(task.tf))
+    residuals, h, peak_tau, peak_dq = _reference(task, p)
+    if not _within(limits, peak_tau, peak_dq):
+        wanted = []
+        if tau_max is not None:
+            wanted.append(f"tau_max = {tau_max} N m (best plan needs {peak_tau:.4g})")
+        if dq_max is not None:
+            wanted.append(f"dq_max = {dq_max} rad/s (best plan reaches "
+                          f"{float(np.max(peak_dq)):.4g})")
+        raise PlanningError(f"no plan within {' and '.join(wanted)}; best h = {h:.3g} "
+                            f"after {found.evaluations} evaluations with method {method!r}")
+    tolerance = float(checked["tolerance"])
+    converged = h <= tolerance
+    if not converged and not allow_unconverged:
+        raise PlanningError(
+            f"the search did not land: best h = {h:.3g} > tolerance {tolerance:g} after "
+            f"{found.evaluations} evaluations with method {method!r} (peak |tau_a| "
+            f"{peak_tau:.4g} N m); try another seed or method, or keep it for study "
+            f"with --allow-unconverged")
+    return Plan(
+        system=task.system.value, plant=task.params.as_dict(), tf=task.tf,
+        q0=list(task.q0), qd=list(task.qd), rho=p[:3].tolist(), beta=p[3:].tolist(),
+        fitness=h, residuals=residuals.tolist(), method=method, seed=int(seed),
+        evaluations=int(found.evaluations), wall_s=time.perf_counter() - started,
+        peak_abs_tau_a=peak_tau, peak_abs_dq=peak_dq.tolist(), tau_max=tau_max,
+        dq_max=dq_max, qd_requested=list(requested) if snap_to_reachable else None,
+        settings=dict(checked), history=[list(entry) for entry in found.history],
+        converged=bool(converged), tolerance=tolerance,
+    )
