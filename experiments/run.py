@@ -151,12 +151,12 @@ def _summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
 
 def _write_log(folder: Path, config: ExperimentConfig, plan: Plan, result: CosimResult,
                plan_json: str) -> Path:
-    from .logs import mcaplog
+    from .logs import write_run_log
 
     metadata = {"case": config.name, "plant_implementation": result.plant,
                 "config": config.source, "seed": str(plan.seed),
                 "git_revision": _git_revision()}
-    return mcaplog.write_run_log(
+    return write_run_log(
         folder / "log.mcap", time=result.time, state=result.state, control=result.control,
         reference=result.reference, params=config.params, target=plan.qd, tf=plan.tf,
         system=config.system, planner_history=plan.history or None, metadata=metadata,

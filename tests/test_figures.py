@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from ptlum.experiments.logs.mcaplog import read_run_log, write_run_log
+from ptlum.experiments.logs import read_run_log, write_run_log
 from ptlum.experiments.paper import paper_case
 from ptlum.experiments.reports.run_figure import plot_log, plot_run
 from ptlum.plant import NativePlant, System

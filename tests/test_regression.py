@@ -11,7 +11,7 @@ import pytest
 
 from ptlum.experiments.config import load_config
 from ptlum.experiments.cosim import continuous_response
-from ptlum.experiments.logs.mcaplog import read_run_log
+from ptlum.experiments.logs import read_run_log
 from ptlum.experiments.paper import paper_config
 from ptlum.experiments.planning import plan_experiment as plan
 from ptlum.experiments.run import run_experiment, simulate

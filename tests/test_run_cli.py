@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from ptlum.experiments import cli, run
-from ptlum.experiments.logs.mcaplog import read_run_log
+from ptlum.experiments.logs import read_run_log
 from ptlum.experiments.paper import paper_config
 
 
@@ -97,23 +97,51 @@ def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
     assert not (tmp_path / "out").exists()
 
 
-def test_interrupt_while_logging_leaves_no_complete_looking_files(tmp_path, monkeypatch):
-    from ptlum.experiments.logs.mcaplog import RunLogWriter
+def _interrupt_while_logging(monkeypatch):
+    from ptlum.experiments.logs import RunChannels
 
-    real_add_steps = RunLogWriter.add_steps
+    real_log_steps = RunChannels.log_steps
     blocks = []
 
     def interrupted(self, *args, **kwargs):
-        real_add_steps(self, *args, **kwargs)  # the steps really are written, then Ctrl-C
+        real_log_steps(self, *args, **kwargs)  # the steps really are written, then Ctrl-C
         blocks.append(1)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(RunLogWriter, "add_steps", interrupted)
-    out = tmp_path / "out"
+    monkeypatch.setattr(RunChannels, "log_steps", interrupted)
+    return blocks
+
+
+def test_interrupt_while_logging_leaves_no_folder(tmp_path, monkeypatch):
+    blocks = _interrupt_while_logging(monkeypatch)
+    out = tmp_path / "runs" / "deep" / "out"
     status = cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out),
                        "--no-continuous", "--quiet"])
     assert status == 130 and len(blocks) == 1
-    assert not out.exists() or not any(out.iterdir())  # no log, no summary, no .part
+    # Neither the run folder, nor the folders made for it, nor a temporary name remain.
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupting_a_rerun_keeps_the_previous_run_whole(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--no-continuous",
+                     "--quiet"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"plan.json", "log.mcap", "run.png", "summary.json"}
+    _interrupt_while_logging(monkeypatch)
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--no-continuous",
+                     "--quiet"]) == 130
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_folder_with_foreign_files_is_not_replaced(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--quiet"]) == 2
+    _assert_one_line_error(capsys, "holds notes.txt, which ptlum did not write")
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
 def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
@@ -130,7 +158,7 @@ def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
     _, err = child.communicate(timeout=60)
     assert child.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
-    assert not (out / "summary.json").exists() and not (out / "log.mcap").exists()
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]
 
 
 def test_run_result_is_importable_from_python():

@@ -9,7 +9,7 @@ read, so the summary equals the run's ``summary.json``.
 from __future__ import annotations
 
 from ..cosim import summarize
-from ..logs.mcaplog import RunLog
+from ..logs import RunLog
 
 __all__ = ["summarize_log"]
 
@@ -37,7 +37,7 @@ def summarize_log(log: RunLog) -> dict:
     --------
     >>> import tempfile, pathlib, numpy as np
     >>> from ptlum.experiments.paper import paper_case
-    >>> from ptlum.experiments.logs.mcaplog import (CONTROL_FIELDS, REFERENCE_FIELDS,
+    >>> from ptlum.experiments.logs import (CONTROL_FIELDS, REFERENCE_FIELDS,
     ...                                             read_run_log, write_run_log)
     >>> case = paper_case("sim1_pp")
     >>> t = np.array([0.0, 0.001]); x = np.tile([2.01, 0.94, 0.0, 0.0], (2, 1))

@@ -157,7 +157,7 @@ def plot_log(path_png: str | os.PathLike, log, *, tau_bound: float | None = None
     ----------
     path_png : path-like
     log : RunLog
-        From :func:`experiments.mcaplog.read_run_log`; needs its ptlum topics
+        From :func:`ptlum.experiments.logs.read_run_log`; needs its ptlum topics
         and the ``target``, ``tf`` and ``system`` metadata.
     tau_bound : float, optional
         As for :func:`plot_run`.

@@ -180,7 +180,7 @@ def failure_row(sample: Sample, **result) -> dict:
 
 def _log_bytes(config: ExperimentConfig, plan_, sample: Sample, result,
                implementation: str) -> bytes:
-    from ..logs import mcaplog
+    from ..logs import write_run_log
 
     with tempfile.TemporaryDirectory(prefix="ptlum-sweep-log-") as folder:
         path = Path(folder) / "log.mcap"
@@ -188,7 +188,7 @@ def _log_bytes(config: ExperimentConfig, plan_, sample: Sample, result,
                  "plant": sample.plant.as_dict(), "q0": list(sample.q0),
                  "disturbance": None if sample.disturbance is None else
                  [sample.disturbance.std, sample.disturbance.bandwidth_hz]}
-        mcaplog.write_run_log(
+        write_run_log(
             path, time=result.time, state=result.state, control=result.control,
             reference=result.reference, params=sample.plant, target=plan_.qd, tf=plan_.tf,
             system=config.system,

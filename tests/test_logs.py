@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import io
 import json
 import math
@@ -13,14 +14,14 @@ import jsonschema
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.records import Chunk, MessageIndex, Statistics
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Chunk, Statistics
+from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
+from mcap_protobuf.decoder import DecoderFactory
 
 from ptlum.errors import UsageError
-from ptlum.experiments import cli
-from ptlum.experiments.logs import mcap_records, mcaplog
-from ptlum.experiments.logs.mcaplog import (
+from ptlum.experiments import cli, logs
+from ptlum.experiments.logs import (
     CONTROL_FIELDS,
     REFERENCE_FIELDS,
     CorruptLogError,
@@ -37,7 +38,7 @@ STEPS = 1001          # 1 s at 1 ms: 3003 per-step messages, 101 visual frames
 PLANNER_HISTORY = [(i, 1.0 / (i + 1) if i else math.inf, 50 * (i + 1)) for i in range(20)]
 ATTACHMENTS = {"config.toml": ("application/toml", b"[case]\nname = 'sim1_pp'\n"),
                "plan.json": ("application/json", b'{"p": [1.428, 0.86]}')}
-LAYOUT = Path(mcaplog.__file__).with_name("foxglove_layout.json")
+LAYOUT = Path(logs.__file__).with_name("foxglove_layout.json")
 
 
 def _synthetic_run():
@@ -88,11 +89,19 @@ def log(log_path):
 
 
 def _messages(path):
-    """(topic, schema, channel, message) of every message, through mcap's indexed reader."""
+    """(topic, schema, channel, message) of every message in file order, CRCs checked."""
     with open(path, "rb") as stream:
         reader = make_reader(stream, validate_crcs=True)
         return [(channel.topic, schema, channel, message)
-                for schema, channel, message in reader.iter_messages()]
+                for schema, channel, message in reader.iter_messages(log_time_order=False)]
+
+
+def _decoded(path, topic):
+    """The protobuf messages of a Foxglove topic, decoded by mcap-protobuf-support."""
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        return [(message.log_time, decoded) for _, _, message, decoded in
+                reader.iter_decoded_messages(topics=[topic])]
 
 
 # -- round trip ---------------------------------------------------------------
@@ -107,7 +116,7 @@ def test_round_trip_gives_exactly_the_run_arrays(run, log):
     for name in REFERENCE_FIELDS:
         assert np.array_equal(log.reference[name], reference[name]), name
     # log_time is the simulation time in nanoseconds, on every per-step topic
-    for topic in (mcaplog.TOPIC_STATE, mcaplog.TOPIC_CONTROL, mcaplog.TOPIC_REFERENCE):
+    for topic in (logs.TOPIC_STATE, logs.TOPIC_CONTROL, logs.TOPIC_REFERENCE):
         assert log.topics[topic]["log_time"].tolist() == [round(t * 1e9) for t in time]
 
 
@@ -120,64 +129,80 @@ def test_planner_metadata_and_attachments_read_back(log):
     assert log.target == CASE.qd and log.tf == CASE.tf and log.system is CASE.system
     assert log.params == CASE.params
     info = log.info
-    assert info["log_format"] == mcaplog.LOG_FORMAT
+    assert info["log_format"] == logs.LOG_FORMAT
     assert info["plant_implementation"] == "native" and info["seed"] == "7"
-    assert set(info) <= set(mcaplog.METADATA_KEYS)
+    assert info["foxglove_sdk_version"] == importlib.metadata.version("foxglove-sdk")
+    assert set(info) <= set(logs.METADATA_KEYS)
     assert {name: tuple(a) for name, a in log.attachments.items()} == ATTACHMENTS
-    assert log.message_counts[mcaplog.TOPIC_STATE] == STEPS
-    assert log.message_counts[mcaplog.TOPIC_TF] == 101  # 100 Hz over 1 s, both ends
+    assert log.message_counts[logs.TOPIC_STATE] == STEPS
+    assert log.message_counts[logs.TOPIC_TF] == 101  # 100 Hz over 1 s, both ends
+    assert log.message_counts[logs.TOPIC_ARM] == 2   # 1 Hz over 1 s, both ends
 
 
-def test_streaming_writer_writes_the_same_log_as_the_one_shot(run, log_path, tmp_path):
+def test_messages_are_in_time_order_in_the_file(log_path):
+    # Foxglove plays a file forward: every topic's messages interleave by time.
+    times = [m.log_time for _, _, _, m in _messages(log_path)]
+    assert times == sorted(times)
+
+
+def test_blocks_log_the_same_messages_as_one_call(run, log_path, tmp_path):
     time, state, control, reference = run
-    controls = np.column_stack([control[n] for n in CONTROL_FIELDS]).tolist()
-    references = np.column_stack([reference[n] for n in REFERENCE_FIELDS]).tolist()
     path = tmp_path / "log.mcap"
-    with RunLogWriter(path, params=CASE.params, target=CASE.qd, tf=CASE.tf, system=CASE.system,
-                      planner_history=PLANNER_HISTORY,
+    with RunLogWriter(path, params=CASE.params, target=CASE.qd, tf=CASE.tf,
+                      system=CASE.system, planner_history=PLANNER_HISTORY,
+                      attachments=ATTACHMENTS,
                       metadata={"plant_implementation": "native", "case": CASE.name,
-                                "seed": 7, "config": "experiments/paper/sim1_pp.toml"}) as writer:
-        for name, (media_type, data) in ATTACHMENTS.items():
-            writer.add_attachment(name, media_type, data)
-        for k in range(STEPS):
-            writer.add_step(float(time[k]), state[k].tolist(), controls[k], references[k])
-    # The same messages, in the same order; only the cut into chunks may differ
-    # (add_steps cuts its steps evenly for the worker threads).
-    assert _message_contents(path) == _message_contents(log_path)
-    streamed, whole = read_run_log(path), read_run_log(log_path)
-    assert streamed.metadata == whole.metadata and streamed.attachments == whole.attachments
+                                "seed": 7, "config": "experiments/paper/sim1_pp.toml"}) as log:
+        for first, last in ((0, 3), (3, 400), (400, STEPS)):
+            log.channels.log_steps(time[first:last], state[first:last],
+                                   {k: v[first:last] for k, v in control.items()},
+                                   {k: v[first:last] for k, v in reference.items()},
+                                   final=last == STEPS)
+
+    def content(p):
+        plain = [(t, m.log_time, m.data) for t, _, _, m in _messages(p)
+                 if t.startswith("/ptlum/")]
+        return plain, {topic: [(t, str(d)) for t, d in _decoded(p, topic)]
+                       for topic in (logs.TOPIC_TF, logs.TOPIC_JOINT_STATES, logs.TOPIC_ARM)}
+
+    assert content(path) == content(log_path)
 
 
-def _message_contents(path):
-    return [(topic, schema.name, channel.id, message.sequence, message.log_time,
-             message.publish_time, message.data) for topic, schema, channel, message
-            in _messages(path)]
+def test_logs_written_at_once_from_two_threads_stay_apart(run, log_path, tmp_path):
+    errors = []
 
+    def write(name):
+        try:
+            _write(tmp_path / name, run)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
 
-def test_logs_written_at_once_from_two_threads_share_the_workers_safely(run, log_path,
-                                                                         tmp_path):
-    # The packing threads are shared by every writer of the process.
-    paths = [tmp_path / f"{k}" / "log.mcap" for k in range(2)]
-    threads = [threading.Thread(target=_write, args=(path, run)) for path in paths]
+    threads = [threading.Thread(target=write, args=(f"{k}.mcap",)) for k in range(2)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
-    for path in paths:
-        assert _message_contents(path) == _message_contents(log_path)
+    assert not errors
+    expected = read_run_log(log_path)
+    for k in range(2):
+        log = read_run_log(tmp_path / f"{k}.mcap")
+        assert log.message_counts == expected.message_counts
+        assert np.array_equal(log.state, expected.state)
 
 
-def test_a_forked_process_writes_its_log_with_workers_of_its_own(run, log_path, tmp_path):
-    # Threads do not survive a fork: a child must not hand chunks to the parent's pool.
-    _write(tmp_path / "warm" / "log.mcap", run)  # the parent's pool exists
+def _write_in_child(path, run):
+    _write(path, run)
+
+
+def test_a_forked_process_writes_its_log(run, log_path, tmp_path):
+    _write(tmp_path / "parent.mcap", run)        # the SDK is running in the parent
     context = multiprocessing.get_context("fork")
-    child = context.Process(target=_write, args=(tmp_path / "child" / "log.mcap", run))
+    child = context.Process(target=_write_in_child, args=(tmp_path / "child.mcap", run))
     child.start()
-    child.join(timeout=120)
-    if child.is_alive():  # hung on a pool without threads: do not leave it behind
-        child.kill()
+    child.join(60)
     assert child.exitcode == 0
-    assert _message_contents(tmp_path / "child" / "log.mcap") == _message_contents(log_path)
+    assert np.array_equal(read_run_log(tmp_path / "child.mcap").state,
+                          read_run_log(log_path).state)
 
 
 def test_non_finite_values_are_left_out_and_read_back_as_nan(run, tmp_path):
@@ -196,125 +221,83 @@ def test_non_finite_values_are_left_out_and_read_back_as_nan(run, tmp_path):
             if schema.id not in validators:
                 validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
             validators[schema.id].validate(json.loads(message.data))
+    # No Foxglove frame is drawn from a step that is not finite (step 500: dq2 = NaN).
+    drawn = {t for t, _ in _decoded(tmp_path / "log.mcap", logs.TOPIC_JOINT_STATES)}
+    assert round(time[500] * 1e9) not in drawn
+    assert {round(time[490] * 1e9), round(time[510] * 1e9)} <= drawn
 
 
-def test_number_texts_read_back_bit_for_bit():
-    special = [0.0, -0.0, 0.1, 1 / 3, -2.5e-300, 1e22, 1e-7, 123456789.123, 2.0**53,
-               5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308]
-    # and doubles of every exponent and sign: random bit patterns
-    bits = np.random.default_rng(6).integers(0, 2**64, size=50_000, dtype=np.uint64)
-    values = np.concatenate([special, bits.view(np.float64)])
-    values = values[np.isfinite(values)].reshape(-1, 1)
-    # A number's text holds no comma: the list's inside splits into one text per value.
-    texts = mcaplog._number_array(values).tobytes()[1:-1].split(b",")
-    assert len(texts) == values.size
-    # the compiled assembler sizes its buffer on this bound
-    assert max(map(len, texts)) <= mcap_records._NUMBER_TEXT_MAX
-    # read back by the standard library's parser, as read_run_log does
-    back = np.array([json.loads(text) for text in texts], dtype=float)
-    assert np.array_equal(back.view(np.uint64), values.ravel().view(np.uint64))
-    # a one-row block of a flat topic, with -0.0 and a subnormal kept exactly
-    (message,) = _row_messages(("a", "b", "c"), np.array([[-0.0, 5e-324, 1e22]]), 3)
-    decoded = json.loads(message)
-    assert list(decoded) == ["a", "b", "c"] and math.copysign(1, decoded["a"]) == -1
-    assert (decoded["b"], decoded["c"]) == (5e-324, 1e22)
+def test_number_texts_read_back_bit_for_bit(tmp_path):
+    rng = np.random.default_rng(3)
+    values = np.concatenate([
+        rng.normal(size=2000) * 10.0 ** rng.integers(-300, 300, size=2000),
+        [5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 0.1, 1 / 3,
+         1e22, 1e-7, -0.0, 0.0, 123456789012345680.0]])
+    n = values.size // 4
+    state = values[:4 * n].reshape(n, 4)
+    time = np.arange(n) * 1e-3
+    zeros = np.zeros(n)
+    path = write_run_log(tmp_path / "log.mcap", time=time, state=state,
+                         control=dict.fromkeys(CONTROL_FIELDS, zeros),
+                         reference=dict.fromkeys(REFERENCE_FIELDS, zeros), params=CASE.params)
+    back = read_run_log(path).state
+    assert back.tobytes() == state.tobytes()     # bit for bit, signs of zero included
 
-
-def _row_messages(names, block, fields) -> list[bytes]:
-    """The payloads of the Message records that the writer assembles for ``block``'s rows."""
-    rows, width = block.shape
-    groups = width // fields
-    literal, pieces = mcap_records.compile_template(b"{}", [])
-    channels = np.arange(1, groups + 4, dtype=np.uint16)
-    records, offsets, record_channels, times = mcap_records.step_records(
-        mcaplog._number_array(block), width,
-        *mcap_records.key_table(names), fields, True, np.arange(rows) * 10,
-        np.empty(0, dtype=np.int64), np.empty(0, dtype=np.bool_),
-        mcaplog._number_array(np.empty(0)), 0, literal, pieces, np.zeros((3, 2), dtype=np.int64),
-        channels, np.zeros(groups + 4, dtype=np.int64))
-    # mcap's own parser reads the records back: lengths, channel, sequence and times
-    parsed = breakup_chunk(Chunk(compression="", data=records.tobytes(), message_start_time=0,
-                                 message_end_time=0, uncompressed_crc=0,
-                                 uncompressed_size=records.size))
-    expected = [(g + 1, i, 10 * i, 10 * i) for i in range(rows) for g in range(groups)]
-    assert [(r.channel_id, r.sequence, r.log_time, r.publish_time) for r in parsed] == expected
-    assert (record_channels.tolist(), times.tolist()) == ([e[0] for e in expected],
-                                                          [e[2] for e in expected])
-    assert offsets.tolist() == np.cumsum(
-        [0] + [mcap_records.MESSAGE_PREFIX_SIZE + len(r.data) for r in parsed[:-1]]).tolist()
-    return [record.data for record in parsed]
-
-
-def test_rows_that_keep_different_fields_are_each_formatted_right():
-    block = np.array([[1.0, np.nan, 3.0], [np.inf, np.nan, -np.inf], [4.0, 5.0, 6.0],
-                      [7.5, np.nan, 9.0]])
-    messages = [json.loads(text) for text in _row_messages(("a", "b", "c"), block, 3)]
-    assert messages == [{"a": 1.0, "c": 3.0}, {}, {"a": 4.0, "b": 5.0, "c": 6.0},
-                        {"a": 7.5, "c": 9.0}]
-
-
-def test_a_row_cut_into_several_messages_keeps_each_group_s_fields():
-    block = np.array([[0.5, -1.0, np.nan, 2.0], [np.nan, np.nan, 1e-300, -0.0]])
-    assert _row_messages(("a", "b", "c", "d"), block, 2) == [
-        b'{"a":0.5,"b":-1.0}', b'{"d":2.0}', b'{}', b'{"c":1e-300,"d":-0.0}']
-
-
-# -- schemas and the Foxglove topics --------------------------------------------
 
 def test_every_ptlum_message_validates_against_its_registered_schema(log_path):
     validators, counts = {}, {}
     for topic, schema, channel, message in _messages(log_path):
-        assert channel.message_encoding == "json"
-        assert schema.encoding == "jsonschema"
+        counts[topic] = counts.get(topic, 0) + 1
+        if not topic.startswith("/ptlum/"):
+            continue
+        assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
         if schema.id not in validators:
             document = json.loads(schema.data)
             jsonschema.Draft202012Validator.check_schema(document)
             validators[schema.id] = jsonschema.Draft202012Validator(document)
-        # the Foxglove topics are checked against their registered subset schemas too
         errors = list(validators[schema.id].iter_errors(json.loads(message.data)))
         assert not errors, (topic, errors[0].message)
-        counts[topic] = counts.get(topic, 0) + 1
-    assert counts[mcaplog.TOPIC_STATE] == counts[mcaplog.TOPIC_CONTROL] == STEPS
-    assert counts[mcaplog.TOPIC_REFERENCE] == STEPS
-    assert counts[mcaplog.TOPIC_PLANNER] == len(PLANNER_HISTORY)
+    assert counts[logs.TOPIC_STATE] == counts[logs.TOPIC_CONTROL] == STEPS
+    assert counts[logs.TOPIC_REFERENCE] == STEPS
+    assert counts[logs.TOPIC_PLANNER] == len(PLANNER_HISTORY)
 
 
-def test_foxglove_topics_carry_the_well_known_schema_names(log_path):
-    names = {}
-    for topic, schema, _, _ in _messages(log_path):
-        names[topic] = schema.name
-    assert names[mcaplog.TOPIC_TF] == "foxglove.FrameTransforms"
-    assert names[mcaplog.TOPIC_ARM] == "foxglove.SceneUpdate"
-    assert names[mcaplog.TOPIC_JOINT_STATES] == "foxglove.JointStates"
-    assert names[mcaplog.TOPIC_STATE] == "ptlum.State"
+def test_foxglove_topics_are_the_sdk_s_typed_messages(log_path):
+    found = {}
+    for topic, schema, channel, _ in _messages(log_path):
+        found[topic] = (schema.name, schema.encoding, channel.message_encoding)
+    assert found[logs.TOPIC_TF] == ("foxglove.FrameTransforms", "protobuf", "protobuf")
+    assert found[logs.TOPIC_ARM] == ("foxglove.SceneUpdate", "protobuf", "protobuf")
+    assert found[logs.TOPIC_JOINT_STATES] == ("foxglove.JointStates", "protobuf", "protobuf")
+    assert found[logs.TOPIC_STATE] == ("ptlum.State", "jsonschema", "json")
 
 
-def _rotation_z(quaternion):
-    x, y, z, w = (quaternion[k] for k in "xyzw")
+def _rotation_z(q):
+    x, y, z, w = q.x, q.y, q.z, q.w
     # the full quaternion formula, so a wrong axis would show
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def test_transforms_reproduce_the_tip_from_the_logged_angles(log):
+def test_transforms_reproduce_the_tip_from_the_logged_angles(log_path, log):
     L1, L2 = CASE.params.L1, CASE.params.L2
-    state_time = log.topics[mcaplog.TOPIC_STATE]["log_time"]
-    assert len(log.messages[mcaplog.TOPIC_TF]) == 101
-    for message, log_time in zip(log.messages[mcaplog.TOPIC_TF], log.log_times[mcaplog.TOPIC_TF],
-                                 strict=True):
-        by_child = {tf["child_frame_id"]: tf for tf in message["transforms"]}
-        assert [by_child[c]["parent_frame_id"] for c in ("link1", "link2", "tip")] == \
+    state_time = log.topics[logs.TOPIC_STATE]["log_time"]
+    transforms = _decoded(log_path, logs.TOPIC_TF)
+    assert len(transforms) == 101
+    for log_time, message in transforms:
+        by_child = {tf.child_frame_id: tf for tf in message.transforms}
+        assert [by_child[c].parent_frame_id for c in ("link1", "link2", "tip")] == \
             ["world", "link1", "link2"]
-        stamp = by_child["tip"]["timestamp"]
-        assert stamp["sec"] * 10**9 + stamp["nsec"] == log_time
+        stamp = by_child["tip"].timestamp
+        assert stamp.seconds * 10**9 + stamp.nanos == log_time
         # compose world <- link1 <- link2 <- tip: p_parent = R p_child + t
         rotation, origin = np.eye(3), np.zeros(3)
         for child in ("link1", "link2", "tip"):
             tf = by_child[child]
-            translation = np.array([tf["translation"][k] for k in "xyz"])
-            origin = origin + rotation @ translation
-            rotation = rotation @ _rotation_z(tf["rotation"])
+            origin = origin + rotation @ np.array([tf.translation.x, tf.translation.y,
+                                                   tf.translation.z])
+            rotation = rotation @ _rotation_z(tf.rotation)
         k = int(np.searchsorted(state_time, log_time))
         q1, q2 = log.state[k, 0], log.state[k, 1]
         tip = np.array([L1 * np.cos(q1) + L2 * np.cos(q1 + q2),
@@ -322,53 +305,35 @@ def test_transforms_reproduce_the_tip_from_the_logged_angles(log):
         assert np.max(np.abs(origin - tip)) <= 1e-9
 
 
-def test_joint_states_and_arm_follow_the_state(log):
-    joint_states = log.messages[mcaplog.TOPIC_JOINT_STATES]
-    k = int(np.searchsorted(log.topics[mcaplog.TOPIC_STATE]["log_time"],
-                            log.log_times[mcaplog.TOPIC_JOINT_STATES][-1]))
-    joint1, joint2 = joint_states[-1]["joints"]
-    assert (joint1["position"], joint2["velocity"]) == (log.state[k, 0], log.state[k, 3])
-    assert joint1["effort"] == log.tau[k, 0]
-    arm = log.messages[mcaplog.TOPIC_ARM][0]
-    ids = [entity["id"] for entity in arm["entities"]]
-    assert ids == ["link1", "link2", "target"]
-    link2 = arm["entities"][1]
-    assert link2["frame_id"] == "link2" and link2["frame_locked"] is True
-    assert link2["cubes"][0]["size"]["x"] == CASE.params.L2
+def test_joint_states_and_arm_follow_the_state(log_path, log):
+    log_time, last = _decoded(log_path, logs.TOPIC_JOINT_STATES)[-1]
+    k = int(np.searchsorted(log.topics[logs.TOPIC_STATE]["log_time"], log_time))
+    joint1, joint2 = last.joints
+    assert (joint1.position, joint2.velocity) == (log.state[k, 0], log.state[k, 3])
+    assert joint1.effort == log.tau[k, 0] and k == STEPS - 1   # the last step draws a frame
+    _, arm = _decoded(log_path, logs.TOPIC_ARM)[0]
+    assert [entity.id for entity in arm.entities] == ["link1", "link2", "target"]
+    link2 = arm.entities[1]
+    assert link2.frame_id == "link2" and link2.frame_locked is True
+    assert link2.cubes[0].size.x == CASE.params.L2
 
 
 # -- file structure, damage, interruption ------------------------------------------------
 
-def test_message_indexes_and_statistics_point_at_the_messages(log_path):
-    data = log_path.read_bytes()
-    records = list(StreamReader(io.BytesIO(data), emit_chunks=True, validate_crcs=True).records)
+def test_chunks_indexes_and_statistics(log_path):
+    records = list(StreamReader(io.BytesIO(log_path.read_bytes()), emit_chunks=True,
+                                validate_crcs=True).records)
     chunks = [r for r in records if isinstance(r, Chunk)]
-    indexes = [r for r in records if isinstance(r, MessageIndex)]
     assert chunks and all(chunk.compression == "zstd" for chunk in chunks)
-    checked = 0
-    position = 0
-    for record in records:  # message indexes follow their chunk
-        if isinstance(record, Chunk):
-            chunk_data = breakup_chunk(record, validate_crc=True)
-            uncompressed = mcaplog.zstandard.decompress(record.data, record.uncompressed_size)
-            position += 1
-        elif isinstance(record, MessageIndex):
-            for log_time, offset in record.records:
-                assert uncompressed[offset] == 0x05  # a message record starts there
-                channel_id, _, stamp = np.frombuffer(uncompressed, dtype="<u2", count=1,
-                                                     offset=offset + 9)[0], 0, \
-                    np.frombuffer(uncompressed, dtype="<u8", count=1, offset=offset + 15)[0]
-                assert channel_id == record.channel_id and stamp == log_time
-                checked += 1
-    assert checked == sum(len(i.records) for i in indexes) > 0
-    del chunk_data
     with open(log_path, "rb") as stream:
         summary = make_reader(stream).get_summary()
     statistics = summary.statistics
     assert isinstance(statistics, Statistics)
-    assert statistics.message_count == checked == len(_messages(log_path))
+    assert statistics.message_count == len(_messages(log_path))
     assert statistics.chunk_count == len(chunks) == len(summary.chunk_indexes)
     assert statistics.message_end_time == round((STEPS - 1) * STEP * 1e9)
+    # Foxglove seeks with the message indexes: every chunk has one per channel it holds.
+    assert all(index.message_index_offsets for index in summary.chunk_indexes)
 
 
 def test_a_log_cut_at_half_its_size_is_reported_as_corrupt(log_path, tmp_path, capsys):
@@ -403,39 +368,20 @@ def test_not_an_mcap_file_and_missing_file(tmp_path):
         read_run_log(tmp_path / "missing.mcap")
 
 
-def test_a_failure_while_writing_leaves_no_log(run, tmp_path, monkeypatch):
-    calls = []
-    original = mcaplog._McapFile.add_chunk
-
-    def failing_add_chunk(self, *args):
-        calls.append(1)
-        if len(calls) == 2:
-            raise OSError("disk full (simulated)")
-        return original(self, *args)
-
-    monkeypatch.setattr(mcaplog._McapFile, "add_chunk", failing_add_chunk)
-    time, state, control, reference = run
-    many = np.arange(5 * STEPS) * STEP   # several chunks, so the failure is mid-way
-    with pytest.raises(OSError, match="disk full"):
-        write_run_log(tmp_path / "log.mcap", time=many, state=np.resize(state, (many.size, 4)),
-                      control={k: np.resize(v, many.size) for k, v in control.items()},
-                      reference={k: np.resize(v, many.size) for k, v in reference.items()},
-                      params=CASE.params)
-    assert len(calls) >= 2
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_an_interrupted_streaming_run_leaves_no_log(run, tmp_path):
+def test_a_failure_while_writing_leaves_the_previous_log(run, tmp_path):
     time, state, control, reference = run
     previous = tmp_path / "log.mcap"
     previous.write_bytes(b"the previous run's log")
-    with pytest.raises(KeyboardInterrupt):
-        with RunLogWriter(previous, params=CASE.params, flush_steps=100) as writer:
-            for k in range(500):
-                writer.add_step(float(time[k]), state[k], [0.0] * 5, [0.0] * 5)
-            raise KeyboardInterrupt
-    assert [p.name for p in tmp_path.iterdir()] == ["log.mcap"]
-    assert previous.read_bytes() == b"the previous run's log"
+    for failure in (OSError("disk full (simulated)"), KeyboardInterrupt()):
+        with pytest.raises(type(failure)):
+            with RunLogWriter(previous, params=CASE.params) as writer:
+                writer.channels.log_steps(time[:500], state[:500],
+                                          {k: v[:500] for k, v in control.items()},
+                                          {k: v[:500] for k, v in reference.items()},
+                                          final=False)
+                raise failure
+        assert [p.name for p in tmp_path.iterdir()] == ["log.mcap"]
+        assert previous.read_bytes() == b"the previous run's log"
 
 
 def test_bad_input_is_refused_before_anything_is_written(run, tmp_path):
@@ -447,6 +393,9 @@ def test_bad_input_is_refused_before_anything_is_written(run, tmp_path):
     with pytest.raises(ValueError, match="must not decrease"):
         write_run_log(tmp_path / "log.mcap", time=time[::-1], state=state, control=control,
                       reference=reference, params=CASE.params)
+    with pytest.raises(ValueError, match="visual_rate_hz"):
+        write_run_log(tmp_path / "log.mcap", time=time, state=state, control=control,
+                      reference=reference, params=CASE.params, visual_rate_hz=0.0)
     assert list(tmp_path.iterdir()) == []
 
 
