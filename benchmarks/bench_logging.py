@@ -1,178 +1,223 @@
-"""Cost of the MCAP run log against the closed loop it records (issue 6: <= 25% extra).
+"""What the run log costs the user, side by side with the writer it replaced.
 
-The script runs the sim1_pp closed loop (default 5 s at h = 1 ms, 5001
-communication points) and writes its log, several times in one process, and
-reports medians:
+Two measures, each in fresh processes, for the current writer (foxglove-sdk) and for the
+hand-framed writer with its numba record assembler that it replaced (the tree of
+``BASELINE_REVISION``, unpacked from this repository's git history into a temporary
+folder and run there):
 
-- closed loop alone: :func:`experiments.cosim.cosimulate` with the chosen
-  plant (FMU Co-Simulation by default), its set-up (plant instantiation,
-  reference and controller construction) excluded;
-- writer alone: :func:`experiments.mcaplog.write_run_log` on the finished
-  :class:`~experiments.cosim.CosimResult`, as ``ptlum run`` calls it (same
-  arrays, planner history, metadata and attachments), from the call until the
-  file has been renamed onto ``log.mcap``. Every repetition writes over the
-  same ``log.mcap``, as a re-run into the same folder does;
-- overhead: the extra wall time of a run with the log over the same run
-  without it, two ways: the median of the per-repetition ratios (each writer
-  call against the loop run just before it, so that both see the machine in
-  the same state: its speed drifts by tens of percent over a minute here), and
-  the writer median over the loop median. The target holds only if both meet it;
-- file size, and kB per simulated second.
+1. **Whole command.** The wall time of a whole ``ptlum run CONFIG --plan PLAN`` process
+   (imports, plant set-up, closed loop, summary, figure, the folder written), with the
+   log and without it, interleaved (with, without, with, ...) so that a change in the
+   machine's load touches both alike. "Without" is the same command with
+   ``run_experiment(log=False)``, patched in by this script only. Reported: both
+   medians, and the log's share of the whole command two ways: the wall time spent in
+   the run's own log call (``_write_log``: the writer's import, the log, the rename),
+   timed inside each process with the log, over that process's wall time (precise);
+   and the median of the paired differences of whole processes over the run without
+   the log (what a stopwatch sees, but a 2 s process here jitters by +-10 %, more than
+   the log costs). Target (issue 11): at most 5 %, held on the first.
+2. **First log in a fresh process.** A process that has imported what a run imports
+   before it logs (``ptlum.experiments.run``: the planner, the controller, the
+   plants) and holds the run's arrays times the import of the log writer and the
+   writing of one 5 s log. Target: at most 150 ms.
 
-The two are timed in alternation (loop, write, loop, write, ...) so that a
-change in the machine's load touches both alike. Beside wall time, the CPU time
-of the process (all its threads) is shown: on a shared machine it moves less
-with the other users' load, and it tells whether the writer's worker thread
-overlapped the formatting (wall < CPU) or had no core to run on. Usage::
+Case sim1_pp, fmu-cs plant, 5 s at 1 ms (5001 steps). Usage::
 
-    .venv/bin/python benchmarks/bench_logging.py [--plant native|fmu-cs|fmu-me]
-        [--duration 5] [--step 1e-3] [--repeats 15] [--fmu PATH] [--out DIR]
+    .venv/bin/python benchmarks/bench_logging.py [--repeats 7] [--no-baseline]
 
-A second table times the whole of ``ptlum run --plan`` (``run_experiment``
-with a given plan: plant set-up, closed loop, summary, figure) with and
-without its log, interleaved likewise: the overhead a user of the command sees.
-
-The writer's work runs on two worker threads beside the main thread
-(:mod:`experiments.mcap_records`), so its wall time depends on the second core
-being free. Exit status 1 when either overhead figure is above the target.
+Exit status 1 when a target of the current writer is missed.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
+import json
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from ptlum.experiments.cosim import CosimResult, cosimulate  # noqa: E402
-from ptlum.experiments.logs.mcaplog import write_run_log  # noqa: E402
-from ptlum.experiments.paper import paper_case  # noqa: E402
-from ptlum.plant import NativePlant  # noqa: E402
-from ptlum.smc import Reference, controller_system  # noqa: E402
-
-TARGET_OVERHEAD = 0.25
-CASE_NAME = "sim1_pp"
-# What a planned run passes beside the arrays: a planner history of a typical
-# length, and the config and plan files as attachments.
-PLANNER_HISTORY = [(i, 1.0 / (i + 1), 40 * (i + 1)) for i in range(60)]
-ATTACHMENTS = {"config.toml": ("application/toml", b"[case]\nname = 'sim1_pp'\n" * 20),
-               "plan.json": ("application/json", b'{"p": [1.428, 0.86]}' * 20)}
+ROOT = Path(__file__).resolve().parents[1]
+#: The last revision with the hand-framed MCAP writer (experiments/mcap_records.py).
+BASELINE_REVISION = "8a8d509"
+CASE = "sim1_pp"
+TARGET_OVERHEAD = 0.05
+TARGET_FIRST_LOG_S = 0.150
 
 
-def make_plant(implementation: str, case, fmu_path: Path | None):
-    """The plant to run the closed loop on (a context manager)."""
-    if implementation == "native":
-        return contextlib.nullcontext(NativePlant(case.system, case.params))
-    from ptlum.fmu import make_plant as make_fmu_plant
+class Tree:
+    """How to run one version of ptlum: its interpreter, folder, module names."""
 
-    return make_fmu_plant(implementation, case.params, case.system, max_step=1e-3,
-                          fmu_path=fmu_path)
+    def __init__(self, name: str, folder: Path, config: Path, cli: str, run_module: str,
+                 cli_run_module: str, writer: str, pythonpath: str | None):
+        self.name, self.folder, self.config, self.cli = name, folder, config, cli
+        self.run_module, self.cli_run_module, self.writer = run_module, cli_run_module, writer
+        self.pythonpath = pythonpath
 
+    def env(self) -> dict:
+        import os
 
-def write_log(path: Path, result: CosimResult, case) -> Path:
-    """Write ``result``'s log the way ``ptlum run`` does."""
-    metadata = {"case": case.name, "plant_implementation": result.plant,
-                "config": f"experiments/paper/{case.name}.toml", "seed": "1",
-                "git_revision": "0" * 40}
-    return write_run_log(path, time=result.time, state=result.state, control=result.control,
-                         reference=result.reference, params=case.params, target=case.qd,
-                         tf=case.tf, system=case.system, planner_history=PLANNER_HISTORY,
-                         metadata=metadata, attachments=ATTACHMENTS)
+        env = dict(os.environ)
+        if self.pythonpath:
+            env["PYTHONPATH"] = self.pythonpath
+        return env
 
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--plant", choices=("native", "fmu-cs", "fmu-me"), default="fmu-cs")
-    parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
-    parser.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
-    parser.add_argument("--repeats", type=int, default=15)
-    parser.add_argument("--fmu", type=Path, default=None, help="FMU (default: ensure_fmu())")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="folder for log.mcap (default: a temporary folder)")
-    args = parser.parse_args(argv)
-
-    case = paper_case(CASE_NAME)
-    reference = Reference(case.system, case.table3, case.tf, case.q0)
-    controller = controller_system(case.system, case.params, case.gains)
-    loop_s, write_s, loop_cpu_s, write_cpu_s = [], [], [], []
-    with contextlib.ExitStack() as stack:
-        folder = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory()))
-        path = folder / "log.mcap"
-        plant = stack.enter_context(make_plant(args.fmu, case, args.plant))
-        # One untimed round first: imports, FMU load, caches and the file's first creation.
-        result = cosimulate(plant, controller, reference, case.q0, step=args.step,
-                            duration=args.duration)
-        write_log(path, result, case)
-        for _ in range(args.repeats):
-            start, start_cpu = time.perf_counter(), time.process_time()
-            result = cosimulate(plant, controller, reference, case.q0, step=args.step,
-                                duration=args.duration)
-            loop_s.append(time.perf_counter() - start)
-            loop_cpu_s.append(time.process_time() - start_cpu)
-            start, start_cpu = time.perf_counter(), time.process_time()
-            write_log(path, result, case)
-            write_s.append(time.perf_counter() - start)
-            write_cpu_s.append(time.process_time() - start_cpu)
-        size = path.stat().st_size
-
-    loop, write = statistics.median(loop_s), statistics.median(write_s)
-    loop_cpu, write_cpu = statistics.median(loop_cpu_s), statistics.median(write_cpu_s)
-    ratios = [w / c for w, c in zip(write_s, loop_s, strict=True)]
-    paired = statistics.median(ratios)
-    overhead = max(paired, write / loop)
-    steps = result.time.size
-    print(f"logging overhead: {CASE_NAME}, plant {args.plant}, {args.duration:g} s at "
-          f"h = {args.step:g} s ({steps} steps), median of {args.repeats} repetitions")
-    rows = [
-        ("closed loop alone (cosimulate), wall", f"{1e3 * loop:8.1f} ms",
-         f"min {1e3 * min(loop_s):.1f}, max {1e3 * max(loop_s):.1f}; "
-         f"CPU {1e3 * loop_cpu:.1f} ms"),
-        ("writer alone (write_run_log, incl. rename), wall", f"{1e3 * write:8.1f} ms",
-         f"min {1e3 * min(write_s):.1f}, max {1e3 * max(write_s):.1f}; "
-         f"CPU {1e3 * write_cpu:.1f} ms"),
-        ("overhead, median of paired ratios, wall", f"{100 * paired:8.1f} %",
-         f"min {100 * min(ratios):.1f}, max {100 * max(ratios):.1f}"),
-        ("overhead, writer median / loop median, wall", f"{100 * write / loop:8.1f} %",
-         f"target <= {100 * TARGET_OVERHEAD:.0f} % (both): "
-         f"{'met' if overhead <= TARGET_OVERHEAD else 'NOT met'}; "
-         f"CPU {100 * write_cpu / loop_cpu:.1f} %"),
-        ("log.mcap size", f"{size / 1e3:8.1f} kB", f"{size} bytes"),
-        ("size per simulated second", f"{size / 1e3 / args.duration:8.1f} kB/s", ""),
-    ]
-    width = max(len(name) for name, _, _ in rows)
-    for name, value, note in rows:
-        print(f"  {name:<{width}}  {value}  {note}".rstrip())
-    whole_run(args.plant, args.repeats, args.fmu)
-    return 0 if overhead <= TARGET_OVERHEAD else 1
+    def python(self, code: str, timeout: float = 600) -> subprocess.CompletedProcess:
+        done = subprocess.run([sys.executable, "-c", code], cwd=self.folder, env=self.env(),
+                              capture_output=True, text=True, timeout=timeout)
+        if done.returncode != 0:
+            raise RuntimeError(f"{self.name}: {done.stderr.strip()[-2000:]}")
+        return done
 
 
-def whole_run(implementation: str, repeats: int, fmu_path: Path | None) -> None:
-    """Time run_experiment (the command's function) with and without its log."""
-    from ptlum.experiments.config import load_config
-    from ptlum.experiments.planning import plan_experiment as plan
-    from ptlum.experiments.run import run_experiment
+def _current(tmp: Path) -> Tree:
+    return Tree("foxglove-sdk writer (current)", tmp, ROOT / "experiments" / "paper" /
+                f"{CASE}.toml", "ptlum.experiments.cli", "ptlum.experiments.run",
+                "ptlum.experiments.cli.run", "ptlum.experiments.logs", None)
 
-    config = load_config(Path(__file__).resolve().parents[1] / "experiments" / "paper"
-                         / f"{CASE_NAME}.toml")
-    plan_ = plan(config)
-    with_log, without = [], []
-    with tempfile.TemporaryDirectory() as folder:
-        for k in range(repeats + 1):
-            for log, samples in ((True, with_log), (False, without)):
-                start = time.perf_counter()
-                run_experiment(config, implementation, plan_, Path(folder) / str(log),
-                               continuous=False, log=log, fmu_path=fmu_path)
-                if k:  # the first round warms caches and is not counted
-                    samples.append(time.perf_counter() - start)
-    run_with, run_without = statistics.median(with_log), statistics.median(without)
-    print(f"whole run (run_experiment with a plan, figure included), median of {repeats}: "
-          f"{1e3 * run_without:.1f} ms without the log, {1e3 * run_with:.1f} ms with it: "
-          f"{100 * (run_with / run_without - 1):.1f} % extra")
+
+def _baseline(tmp: Path) -> Tree | None:
+    folder = tmp / "baseline"
+    folder.mkdir()
+    archive = subprocess.run(["git", "archive", BASELINE_REVISION], cwd=ROOT,
+                             capture_output=True)
+    if archive.returncode != 0:
+        print(f"baseline {BASELINE_REVISION} is not in this clone's history: "
+              f"{archive.stderr.decode().strip()}; only the current writer is measured")
+        return None
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    return Tree(f"hand-framed writer ({BASELINE_REVISION})", folder,
+                folder / "experiments" / "paper" / f"{CASE}.toml", "experiments.cli",
+                "experiments.run", "experiments.run", "experiments.mcaplog", str(folder))
+
+
+def _command(tree: Tree, plan: Path, out: Path, log: bool) -> str:
+    if log:   # time the run's own log call, and report it on stderr's last line
+        patch = (f"import time, {tree.run_module} as r; w = r._write_log; spent = []\n"
+                 f"def timed(*a, **k):\n    t = time.perf_counter(); out = w(*a, **k); "
+                 f"spent.append(time.perf_counter() - t); return out\n"
+                 f"r._write_log = timed\n")
+    else:
+        patch = (f"import functools, {tree.cli_run_module} as m\n"
+                 f"m.run_experiment = functools.partial(m.run_experiment, log=False)\n")
+    report = "print(spent[0], file=sys.stderr)\n" if log else ""
+    return (f"import sys\n{patch}from {tree.cli} import main\n"
+            f"code = main(['run', {str(tree.config)!r}, '--plan', {str(plan)!r}, "
+            f"'--out', {str(out)!r}, '--plant', 'fmu-cs', '--quiet'])\n{report}"
+            f"sys.exit(code)")
+
+
+def whole_command(tree: Tree, tmp: Path, repeats: int) -> dict:
+    plan = tmp / f"{tree.folder.name}-plan.json"
+    tree.python(f"import sys; from {tree.cli} import main; sys.exit(main(['plan', "
+                f"{str(tree.config)!r}, '--out', {str(plan)!r}, '--quiet']))")
+    with_log, without, shares = [], [], []
+    for k in range(repeats + 1):
+        for log, samples in ((True, with_log), (False, without)):
+            out = tmp / f"{tree.folder.name}-run-{log}"
+            start = time.perf_counter()
+            done = tree.python(_command(tree, plan, out, log))
+            elapsed = time.perf_counter() - start
+            if k:   # the first round warms the disk caches and compiled-code caches
+                samples.append(elapsed)
+                if log:
+                    shares.append(float(done.stderr.strip().splitlines()[-1]) / elapsed)
+            if log and k == repeats:
+                size = (out / "log.mcap").stat().st_size
+            shutil.rmtree(out, ignore_errors=True)
+    differences = [a - b for a, b in zip(with_log, without, strict=True)]
+    base = statistics.median(without)
+    return {"with": statistics.median(with_log), "without": base,
+            "share": statistics.median(shares),
+            "difference": statistics.median(differences) / base,
+            "spread": statistics.quantiles(differences, n=4), "size": size}
+
+
+_FIRST_LOG = """
+import json, sys, time
+import numpy as np
+data = np.load({arrays!r})
+import {run_module}          # what a run has imported before it logs
+start = time.perf_counter()
+from {writer} import write_run_log
+from {plant} import PlantParams
+write_run_log({path!r}, time=data["time"], state=data["state"],
+              control={{k: data[k] for k in ("tau1", "tau2", "S", "e", "de")}},
+              reference={{k: data[k] for k in ("q_a_ref", "dq_a_ref", "ddq_a_ref", "q_p",
+                                               "dq_p")}},
+              params=PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267), target=(2.01, 0.94),
+              tf=3.0, system="pendubot", planner_history=[[1, 0.1, 100]] * 40,
+              metadata={{"case": "sim1_pp", "plant_implementation": "fmu-cs"}})
+print(json.dumps(time.perf_counter() - start))
+"""
+
+
+def first_log(tree: Tree, arrays: Path, tmp: Path, repeats: int) -> float:
+    plant = "ptlum.plant" if tree.pythonpath is None else "plant"
+    code = _FIRST_LOG.format(arrays=str(arrays), run_module=tree.run_module,
+                             writer=tree.writer, plant=plant,
+                             path=str(tmp / f"{tree.folder.name}-first.mcap"))
+    tree.python(code)   # warm the disk and the compiled-code caches
+    return statistics.median(json.loads(tree.python(code).stdout) for _ in range(repeats))
+
+
+def _run_arrays(tmp: Path) -> Path:
+    """The arrays of a real sim1_pp run (fmu-cs), saved for the first-log processes."""
+    import numpy as np
+
+    from ptlum.experiments.paper import paper_case
+    from ptlum.experiments.planning import plan_experiment
+    from ptlum.experiments.run import simulate
+
+    config = paper_case(CASE).config
+    result = simulate(config, plan_experiment(config), "fmu-cs")
+    path = tmp / "arrays.npz"
+    np.savez(path, time=result.time, state=result.state, **result.control,
+             **result.reference)
+    return path
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=9,
+                        help="timed repetitions of each measure (default 9)")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="measure the current writer only")
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        arrays = _run_arrays(tmp)
+        trees = [_current(tmp)]
+        if not args.no_baseline and (baseline := _baseline(tmp)) is not None:
+            trees.append(baseline)
+        for tree in trees:
+            print(f"measuring {tree.name} ...", file=sys.stderr, flush=True)
+            whole = whole_command(tree, tmp, args.repeats)
+            rows.append((tree.name, whole, first_log(tree, arrays, tmp, args.repeats)))
+    print(f"\nsim1_pp, fmu-cs, 5 s at 1 ms; medians of {args.repeats} fresh processes each\n")
+    print("| writer | `ptlum run --plan` without log (s) | with log (s) | log's share of "
+          "the command, timed inside it (target <= 5 %) | paired difference of whole "
+          "processes (quartiles) | first log in a fresh process, imports included (ms, "
+          "target <= 150) | log.mcap (kB) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, whole, first in rows:
+        low, _, high = whole["spread"]
+        print(f"| {name} | {whole['without']:.3f} | {whole['with']:.3f} | "
+              f"{100 * whole['share']:.1f} % | {100 * whole['difference']:+.1f} % "
+              f"({1e3 * low:+.0f} .. {1e3 * high:+.0f} ms) | {1e3 * first:.0f} | "
+              f"{whole['size'] / 1e3:.0f} |")
+    _, current, current_first = rows[0]
+    met = current["share"] <= TARGET_OVERHEAD and current_first <= TARGET_FIRST_LOG_S
+    if len(rows) > 1:
+        _, old, old_first = rows[1]
+        print(f"\nfirst log: {old_first / current_first:.1f}x faster than the writer it "
+              f"replaced; whole command with log: {old['with'] / current['with']:.2f}x")
+    print(f"\ntargets {'met' if met else 'NOT met'}")
+    return 0 if met else 1
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import gc
 import json
 import math
 import os
@@ -164,6 +165,23 @@ def _template(fields: tuple[str, ...]) -> bytes:
     return ("{" + ",".join(f'"{name}":%b' for name in fields) + "}").encode()
 
 
+@contextlib.contextmanager
+def _collector_paused():
+    """Pause the cyclic garbage collector while a block's messages are made and logged.
+
+    A block makes tens of thousands of short-lived objects that hold no cycles; in a
+    fresh process, with the scientific stack just imported, the full collections they
+    trigger cost 55-70 ms of a 5 s log (measured), more than the messages themselves.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 class _FrameClock:
     """Which steps draw a Foxglove frame (and which of those the scene), block by block.
 
@@ -302,17 +320,19 @@ class RunChannels:
         finite = np.isfinite(block)
         drawable = finite[:, 1:5].all(axis=1) & finite[:, 5:7].all(axis=1)
         visual, scene = self._clock.frames(time, drawable, final)
-        messages = [self._messages(block[:, a:b], finite[:, a:b], _STEP_FIELDS[a:b])
-                    for _, a, b in _STEP_TOPICS]
-        logs = [self._json[topic].log for topic, _, _ in _STEP_TOPICS]
-        frames = dict(zip(visual.tolist(), scene.tolist(), strict=True))
-        rows = block.tolist()
-        stamps = time_ns.tolist()
-        for k, log_time in enumerate(stamps):
-            for log, texts in zip(logs, messages, strict=True):
-                log(texts[k], log_time=log_time)
-            if k in frames:
-                self._log_frame(rows[k], log_time, frames[k])
+        with _collector_paused():
+            messages = [self._messages(block[:, a:b], finite[:, a:b], _STEP_FIELDS[a:b])
+                        for _, a, b in _STEP_TOPICS]
+            # The bytes go to the channel's own base.log: Channel.log only checks the type
+            # and encoding of what is already JSON bytes (a third of the logging time).
+            logs = [self._json[topic].base.log for topic, _, _ in _STEP_TOPICS]
+            frames = dict(zip(visual.tolist(), zip(block[visual].tolist(), scene.tolist(),
+                                                   strict=True), strict=True))
+            for k, log_time in enumerate(time_ns.tolist()):
+                for log, texts in zip(logs, messages, strict=True):
+                    log(texts[k], log_time, None)
+                if k in frames:
+                    self._log_frame(*frames[k], log_time)
 
     @staticmethod
     def _messages(columns: np.ndarray, finite: np.ndarray,
@@ -327,7 +347,7 @@ class RunChannels:
                 fields, columns[k].tolist(), finite[k].tolist(), strict=True) if ok})
         return messages
 
-    def _log_frame(self, row: list[float], log_time: int, with_scene: bool) -> None:
+    def _log_frame(self, row: list[float], with_scene: bool, log_time: int) -> None:
         _, q1, q2, dq1, dq2, tau1, tau2 = row[:7]
         stamp = _stamp(log_time)
         self._joints.log(JointStates(timestamp=stamp, joints=[
