@@ -8,11 +8,13 @@ that fails or is interrupted leaves the previous folder, or none, never a mix.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,8 +26,12 @@ from ptlum.plant import PlantParams
 from ptlum.smc import controller_system, reference_from_plan
 
 from .config import ExperimentConfig
-from .cosim import CosimResult, continuous_response, cosimulate, summarize
+from .cosim import CosimResult, CoSimulation, continuous_response, summarize
 from .planning import plan_experiment
+
+if TYPE_CHECKING:  # the logs (foxglove-sdk) load only when a run writes or serves one
+    from .logs import RunLogWriter
+    from .logs.live import LiveServer
 
 __all__ = ["RunOutcome", "RUN_FILES", "check_plan_matches", "simulate", "run_experiment",
            "default_run_folder"]
@@ -80,7 +86,7 @@ def check_plan_matches(config: ExperimentConfig, plan: Plan) -> None:
 
 def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = None, *,
              plant_params: PlantParams | None = None, q0=None, disturbance=None,
-             fmu_path=None) -> CosimResult:
+             fmu_path=None, drive: Callable[[CoSimulation], None] | None = None) -> CosimResult:
     """Co-simulate one run of a config with a plan.
 
     The controller and the plan use the config's (nominal) model; the plant may
@@ -101,6 +107,9 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
         External torque on the plant at each communication point.
     fmu_path : path-like, optional
         The FMU to load (default: built on demand).
+    drive : callable, optional
+        ``drive(loop)`` runs the :class:`~ptlum.experiments.cosim.CoSimulation` to its
+        end (the live view paces it); default: at once.
 
     Returns
     -------
@@ -119,9 +128,14 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     controller = controller_system(config.system, config.params, config.gains)
     with make_plant(config.system, plant_params or config.params, implementation,
                     max_step=config.max_step, fmu_path=fmu_path) as arm:
-        return cosimulate(arm, controller, reference_from_plan(plan),
-                          config.q0 if q0 is None else q0, step=config.simulation.step,
-                          duration=config.simulation.duration, disturbance=disturbance)
+        loop = CoSimulation(arm, controller, reference_from_plan(plan),
+                            config.q0 if q0 is None else q0, step=config.simulation.step,
+                            duration=config.simulation.duration, disturbance=disturbance)
+        if drive is None:
+            loop.advance(len(loop.time))
+        else:
+            drive(loop)
+        return loop.result()
 
 
 def _git_revision() -> str:
@@ -149,26 +163,50 @@ def _summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
     return summary
 
 
-def _write_log(folder: Path, config: ExperimentConfig, plan: Plan, result: CosimResult,
-               plan_json: str) -> Path:
-    from .logs import write_run_log
+def _open_log(folder: Path, config: ExperimentConfig, plan: Plan, implementation: str,
+              context=None) -> RunLogWriter:
+    from .logs import RunLogWriter
 
-    metadata = {"case": config.name, "plant_implementation": result.plant,
+    metadata = {"case": config.name, "plant_implementation": implementation,
                 "config": config.source, "seed": str(plan.seed),
                 "git_revision": _git_revision()}
-    return write_run_log(
-        folder / "log.mcap", time=result.time, state=result.state, control=result.control,
-        reference=result.reference, params=config.params, target=plan.qd, tf=plan.tf,
+    return RunLogWriter(
+        folder / "log.mcap", params=config.params, target=plan.qd, tf=plan.tf,
         system=config.system, planner_history=plan.history or None, metadata=metadata,
         attachments={"config.toml": ("application/toml", config.source.encode()),
-                     "plan.json": ("application/json", plan_json.encode())})
+                     "plan.json": ("application/json", plan_text(plan).encode())},
+        context=context)
+
+
+def _simulate_and_log(config: ExperimentConfig, plan: Plan, implementation: str,
+                      folder: Path | None, live: LiveServer | None, fmu_path) -> CosimResult:
+    """The co-simulation, with its log written into ``folder`` (None: no log) and, live,
+    served while it runs."""
+    with contextlib.ExitStack() as stack:
+        writer = channels = None
+        if folder is not None:
+            writer = stack.enter_context(_open_log(folder, config, plan, implementation,
+                                                   live.context if live else None))
+            channels = writer.channels
+        elif live is not None:
+            from .logs import RunChannels
+
+            channels = RunChannels(live.context, params=config.params, system=config.system,
+                                   target=plan.qd)
+            stack.callback(channels.close)
+        drive = None if live is None else (lambda loop: live.drive(loop, channels))
+        result = simulate(config, plan, implementation, fmu_path=fmu_path, drive=drive)
+        if writer is not None and live is None:
+            writer.channels.log_steps(result.time, result.state, result.control,
+                                      result.reference, final=True)
+        return result
 
 
 def run_experiment(config: ExperimentConfig, implementation: str | None = None,
                    plan: Plan | None = None, folder=None, *, write_files: bool = True,
                    continuous: bool | None = None, figure: bool = True, log: bool = True,
                    planner_callback: Callable[[int, float, int], None] | None = None,
-                   fmu_path=None) -> RunOutcome:
+                   fmu_path=None, live: LiveServer | None = None) -> RunOutcome:
     """Plan (unless a plan is given), co-simulate and write the run's folder.
 
     Parameters
@@ -195,6 +233,9 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         Progress of the planner, ``callback(iteration, best, evaluations)``.
     fmu_path : path-like, optional
         Use this FMU for the fmu-cs / fmu-me plants (default: built on demand).
+    live : LiveServer, optional
+        Also serve the run's channels on this server while it runs, paced at its speed
+        (:mod:`ptlum.experiments.logs.live`); the log is written all the same.
 
     Returns
     -------
@@ -205,33 +246,41 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         plan = plan_experiment(config, callback=planner_callback)
     else:
         check_plan_matches(config, plan)
-    result = simulate(config, plan, implementation, fmu_path=fmu_path)
-    if continuous is None:
-        continuous = implementation == "native"
-    continuous_states = None
-    if continuous:
-        continuous_states = continuous_response(
-            config.system, config.params,
-            controller_system(config.system, config.params, config.gains),
-            reference_from_plan(plan), config.q0, result.time)
-    summary = _summary(config, plan, result, continuous_states)
-    outcome = RunOutcome(config, plan, result, summary)
     if not write_files:
-        return outcome
+        result = _simulate_and_log(config, plan, implementation, None, live, fmu_path)
+        return RunOutcome(config, plan, result, _run_summary(config, plan, result, continuous))
     target = Path(folder) if folder is not None else default_run_folder(config)
+    files = {}
     with assembled_folder(target, RUN_FILES, "run folder") as tmp:
+        result = _simulate_and_log(config, plan, implementation, tmp if log else None, live,
+                                   fmu_path)
         if log:
-            outcome.files["log"] = _write_log(tmp, config, plan, result, plan_text(plan))
-        outcome.files["plan"] = save_plan(plan, tmp / "plan.json")
+            files["log"] = "log.mcap"
+        summary = _run_summary(config, plan, result, continuous)
+        files["plan"] = save_plan(plan, tmp / "plan.json").name
         if figure:
             from .reports.run_figure import plot_run
 
-            outcome.files["figure"] = plot_run(
+            files["figure"] = plot_run(
                 tmp / "run.png", result.time, result.state, result.tau, result.reference,
                 plan.qd, config.system, plan.tf, title=f"{config.name} ({result.plant})",
-                tau_bound=config.planner.tau_max)
-        outcome.files["summary"] = write_text_atomic(
-            tmp / "summary.json", json.dumps(summary, indent=2) + "\n")
-    outcome.folder = target
-    outcome.files = {role: target / path.name for role, path in outcome.files.items()}
-    return outcome
+                tau_bound=config.planner.tau_max).name
+        files["summary"] = write_text_atomic(
+            tmp / "summary.json", json.dumps(summary, indent=2) + "\n").name
+    return RunOutcome(config, plan, result, summary, target,
+                      {role: target / name for role, name in files.items()})
+
+
+def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
+                 continuous: bool | None) -> dict:
+    """The summary, with the continuous yardstick's difference when asked (default:
+    for the native plant)."""
+    if continuous is None:
+        continuous = result.plant == "native"
+    states = None
+    if continuous:
+        states = continuous_response(
+            config.system, config.params,
+            controller_system(config.system, config.params, config.gains),
+            reference_from_plan(plan), config.q0, result.time)
+    return _summary(config, plan, result, states)

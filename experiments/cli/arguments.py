@@ -6,7 +6,7 @@ import argparse
 
 from ptlum.planner import Plan
 
-__all__ = ["positive_int", "nonnegative_int", "positive_float", "plan_note"]
+__all__ = ["positive_int", "nonnegative_int", "positive_float", "port_number", "plan_note"]
 
 
 def _integer(text: str, minimum: int) -> int:
@@ -28,6 +28,14 @@ def positive_int(text: str) -> int:
 def nonnegative_int(text: str) -> int:
     """An argparse type: an integer >= 0."""
     return _integer(text, 0)
+
+
+def port_number(text: str) -> int:
+    """An argparse type: a TCP port, 0 (any free one) to 65535."""
+    value = _integer(text, 0)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"expected a port from 0 to 65535, got {text!r}")
+    return value
 
 
 def positive_float(text: str) -> float:

@@ -8,17 +8,19 @@ no folder; Ctrl-C exits 130 only when the run did not complete.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from pathlib import Path
 
 from ptlum.atomic import check_replaceable, check_writable_folder
+from ptlum.errors import UsageError
 from ptlum.fmu import IMPLEMENTATIONS
 from ptlum.planner import load_plan
 
 from ..config import load_config
 from ..run import RUN_FILES, check_plan_matches, default_run_folder, run_experiment
-from .arguments import plan_note
+from .arguments import plan_note, port_number, positive_float
 from .progress import planner_progress
 
 __all__ = ["configure_parser", "main", "format_summary"]
@@ -50,6 +52,14 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-unconverged", action="store_true", default=None,
                         help="run a plan whose h stays above its tolerance instead of "
                              "exiting 1")
+    parser.add_argument("--live", action="store_true",
+                        help="also serve the run over Foxglove's WebSocket protocol while it "
+                             "runs (Foxglove: Open connection -> Foxglove WebSocket)")
+    parser.add_argument("--port", type=port_number, default=None, metavar="N",
+                        help="the live view's port on 127.0.0.1 (default 8765; needs --live)")
+    parser.add_argument("--speed", type=positive_float, default=None, metavar="X",
+                        help="the live view's pace: simulated seconds per second (default 1; "
+                             "needs --live)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -83,16 +93,26 @@ def main(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         config = replace(config, planner=replace(config.planner, allow_unconverged=True))
-    bar = planner_progress(config.name, args.quiet) if plan is None else None
+    if not args.live and (args.port is not None or args.speed is not None):
+        raise UsageError("--port and --speed set the live view: add --live")
     outcome = None
     try:
-        try:
+        with contextlib.ExitStack() as stack:
+            live = None
+            if args.live:  # bound before any work: a taken port is bad input
+                from ..logs.live import DEFAULT_PORT, LiveServer
+
+                live = stack.enter_context(LiveServer(
+                    DEFAULT_PORT if args.port is None else args.port,
+                    1.0 if args.speed is None else args.speed))
+                print(f"live view: {live.url} (Foxglove: Open connection -> Foxglove "
+                      f"WebSocket)", file=sys.stderr, flush=True)
+            bar = planner_progress(config.name, args.quiet) if plan is None else None
+            if bar is not None:
+                stack.callback(bar.close)
             outcome = run_experiment(config, args.plant, plan, folder,
                                      continuous=False if args.no_continuous else None,
-                                     planner_callback=bar, fmu_path=args.fmu)
-        finally:
-            if bar is not None:
-                bar.close()
+                                     planner_callback=bar, fmu_path=args.fmu, live=live)
         for line in plan_note(outcome.plan):
             print(line)
         print(format_summary(outcome.summary))

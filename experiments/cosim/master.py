@@ -191,14 +191,15 @@ class CoSimulation:
         self._x, self.done = x, max(self.done, k)
         return self.done
 
-    def result(self) -> CosimResult:
-        """The signals of the points evaluated so far."""
+    def result(self, first: int = 0) -> CosimResult:
+        """The signals of the points evaluated so far, from index ``first`` on."""
         n = self.done
         return CosimResult(
-            time=self.time[:n], state=self._states[:n],
-            control={name: self._outputs[:n, i].copy() for i, name in enumerate(OUTPUT_NAMES)},
-            reference={name: values[:n] for name, values in self._reference.items()},
-            disturbance=self._disturbance[:n], wall_s=self.wall_s,
+            time=self.time[first:n], state=self._states[first:n],
+            control={name: self._outputs[first:n, i].copy()
+                     for i, name in enumerate(OUTPUT_NAMES)},
+            reference={name: values[first:n] for name, values in self._reference.items()},
+            disturbance=self._disturbance[first:n], wall_s=self.wall_s,
             plant=getattr(self._plant, "implementation", type(self._plant).__name__))
 
 

@@ -1,0 +1,102 @@
+"""The live view: a run's channels served over Foxglove's WebSocket protocol as it runs.
+
+:class:`LiveServer` binds foxglove-sdk's WebSocket server (loopback by default) to a
+foxglove ``Context``; a :class:`~ptlum.experiments.logs.writer.RunLogWriter` made in
+that context sends every message both to the log file and to the connected Foxglove
+apps. :meth:`LiveServer.drive` then runs the co-simulation in slices of simulated
+time, logs each slice and waits, so that the arm moves at ``speed`` times real time.
+Open it in Foxglove with *Open connection* -> *Foxglove WebSocket* ->
+``ws://127.0.0.1:8765`` (or the port given).
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+
+import foxglove
+
+from ptlum.errors import UsageError
+
+from .writer import RunChannels
+
+__all__ = ["LiveServer", "DEFAULT_PORT"]
+
+#: Foxglove's default WebSocket port.
+DEFAULT_PORT = 8765
+#: Simulated time per slice (s): the view moves in steps of at most 20 ms.
+_SLICE = 0.02
+
+
+class LiveServer:
+    """A Foxglove WebSocket server for one run, paced against the wall clock.
+
+    Parameters
+    ----------
+    port : int, default 8765
+        The TCP port; 0 picks a free one (see :attr:`port`).
+    speed : float, default 1
+        Simulated seconds per wall-clock second.
+    host : str, default "127.0.0.1"
+        The interface to bind; loopback unless another is asked for.
+
+    Raises
+    ------
+    UsageError
+        The port is taken (or cannot be bound): one line naming it.
+
+    Examples
+    --------
+    >>> with LiveServer(port=0, speed=10.0) as live:
+    ...     live.port > 0
+    True
+    """
+
+    def __init__(self, port: int = DEFAULT_PORT, speed: float = 1.0, host: str = "127.0.0.1"):
+        if not (speed > 0 and speed < float("inf")):
+            raise UsageError(f"--speed must be a finite number > 0, got {speed!r}")
+        self.speed = float(speed)
+        self.context = foxglove.Context()
+        try:
+            self._server = foxglove.start_server(name="ptlum", host=host, port=int(port),
+                                                 context=self.context)
+        except RuntimeError as exc:
+            reason = str(exc).split("Failed to bind port: ")[-1]
+            raise UsageError(f"--port {port}: cannot serve the live view on {host}:{port} "
+                             f"({reason}); choose another port") from None
+        self.port = self._server.port
+        self.host = host
+
+    @property
+    def url(self) -> str:
+        """The address to open in Foxglove."""
+        return f"ws://{self.host}:{self.port}"
+
+    def drive(self, loop, channels: RunChannels) -> None:
+        """Run ``loop`` (a :class:`~ptlum.experiments.cosim.CoSimulation`) to the end in
+        slices, logging each slice on ``channels`` and pacing it to :attr:`speed`.
+
+        The simulation is never slower than it can be: when it falls behind the clock
+        (a slow plant, a high speed), slices follow each other without waiting.
+        """
+        per_slice = max(1, round(_SLICE / loop.step))
+        started = wallclock.perf_counter()
+        while not loop.finished:
+            first = loop.done
+            last = loop.advance(first + per_slice)
+            piece = loop.result(first)
+            channels.log_steps(piece.time, piece.state, piece.control, piece.reference,
+                               final=loop.finished)
+            due = started + float(loop.time[last - 1]) / self.speed
+            wait = due - wallclock.perf_counter()
+            if wait > 0:
+                wallclock.sleep(wait)
+
+    def stop(self) -> None:
+        """Stop serving; connected apps see the connection close."""
+        self._server.stop()
+
+    def __enter__(self) -> LiveServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
