@@ -6,6 +6,7 @@ checked (:mod:`~.reader`), and the live view over Foxglove's WebSocket protocol
 (:mod:`~.live`). ``foxglove_layout.json`` here is a Foxglove layout for a run's log.
 """
 
+from .channels import RunChannels
 from .reader import CorruptLogError, LogAttachment, RunLog, read_run_log
 from .topics import (
     CONTROL_FIELDS,
@@ -25,7 +26,7 @@ from .topics import (
     TOPIC_TF,
     schema_for_topic,
 )
-from .writer import RunChannels, RunLogWriter, run_info, write_run_log
+from .writer import RunLogWriter, run_info, write_run_log
 
 __all__ = [
     "CorruptLogError", "LogAttachment", "RunLog", "read_run_log", "RunChannels",

@@ -17,7 +17,7 @@ import foxglove
 
 from ptlum.errors import UsageError
 
-from .writer import RunChannels
+from .channels import RunChannels
 
 __all__ = ["LiveServer", "DEFAULT_PORT"]
 
