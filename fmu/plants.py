@@ -1,4 +1,4 @@
-"""The plant FMU behind the interface of :class:`plant.NativePlant`.
+"""The plant FMU behind the interface of :class:`ptlum.plant.NativePlant`.
 
 :class:`FMUPlantCS` runs the FMU as Co-Simulation (its own RK4, the native
 stepper's twin); :class:`FMUPlantME` runs it as Model Exchange, integrated by
@@ -13,6 +13,10 @@ arrays on every call, which would cost more than the physics. Each instance
 works on its own extracted copy of the FMU, freed (instance, library, folder)
 by :meth:`close`, by the context manager, or at garbage collection, whichever
 comes first, and also when construction fails half-way.
+
+Why the module is long (about 600 lines): it is one concept, the FMU as a plant,
+and the Co-Simulation and Model Exchange adapters share their loading, error
+reporting and resource release, which would otherwise be written twice.
 """
 
 from __future__ import annotations

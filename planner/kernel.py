@@ -19,7 +19,11 @@ built once per machine and loaded from disk by later processes.
 
 Along the way the kernel also records the peak |tau_a| (inverse dynamics at every
 grid node) and the peak |dq| of both joints, so that the search can price the
-limits of issue 3 item 7 at no extra integration cost.
+torque and speed limits at no extra integration cost.
+
+Why the module is long (about 600 lines): the compiled functions must sit in one
+module for numba's on-disk cache and inlining, and the Python front (swarm
+evaluation, trajectories, warm-up) belongs with them.
 """
 
 from __future__ import annotations

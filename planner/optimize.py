@@ -191,7 +191,7 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
 
 @dataclass(frozen=True)
 class Limits:
-    """Bounds on the planned motion, checked by inverse dynamics (issue 3 item 7).
+    """Bounds on the planned motion, checked by inverse dynamics of the planned motion.
 
     Parameters
     ----------

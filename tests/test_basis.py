@@ -1,4 +1,4 @@
-"""Closed-form basis of the active joint's velocity (NOTES section 3)."""
+"""Closed-form basis of the active joint's velocity (docs/basis.md)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Experiment configs: the paper's six equal the presets; bad configs name the key."""
+"""Experiment configs: the paper's six hold its corrected cases; bad configs name the key."""
 
 import copy
 import math
@@ -10,26 +10,44 @@ from ptlum.errors import UsageError
 from ptlum.experiments.config import config_from_dict, load_config
 from ptlum.experiments.paper import case_names, paper_case, paper_config
 
+# The paper's Tables 1-3 and Section 5, as corrected in docs/errata.md (E3: sim2_pp's
+# J2; E4: sim3_pp on Simulation II's arm; E5: sim3_pa's q2d): an oracle typed in from the
+# paper, independent of the configs it checks.
+# name: (system, q0, qd, (m1, m2, L1, L2, J1, J2), (mu, phi, eps, zeta), bound, b11)
+PAPER = {
+    "sim1_pp": ("pendubot", (2.80, 1.90), (2.010, 0.940), (0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267),
+                (0.20, 1.00, 1.30, 0.01), 3.0, 1.206),
+    "sim1_pa": ("acrobot", (0.0, 0.0), (-1.999, 14.106), (1.0, 1.0, 1.0, 1.0, 0.0833, 0.0833),
+                (0.25, 1.10, 1.25, 0.01), 10.0, 3.894),
+    "sim2_pp": ("pendubot", (2.80, 1.90), (2.010, 0.940), (0.5, 1.0, 1.0, 1.5, 0.0417, 0.1875),
+                (0.22, 1.15, 1.10, 0.01), 15.0, -2.268),
+    "sim2_pa": ("acrobot", (0.0, 0.0), (-1.999, 14.106), (1.5, 1.5, 2.0, 2.0, 0.5, 0.5),
+                (0.15, 1.20, 1.28, 0.01), 40.0, 3.857),
+    "sim3_pp": ("pendubot", (1.05, 2.14), (0.570, 1.150), (0.5, 1.0, 1.0, 1.5, 0.0417, 0.1875),
+                (0.25, 1.24, 1.20, 0.01), 25.0, 1.789),
+    "sim3_pa": ("acrobot", (0.36, 0.92), (0.800, -0.520), (1.0, 1.0, 1.0, 1.0, 0.0833, 0.0833),
+                (0.23, 1.16, 1.22, 0.01), 3.0, -0.152),
+}
 
-@pytest.mark.parametrize("name", list(case_names()))
-def test_paper_config_equals_its_preset(name):
+
+def test_the_paper_has_six_cases_in_its_order():
+    assert case_names() == tuple(PAPER)
+
+
+@pytest.mark.parametrize("name", list(PAPER))
+def test_paper_configs_hold_the_corrected_cases(name):
+    system, q0, qd, params, gains, bound, b11 = PAPER[name]
     config = load_config(paper_config(name))
-    case = paper_case(name)
-    assert config.name == name
-    assert config.system is case.system
-    assert config.params == case.params
-    assert config.q0 == case.q0 and config.qd == case.qd and config.tf == case.tf
-    assert config.gains == case.gains
-    assert config.planner.tau_max == case.tau_bound
+    assert config.name == name and config.system.value == system
+    assert config.q0 == q0 and config.qd == qd and config.tf == 3.0
+    assert tuple(config.params.as_dict().values()) == params
+    assert (config.gains.mu, config.gains.phi, config.gains.eps, config.gains.zeta) == gains
+    assert config.paper.tau_bound == bound and config.planner.tau_max == bound
+    assert config.paper.table3[3] == b11 and len(config.paper.table3) == 9
     assert config.planner.method == "default"
-    assert config.snap_to_reachable == (case.system.value == "acrobot")
-    assert config.source == (paper_config(name)).read_text()
-
-
-def test_paper_bounds_are_the_papers():
-    bounds = [load_config(paper_config(n)).planner.tau_max
-              for n in ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")]
-    assert bounds == [3.0, 10.0, 15.0, 40.0, 25.0, 3.0]
+    assert config.snap_to_reachable == (system == "acrobot")
+    assert config.source == paper_config(name).read_text()
+    assert paper_case(name).config == config
 
 
 def _base():

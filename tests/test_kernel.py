@@ -48,7 +48,7 @@ def test_kernel_matches_dop853(name):
                                          ("sim2_pp", 0.0027), ("sim2_pa", 0.0164),
                                          ("sim3_pp", 0.0048), ("sim3_pa", 0.0035)])
 def test_table3_gives_the_fitness_of_notes(name, h):
-    # NOTES section 6 prints h to 4 decimals: +-5e-5.
+    # docs/errata.md prints h to 4 decimals: +-5e-5.
     case = paper_case(name)
     residuals, fitness = kernel.swarm_fitness(case.task, [case.table3])
     assert fitness[0] == pytest.approx(h, abs=5e-5)
@@ -91,7 +91,7 @@ def test_trajectory_agrees_with_swarm_and_inverse_dynamics():
     tau = dynamics.inverse_dynamics(case.params, motion.q, motion.dq, motion.ddq)
     assert np.allclose(tau[:, 0], motion.tau_a, atol=1e-10)
     assert np.max(np.abs(tau[:, 1])) < 1e-10          # the passive joint gets no torque
-    # NOTES section 6: peak |tau_a| 2.45 N m, passive peak 5.05 rad/s (printed rounded)
+    # docs/errata.md: peak |tau_a| 2.45 N m, passive peak 5.05 rad/s (printed rounded)
     assert np.abs(motion.tau_a).max() == pytest.approx(2.45, abs=0.005)
     assert np.abs(motion.dq[:, 1]).max() == pytest.approx(5.05, abs=0.005)
     assert result.peak_abs_tau_a[0] == pytest.approx(2.45, abs=0.02)

@@ -126,7 +126,7 @@ def test_plant_params_reject_non_numbers_and_are_immutable():
 
 
 def test_slender_rod_inertias_of_the_corrected_presets():
-    # NOTES section 1: Table 2's J_i are m_i L_i^2 / 12 (about the centre of mass).
+    # docs/errata.md E2: Table 2's J_i are m_i L_i^2 / 12 (about the centre of mass).
     for case in paper_cases().values():
         p = case.params
         assert math.isclose(p.J1, p.m1 * p.L1**2 / 12, rel_tol=2e-2)

@@ -12,16 +12,13 @@ import pytest
 from ptlum.experiments.config import load_config
 from ptlum.experiments.cosim import continuous_response
 from ptlum.experiments.logs import read_run_log
-from ptlum.experiments.paper import paper_config
+from ptlum.experiments.paper import case_names, paper_case, paper_config
 from ptlum.experiments.planning import plan_experiment as plan
 from ptlum.experiments.run import run_experiment, simulate
 from ptlum.smc import controller_system, reference_from_plan
 
-CASES = ["sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa"]
+CASES = list(case_names())
 ME_CASES = ["sim1_pp", "sim1_pa"]
-# The paper's bounds on the peak active torque (NOTES section 6), N m.
-TORQUE_BOUND = {"sim1_pp": 3, "sim1_pa": 10, "sim2_pp": 15, "sim2_pa": 40, "sim3_pp": 25,
-                "sim3_pa": 3}
 RUNS = [(c, "native") for c in CASES] + [(c, "fmu-cs") for c in CASES] \
     + [(c, "fmu-me") for c in ME_CASES]
 
@@ -66,7 +63,7 @@ def test_torque_within_paper_bound_and_passive_torque_zero(runs, name, implement
     outcome, log = runs[name, implementation]
     system = outcome.config.system
     tau = log.tau
-    assert np.max(np.abs(tau[:, system.active])) <= TORQUE_BOUND[name]
+    assert np.max(np.abs(tau[:, system.active])) <= paper_case(name).tau_bound
     assert np.all(tau[:, system.passive] == 0.0)
     assert outcome.summary["peak_abs_tau"] == np.max(np.abs(tau), axis=0).tolist()
 

@@ -12,7 +12,7 @@ from ptlum.smc import Reference, SMCGains, controller_system, sliding_mode_contr
 
 
 def _hand_computed_torque(params, system, gains, state, reference):
-    """NOTES section 5 written out term by term, independently of smc.law."""
+    """docs/controller.md written out term by term, independently of smc.law."""
     q1, q2, dq1, dq2 = state
     l2 = params.L2 / 2
     m11 = (params.J1 + params.J2 + params.m1 * (params.L1 / 2) ** 2

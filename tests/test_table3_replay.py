@@ -1,6 +1,6 @@
 """Replay the paper's Table 3 through the corrected model: the proof that the errata hold.
 
-The passive joint is integrated from the underactuated constraint (NOTES section 2)
+The passive joint is integrated from the underactuated constraint (docs/constraint.md)
 with scipy's DOP853 at tight tolerance; the planner's compiled kernel is tested
 against the same reference in its own tests.
 """
@@ -13,7 +13,7 @@ from ptlum.experiments.paper import paper_case
 from ptlum.planner import basis
 from ptlum.plant import dynamics
 
-# NOTES section 6, replay table: q_a(tf), q_p(tf), dq_p(tf), h, peak |tau_a|.
+# docs/errata.md, Table 3 replayed: q_a(tf), q_p(tf), dq_p(tf), h, peak |tau_a|.
 REPLAY = {
     "sim1_pp": (2.0088, 0.9387, -0.0039, 0.0064, 2.45),
     "sim1_pa": (14.1175, -2.0042, 0.0, 0.0167, 9.59),
