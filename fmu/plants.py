@@ -612,6 +612,8 @@ def make_plant(system: System | str | None, params: PlantParams,
     ...     plant.implementation
     'fmu-cs'
     """
+    system = require_system(system, "make_plant", optional=True)
+    params = require_params(params, "make_plant")
     check_implementation(implementation)
     if implementation == "native":
         return NativePlant(system, params, max_step)

@@ -52,3 +52,23 @@ def test_command_exits_1_when_a_claim_fails(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(paper.reproduce, "check_case", strict)
     assert cli.main(["paper", "--plant", "fmu-cs", "--out", str(tmp_path)]) == 1
     assert "0 of 6 cases hold every claim" in capsys.readouterr().out
+
+
+def test_an_interrupted_reproduction_leaves_the_previous_folder_whole(reproduced, monkeypatch):
+    folder, _ = reproduced
+    before = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+    real_run = paper.reproduce.run_experiment
+    calls = []
+
+    def interrupted_at_the_second_case(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(paper.reproduce, "run_experiment", interrupted_at_the_second_case)
+    with pytest.raises(KeyboardInterrupt):
+        paper.reproduce_paper("native", folder, cases=("sim3_pa", "sim1_pp"))
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")) == before
+    # ... and no temporary folder is left beside it.
+    assert not [p for p in folder.parent.iterdir() if p.name.startswith(f".{folder.name}.")]

@@ -120,6 +120,9 @@ def test_resume_after_ctrl_c_runs_only_the_missing_samples(client, tmp_path):
     kept, _ = read_results(results)
     done = {row["sample"] for row in kept}
     assert 3 <= len(done) < 24
+    # The interruption says how many rows were kept and how to continue.
+    assert f"{len(done)} of 24 rows kept in {results}" in stderr
+    assert f"continue with: ptlum sweep {sweep_file} --out {out} --resume" in stderr
 
     sweep = load_sweep(sweep_file)
     outcome = run_sweep(sweep, out, client=client, resume=True)
