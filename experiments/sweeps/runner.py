@@ -13,7 +13,7 @@ The results folder::
     sweep.json     what the rows depend on (sweep identity); --resume checks it
     plan.json      the nominal plan every sample tracks (reused by --resume)
     results.csv    one row per sample, rewritten in index order when the sweep ends
-    terminal_error.png, success_rate.png
+    terminal_error.png, success_rate.png   drawn by ptlum sweep (reports.sweep_report)
     logs/sample_000012.mcap   with --logs only
 
 Failures are data: an exception inside a sample (divergence, an FMU error) is a
@@ -109,8 +109,11 @@ def sweep_client(workers: int | None = None, scheduler: str | None = None,
         raise UsageError(f"--workers must be >= 1, got {count}")
     # The preload (this module's dask_setup) imports the simulation stack while the
     # cluster starts and leaves Ctrl-C to the driver, which shuts the workers down.
+    # The scheduler's HTTP server starts even without a dashboard: on a free loopback
+    # port, so that a busy 8787 (another cluster) is no warning, and nothing listens
+    # beyond this machine.
     cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                           dashboard_address=None, preload=[__name__],
+                           dashboard_address="127.0.0.1:0", preload=[__name__],
                            silence_logs=logging.ERROR if quiet_logs else logging.WARNING)
     try:
         client = Client(cluster)
