@@ -25,12 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from ptlum.experiments.config import load_config  # noqa: E402
-from ptlum.experiments.planning import plan_experiment as plan  # noqa: E402
-from ptlum.experiments.run import simulate  # noqa: E402
-from ptlum.fmu import ensure_fmu  # noqa: E402
+from ptlum.experiments.config import load_config
+from ptlum.experiments.planning import plan_experiment as plan
+from ptlum.experiments.run import simulate
+from ptlum.fmu import ensure_fmu
 
 TARGET_RATIO = 1.5
 CONFIG = Path(__file__).resolve().parents[1] / "experiments" / "paper" / "sim1_pp.toml"

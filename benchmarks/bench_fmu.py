@@ -26,11 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from ptlum.experiments.paper import paper_case  # noqa: E402
-from ptlum.fmu import FMUPlantCS, FMUPlantME, ensure_fmu  # noqa: E402
-from ptlum.plant import NativePlant  # noqa: E402
+from ptlum.experiments.paper import paper_case
+from ptlum.fmu import FMUPlantCS, FMUPlantME, ensure_fmu
+from ptlum.plant import NativePlant
 
 TARGET_US = 15.0
 

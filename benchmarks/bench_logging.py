@@ -74,9 +74,11 @@ class Tree:
 
 
 def _current(tmp: Path) -> Tree:
-    return Tree("foxglove-sdk writer (current)", tmp, ROOT / "experiments" / "paper" /
-                f"{CASE}.toml", "ptlum.experiments.cli", "ptlum.experiments.run",
-                "ptlum.experiments.cli.run", "ptlum.experiments.logs", None)
+    from ptlum.experiments.paper import paper_config
+
+    return Tree("foxglove-sdk writer (current)", tmp, paper_config(CASE),
+                "ptlum.experiments.cli", "ptlum.experiments.run", "ptlum.experiments.cli.run",
+                "ptlum.experiments.logs", None)
 
 
 def _baseline(tmp: Path) -> Tree | None:

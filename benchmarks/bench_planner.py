@@ -21,18 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ptlum.experiments.paper import case_names, paper_case
+from ptlum.experiments.planning import plan_experiment
+from ptlum.planner import PlanningError, kernel, plan_task
+from ptlum.planner import basis as basis_mod
+from ptlum.planner.task import Task
+from ptlum.plant import dynamics
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
-from ptlum.experiments.config import load_config  # noqa: E402
-from ptlum.experiments.paper import paper_case  # noqa: E402
-from ptlum.experiments.planning import plan_experiment  # noqa: E402
-from ptlum.planner import PlanningError, kernel, plan_task  # noqa: E402
-from ptlum.planner import basis as basis_mod  # noqa: E402
-from ptlum.planner.task import Task  # noqa: E402
-from ptlum.plant import dynamics  # noqa: E402
-
-CASES = ("sim1_pp", "sim1_pa", "sim2_pp", "sim2_pa", "sim3_pp", "sim3_pa")
+CASES = case_names()
 _COMPILE_SNIPPET = ("import time; t = time.perf_counter(); from ptlum.planner import kernel; "
                     "kernel.warm_up(); print(time.perf_counter() - t)")
 
@@ -97,7 +95,7 @@ def cost_per_evaluation(rng) -> list[tuple[str, float, float]]:
 def run_default(seeds: int):
     rows = []
     for name in CASES:
-        config = load_config(ROOT / "experiments" / "paper" / f"{name}.toml")
+        config = paper_case(name).config
         ok, walls, taus, evals, hs = 0, [], [], [], []
         for seed in range(seeds):
             start = time.perf_counter()
@@ -120,12 +118,14 @@ def run_default(seeds: int):
 def run_pso(seeds: int):
     rows = []
     for name in CASES:
-        config = load_config(ROOT / "experiments" / "paper" / f"{name}.toml")
+        config = paper_case(name).config
         plain, polished, h_plain, walls_plain, walls_pol = 0, 0, [], [], []
         for seed in range(seeds):
-            # The paper's PSO as printed: its settings, its h_min, no torque limit.
+            # The paper's PSO as printed: its settings, its h_min, no torque limit; a
+            # search that ends above h_min is kept (that is what is counted).
             result = plan_task(config.task, "pso", seed,
-                               snap_to_reachable=config.snap_to_reachable)
+                               snap_to_reachable=config.snap_to_reachable,
+                               allow_unconverged=True)
             plain += result.fitness < 5e-4
             h_plain.append(result.fitness)
             walls_plain.append(result.wall_s)

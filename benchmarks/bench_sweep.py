@@ -30,20 +30,18 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ptlum.experiments.paper import paper_config
+from ptlum.experiments.sweeps.config import sweep_from_dict
+from ptlum.experiments.sweeps.runner import run_sweep, sweep_client
+from ptlum.experiments.sweeps.sample import make_job, plan_for, run_sample
+from ptlum.fmu import ensure_fmu
 
-from ptlum.experiments.sweeps.config import sweep_from_dict  # noqa: E402
-from ptlum.experiments.sweeps.runner import run_sweep, sweep_client  # noqa: E402
-from ptlum.experiments.sweeps.sample import make_job, plan_for, run_sample  # noqa: E402
-from ptlum.fmu import ensure_fmu  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
 TARGET_SPEEDUP = 1.7
 
 
 def make_sweep(samples: int):
     return sweep_from_dict({
-        "name": "bench_sweep", "base": str(ROOT / "experiments" / "paper" / "sim1_pp.toml"),
+        "name": "bench_sweep", "base": str(paper_config("sim1_pp")),
         "samples": samples, "seed": 0, "implementation": "fmu-cs",
         "vary": {"plant.m1": {"relative": 0.1}, "plant.m2": {"relative": 0.1}}})
 

@@ -10,7 +10,7 @@ only in the size of the error).
 
 Run it with::
 
-    python -m ptlum.experiments.sweeps.study --workers 2          # 5 levels x 200 samples, fmu-cs
+    python benchmarks/study_mass_error.py --workers 2          # 5 levels x 200 samples, fmu-cs
 
 Each level is an ordinary sweep folder under ``--out`` (default
 ``runs/sweeps/study_sim1_pp_mass/``, with its report figures), resumed if it exists;
@@ -19,8 +19,6 @@ Each level is an ordinary sweep folder under ``--out`` (default
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,7 +31,7 @@ from ..reports.sweep_report import sweep_statistics, write_report
 from .config import SweepConfig, sweep_from_dict
 from .runner import run_sweep, sweep_client
 
-__all__ = ["mass_error_sweep", "mass_error_study", "format_study", "main"]
+__all__ = ["mass_error_sweep", "mass_error_study", "format_study", "LEVELS"]
 
 _PAPER_SIM1_PP = Path(__file__).resolve().parent.parent / "paper" / "sim1_pp.toml"
 LEVELS = (0.0, 0.05, 0.10, 0.15, 0.20)
@@ -164,26 +162,3 @@ def _plot(path: Path, table: Sequence[dict], threshold: float) -> Path:
     with atomic_path(path) as tmp:
         figure.savefig(tmp, format="png", dpi=110)
     return path
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ptlum.experiments.sweeps.study``: run the study and print its table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--samples", type=int, default=200)
-    parser.add_argument("--levels", type=float, nargs="+", default=list(LEVELS),
-                        help="relative mass errors (fractions)")
-    parser.add_argument("--plant", default="fmu-cs")
-    parser.add_argument("--out", default="runs/sweeps/study_sim1_pp_mass")
-    parser.add_argument("--quiet", action="store_true")
-    args = parser.parse_args(argv)
-    table = mass_error_study(args.levels, args.samples, implementation=args.plant,
-                             workers=args.workers, out=args.out,
-                             progress=not args.quiet and sys.stderr.isatty())
-    print(format_study(table, implementation=args.plant), end="")
-    print(f"-> {args.out}/study.md")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
