@@ -261,10 +261,13 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         if figure:
             from .reports.run_figure import plot_run
 
+            # A paper case shows the paper's claimed bound; any other run its own limit.
+            bound, label = ((config.paper.tau_bound, "paper's bound") if config.paper
+                            else (config.planner.tau_max, "tau_max (config)"))
             files["figure"] = plot_run(
                 tmp / "run.png", result.time, result.state, result.tau, result.reference,
                 plan.qd, config.system, plan.tf, title=f"{config.name} ({result.plant})",
-                tau_bound=config.planner.tau_max).name
+                tau_bound=bound, bound_label=label, control=result.control).name
         files["summary"] = write_text_atomic(
             tmp / "summary.json", json.dumps(summary, indent=2) + "\n").name
     return RunOutcome(config, plan, result, summary, target,

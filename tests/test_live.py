@@ -105,10 +105,11 @@ def test_live_view_serves_the_channels_and_streams_paced_messages(tmp_path):
     assert [m["t"] for _, _, m in states] == sorted(m["t"] for _, _, m in states)
     assert any(topic == "/tf" for _, topic, _, _ in received)
     # Paced: the simulated time never runs ahead of SPEED x the wall time since the first
-    # message (plus one 20 ms slice); a stream sent all at once would.
+    # message by more than 0.5 s (frames arrive in bursts, and the first may come late);
+    # a stream sent at once would be ahead by seconds.
     first_wall, first_t = states[0][0], states[0][2]["t"]
     for wall, _, message in states:
-        assert message["t"] - first_t <= SPEED * (wall - first_wall) + 0.05
+        assert message["t"] - first_t <= SPEED * (wall - first_wall) + 0.5
     assert states[-1][2]["t"] - first_t > 1.0
     # ... and the log holds the whole run.
     log = read_run_log(out / "log.mcap")
