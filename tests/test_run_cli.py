@@ -192,3 +192,17 @@ def test_inspect_reports_a_truncated_log_in_one_line(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["inspect", str(out / "log.mcap")]) == 2
     _assert_one_line_error(capsys, "corrupt or truncated")
+
+
+def test_ctrl_c_after_the_run_is_complete_is_not_an_interruption(tmp_path, monkeypatch):
+    from ptlum.experiments.cli import run as run_command
+
+    def interrupted(summary):     # Ctrl-C while the finished run is being reported
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_command, "format_summary", interrupted)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--quiet",
+                     "--no-continuous"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["log.mcap", "plan.json", "run.png",
+                                                     "summary.json"]

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+from collections.abc import Iterator
 
 from ptlum.planner import Plan
 
-__all__ = ["positive_int", "nonnegative_int", "positive_float", "port_number", "plan_note"]
+__all__ = ["positive_int", "nonnegative_int", "positive_float", "port_number", "plan_note",
+           "reporting"]
 
 
 def _integer(text: str, minimum: int) -> int:
@@ -69,3 +73,13 @@ def plan_note(plan: Plan) -> list[str]:
         notes.append(f"  NOT CONVERGED: h = {plan.fitness:.3g} > tolerance {plan.tolerance:g}; "
                      f"kept for study (the plan file says converged: false)")
     return notes
+
+
+@contextlib.contextmanager
+def reporting() -> Iterator[None]:
+    """Around what a command prints once its outputs are in place: a Ctrl-C then stops
+    nothing, so it ends the printing and the command still exits as completed."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        sys.stdout.flush()

@@ -15,6 +15,7 @@ from ..paper import (
     paper_folder_entries,
     reproduce_paper,
 )
+from .arguments import reporting
 
 __all__ = ["configure_parser", "main"]
 
@@ -38,8 +39,10 @@ def main(args: argparse.Namespace) -> int:
     check_writable_folder(folder, "--out")
     check_replaceable(folder, paper_folder_entries(), "--out")
     verdicts = reproduce_paper(args.plant, folder, report=report)
-    print()
-    print(format_table(verdicts))
     held = sum(v.holds for v in verdicts)
-    print(f"\n{held} of {len(verdicts)} cases hold every claim; table in {folder / 'paper.md'}")
+    with reporting():
+        print()
+        print(format_table(verdicts))
+        print(f"\n{held} of {len(verdicts)} cases hold every claim; table in "
+              f"{folder / 'paper.md'}")
     return 0 if held == len(verdicts) else 1

@@ -18,7 +18,7 @@ from ptlum.planner import METHODS, save_plan
 
 from ..config import load_config
 from ..planning import plan_experiment
-from .arguments import nonnegative_int, plan_note
+from .arguments import nonnegative_int, plan_note, reporting
 from .progress import planner_progress
 
 __all__ = ["configure_parser", "main", "default_output"]
@@ -76,9 +76,10 @@ def main(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     save_plan(result, out)
-    print(f"{config.name}: h = {result.fitness:.3e}, {result.evaluations} evaluations, "
-          f"{result.wall_s:.2f} s, peak |tau_a| = {result.peak_abs_tau_a:.3f} N m "
-          f"({result.method}, seed {result.seed}) -> {out}")
-    for line in plan_note(result):
-        print(line)
+    with reporting():
+        print(f"{config.name}: h = {result.fitness:.3e}, {result.evaluations} evaluations, "
+              f"{result.wall_s:.2f} s, peak |tau_a| = {result.peak_abs_tau_a:.3f} N m "
+              f"({result.method}, seed {result.seed}) -> {out}")
+        for line in plan_note(result):
+            print(line)
     return 0

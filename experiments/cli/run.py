@@ -20,7 +20,7 @@ from ptlum.planner import load_plan
 
 from ..config import load_config
 from ..run import RUN_FILES, check_plan_matches, default_run_folder, run_experiment
-from .arguments import plan_note, port_number, positive_float
+from .arguments import plan_note, port_number, positive_float, reporting
 from .progress import planner_progress
 
 __all__ = ["configure_parser", "main", "format_summary"]
@@ -95,31 +95,25 @@ def main(args: argparse.Namespace) -> int:
         config = replace(config, planner=replace(config.planner, allow_unconverged=True))
     if not args.live and (args.port is not None or args.speed is not None):
         raise UsageError("--port and --speed set the live view: add --live")
-    outcome = None
-    try:
-        with contextlib.ExitStack() as stack:
-            live = None
-            if args.live:  # bound before any work: a taken port is bad input
-                from ..logs.live import DEFAULT_PORT, LiveServer
+    with contextlib.ExitStack() as stack:
+        live = None
+        if args.live:  # bound before any work: a taken port is bad input
+            from ..logs.live import DEFAULT_PORT, LiveServer
 
-                live = stack.enter_context(LiveServer(
-                    DEFAULT_PORT if args.port is None else args.port,
-                    1.0 if args.speed is None else args.speed))
-                print(f"live view: {live.url} (Foxglove: Open connection -> Foxglove "
-                      f"WebSocket)", file=sys.stderr, flush=True)
-            bar = planner_progress(config.name, args.quiet) if plan is None else None
-            if bar is not None:
-                stack.callback(bar.close)
-            outcome = run_experiment(config, args.plant, plan, folder,
-                                     continuous=False if args.no_continuous else None,
-                                     planner_callback=bar, fmu_path=args.fmu, live=live)
+            live = stack.enter_context(LiveServer(
+                DEFAULT_PORT if args.port is None else args.port,
+                1.0 if args.speed is None else args.speed))
+            print(f"live view: {live.url} (Foxglove: Open connection -> Foxglove "
+                  f"WebSocket)", file=sys.stderr, flush=True)
+        bar = planner_progress(config.name, args.quiet) if plan is None else None
+        if bar is not None:
+            stack.callback(bar.close)
+        outcome = run_experiment(config, args.plant, plan, folder,
+                                 continuous=False if args.no_continuous else None,
+                                 planner_callback=bar, fmu_path=args.fmu, live=live)
+    with reporting():
         for line in plan_note(outcome.plan):
             print(line)
         print(format_summary(outcome.summary))
         print(f"  -> {outcome.folder}/")
-    except KeyboardInterrupt:
-        if outcome is None:
-            raise
-        # The run folder is complete and in place: an interruption now stops nothing.
-        sys.stdout.flush()
     return 0 if math.isfinite(outcome.summary["terminal_error"]) else 1
