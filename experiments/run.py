@@ -147,8 +147,10 @@ def _git_revision() -> str:
     return out.stdout.strip() if out.returncode == 0 else ""
 
 
-def _summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
-             continuous: np.ndarray | None) -> dict:
+def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
+                 continuous: bool | None) -> dict:
+    """The content of ``summary.json``, with the continuous yardstick's difference when
+    asked (default: for the native plant)."""
     summary = {"name": config.name, "plant": result.plant}
     summary.update(summarize(result.time, result.state, result.tau, plan.qd, plan.tf,
                              config.system))
@@ -157,9 +159,15 @@ def _summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
     summary["duration"] = config.simulation.duration
     summary["plan_fitness"] = plan.fitness
     summary["plan_converged"] = plan.converged
-    if continuous is not None:
+    if continuous is None:
+        continuous = result.plant == "native"
+    if continuous:
+        states = continuous_response(
+            config.system, config.params,
+            controller_system(config.system, config.params, config.gains),
+            reference_from_plan(plan), config.q0, result.time)
         summary["continuous_reference_max_abs_diff"] = np.max(
-            np.abs(continuous - result.state), axis=0).tolist()
+            np.abs(states - result.state), axis=0).tolist()
     return summary
 
 
@@ -273,17 +281,3 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     return RunOutcome(config, plan, result, summary, target,
                       {role: target / name for role, name in files.items()})
 
-
-def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
-                 continuous: bool | None) -> dict:
-    """The summary, with the continuous yardstick's difference when asked (default:
-    for the native plant)."""
-    if continuous is None:
-        continuous = result.plant == "native"
-    states = None
-    if continuous:
-        states = continuous_response(
-            config.system, config.params,
-            controller_system(config.system, config.params, config.gains),
-            reference_from_plan(plan), config.q0, result.time)
-    return _summary(config, plan, result, states)

@@ -165,12 +165,12 @@ class CoSimulation:
         has_disturbance = bool(np.any(disturbance))
         plant, output, step = self._plant, self._controller.output, self.step
         last = len(time) - 1
+        first, stop = self.done, min(until, last + 1)
         x = self._x
         measured = np.empty(7)
         started = wallclock.perf_counter()
-        k = self.done
         try:
-            for k in range(self.done, min(until, last + 1)):
+            for k in range(first, stop):
                 t = time[k]
                 # A sum is finite only if every term is: one test per step instead of four.
                 if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
@@ -184,11 +184,9 @@ class CoSimulation:
                 outputs[k] = y
                 if k < last:
                     x = plant.step(step, y[:2], disturbance[k] if has_disturbance else None)
-            else:
-                k = min(until, last + 1)
         finally:
             self.wall_s += wallclock.perf_counter() - started
-        self._x, self.done = x, max(self.done, k)
+        self._x, self.done = x, max(first, stop)
         return self.done
 
     def result(self, first: int = 0) -> CosimResult:
