@@ -70,8 +70,20 @@ def default_run_folder(config: ExperimentConfig) -> Path:
     return Path("runs") / config.name
 
 
-def check_plan_matches(config: ExperimentConfig, plan: Plan) -> None:
-    """Refuse a plan made for another task than the config's (UsageError naming the field)."""
+def check_plan_matches(config: ExperimentConfig, plan: Plan,
+                       allow_unconverged: bool | None = None) -> None:
+    """Refuse a plan that the config would not have produced: another task, a plan that
+    does not land (unless allowed), limits the config does not grant, or a target snapped
+    further than the config allows. UsageError naming the field.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+    plan : Plan
+    allow_unconverged : bool, optional
+        Accept a plan with ``converged = False``; default the config's
+        ``[planner] allow_unconverged``.
+    """
     expected = {"system": config.system.value, "tf": config.tf,
                 "q0": list(config.q0), "plant": config.params.as_dict()}
     for key, value in expected.items():
@@ -82,6 +94,24 @@ def check_plan_matches(config: ExperimentConfig, plan: Plan) -> None:
     if list(wanted) != list(config.qd):
         raise UsageError(f"plan was made for qd = {wanted!r}, but the config has "
                          f"qd = {list(config.qd)!r}")
+    if plan.qd_requested is not None:
+        move = abs(plan.qd[0] - plan.qd_requested[0])
+        granted = config.snap_tolerance if config.snap_to_reachable else 0.0
+        if move > granted:
+            raise UsageError(f"plan moved q1d by {move:.3g} rad onto the reachable curve; the "
+                             f"config allows {granted:g} (task.snap_to_reachable, "
+                             f"task.snap_tolerance)")
+    spec = config.planner
+    allowed = spec.allow_unconverged if allow_unconverged is None else allow_unconverged
+    if not plan.converged and not allowed:
+        raise UsageError(f"plan did not land (converged: false, h = {plan.fitness:.3g} > "
+                         f"{plan.tolerance:g}); pass --allow-unconverged to run it anyway")
+    if spec.tau_max is not None and plan.peak_abs_tau_a > spec.tau_max:
+        raise UsageError(f"plan needs a peak |tau_a| of {plan.peak_abs_tau_a:.4g} N m, more "
+                         f"than the config's planner.tau_max = {spec.tau_max:g}")
+    if spec.dq_max is not None and max(plan.peak_abs_dq) > spec.dq_max:
+        raise UsageError(f"plan reaches a peak |dq| of {max(plan.peak_abs_dq):.4g} rad/s, more "
+                         f"than the config's planner.dq_max = {spec.dq_max:g}")
 
 
 def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = None, *,
@@ -214,7 +244,8 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
                    plan: Plan | None = None, folder=None, *, write_files: bool = True,
                    continuous: bool | None = None, figure: bool = True, log: bool = True,
                    planner_callback: Callable[[int, float, int], None] | None = None,
-                   fmu_path=None, live: LiveServer | None = None) -> RunOutcome:
+                   fmu_path=None, live: LiveServer | None = None,
+                   allow_unconverged: bool | None = None) -> RunOutcome:
     """Plan (unless a plan is given), co-simulate and write the run's folder.
 
     Parameters
@@ -244,6 +275,9 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     live : LiveServer, optional
         Also serve the run's channels on this server while it runs, paced at its speed
         (:mod:`ptlum.experiments.logs.live`); the log is written all the same.
+    allow_unconverged : bool, optional
+        Plan (or replay a plan) that does not land; default the config's
+        ``[planner] allow_unconverged``.
 
     Returns
     -------
@@ -251,9 +285,10 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     """
     implementation = check_implementation(implementation or config.implementation)
     if plan is None:
-        plan = plan_experiment(config, callback=planner_callback)
+        plan = plan_experiment(config, allow_unconverged=allow_unconverged,
+                               callback=planner_callback)
     else:
-        check_plan_matches(config, plan)
+        check_plan_matches(config, plan, allow_unconverged)
     if not write_files:
         result = _simulate_and_log(config, plan, implementation, None, live, fmu_path)
         return RunOutcome(config, plan, result, _run_summary(config, plan, result, continuous))

@@ -138,6 +138,9 @@ def check_replaceable(target: str | os.PathLike, owned: Collection[str], what: s
 choose another folder (ptlum replaces only its own)
     """
     target = Path(target)
+    if target.name in ("", ".", ".."):
+        # Its temporary twin would have to sit inside it, or beside the current folder.
+        raise UsageError(f"{what} {target}: name the folder itself, not {str(target)!r}")
     if target.exists() and not target.is_dir():
         raise UsageError(f"{what} {target} is a file, not a folder")
     if target.is_dir():
@@ -220,16 +223,19 @@ def assembled_folder(target: str | os.PathLike, owned: Collection[str] = (),
         check_replaceable(target, owned, what)
         with _interrupts_held():
             old = None
-            if target.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old",
-                                            dir=target.parent))
-                os.replace(target, old / target.name)
             try:
+                if target.exists():
+                    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old",
+                                                dir=target.parent))
+                    os.replace(target, old / target.name)
                 os.replace(tmp, target)
             except BaseException:
-                if old is not None:
+                if old is not None and (old / target.name).exists():
                     os.replace(old / target.name, target)
                 raise
+            finally:
+                if old is not None and not (old / target.name).exists():
+                    shutil.rmtree(old, ignore_errors=True)
             committed = True
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)

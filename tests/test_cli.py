@@ -148,3 +148,48 @@ def test_bad_input_leaves_no_new_folder(command, tmp_path, capsys):
     capsys.readouterr()
     assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == (
         ["a", "a/b"] if command[0] == "paper" else [])
+
+
+def test_a_replayed_plan_is_held_to_the_config(tmp_path, capsys):
+    # A plan that does not land runs only when asked for.
+    unlanded = _config(tmp_path, 'method = "default"',
+                       'method = "pso"\nparticles = 10\niterations = 3')
+    unlanded.write_text(unlanded.read_text().replace("tau_max = 3.0", "# no bound"))
+    plan = tmp_path / "p.json"
+    assert cli.main(["plan", str(unlanded), "--out", str(plan), "--allow-unconverged"]) == 0
+    capsys.readouterr()
+    assert cli.main(["run", str(unlanded), "--plan", str(plan), "--out",
+                     str(tmp_path / "run"), "--quiet"]) == 2
+    _one_line_error(capsys, "plan did not land (converged: false", "--allow-unconverged")
+    assert cli.main(["run", str(unlanded), "--plan", str(plan), "--out", str(tmp_path / "run"),
+                     "--quiet", "--no-continuous", "--allow-unconverged"]) == 0
+    capsys.readouterr()
+    # A plan beyond the config's torque bound is another task.
+    loose = tmp_path / "loose.toml"
+    loose.write_text(paper_config("sim3_pp").read_text().replace("tau_max = 25.0", "# none"))
+    assert cli.main(["plan", str(loose), "--out", str(plan)]) == 0
+    tight = _config(tmp_path, "tau_max = 25.0", "tau_max = 5.0", case="sim3_pp")
+    capsys.readouterr()
+    assert cli.main(["run", str(tight), "--plan", str(plan), "--out", str(tmp_path / "x"),
+                     "--quiet"]) == 2
+    _one_line_error(capsys, "more than the config's planner.tau_max = 5")
+
+
+@pytest.mark.parametrize("out", [".", ".."])
+def test_out_must_name_a_folder(out, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", str(paper_config("sim3_pa")), "--out", out, "--quiet"]) == 2
+    _one_line_error(capsys, "name the folder itself")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_config_with_a_key_that_holds_a_newline_is_one_line(tmp_path, capsys):
+    path = _config(tmp_path, "m2 = 0.5", 'm2 = 0.5\n"m\\n2" = 1.0')
+    assert cli.main(["config", "check", str(path)]) == 2
+    _one_line_error(capsys, 'unknown key plant."m\\n2"; did you mean plant.m2?')
+
+
+def test_a_run_too_long_to_hold_is_refused(tmp_path, capsys):
+    path = _config(tmp_path, "duration = 5.0", "duration = 1e300")
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "run")]) == 2
+    _one_line_error(capsys, "at most 2000000 are allowed")

@@ -81,8 +81,12 @@ def test_missing_fmu_exits_2(tmp_path, capsys):
     status = cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--plant",
                        "fmu-cs", "--fmu", str(tmp_path / "absent.fmu"), "--quiet"])
     assert status == 2
-    _assert_one_line_error(capsys, "FMU not found")
-    assert not out.exists() or not any(out.iterdir())  # nothing written, not even a .part
+    _assert_one_line_error(capsys, f"--fmu {tmp_path / 'absent.fmu'}: no such file")
+    assert list(tmp_path.iterdir()) == []   # refused before any work: nothing written
+    status = cli.main(["run", str(paper_config("sim3_pa")), "--out", str(out), "--plant",
+                       "native", "--fmu", str(tmp_path / "absent.fmu"), "--quiet"])
+    assert status == 2
+    _assert_one_line_error(capsys, "--fmu applies to the fmu-cs and fmu-me plants")
 
 
 @pytest.mark.parametrize(("old", "new", "culprit"), [

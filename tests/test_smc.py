@@ -1,6 +1,7 @@
 """The sliding-mode law, its python-control system and the reference signal."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -136,3 +137,27 @@ def test_perturbed_start_is_driven_back_with_a_steeper_surface():
     e = run.control["e"]
     assert abs(e[0]) == pytest.approx(0.05)
     assert np.all(np.abs(e[run.time >= 1.5]) < 1e-3)
+
+
+def test_a_failed_step_keeps_the_rows_before_it_and_stops_the_loop():
+    from ptlum.errors import SimulationError
+    from ptlum.experiments.cosim import CoSimulation
+
+    case = paper_case("sim1_pp")
+    controller = controller_system(case.system, case.params, case.gains)
+
+    class Diverging(NativePlant):   # the plant's state turns inf at t = 6 ms
+        def step(self, h, tau, tau_dist=None):
+            x = super().step(h, tau, tau_dist)
+            return x * np.inf if self.time > 0.0055 else x
+
+    loop = CoSimulation(Diverging(case.system, case.params), controller,
+                        Reference(case.system, case.table3, case.tf, case.q0), case.q0,
+                        duration=0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")         # no numpy warning on the way
+        with pytest.raises(SimulationError, match=r"non-finite plant state at t = 0.006 s"):
+            loop.advance(20)
+    assert loop.done == 6 and loop.result().state.shape == (6, 4)
+    with pytest.raises(SimulationError, match="stopped at step 6"):
+        loop.advance(20)

@@ -85,16 +85,19 @@ def main(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     plan = load_plan(args.plan) if args.plan else None
     if plan is not None:
-        check_plan_matches(config, plan)  # before anything is created
+        check_plan_matches(config, plan, args.allow_unconverged)  # before any work
     folder = Path(args.out) if args.out else default_run_folder(config)
-    check_writable_folder(folder, "--out")
+    # The run folder is made beside its target: that is where writing must work.
+    check_writable_folder(folder.parent, "--out")
     check_replaceable(folder, RUN_FILES, "--out")
-    if args.allow_unconverged is not None:
-        from dataclasses import replace
-
-        config = replace(config, planner=replace(config.planner, allow_unconverged=True))
     if not args.live and (args.port is not None or args.speed is not None):
         raise UsageError("--port and --speed set the live view: add --live")
+    if args.fmu is not None:
+        if (args.plant or config.implementation) == "native":
+            raise UsageError("--fmu applies to the fmu-cs and fmu-me plants; this run's "
+                             "plant is native (--plant)")
+        if not Path(args.fmu).is_file():
+            raise UsageError(f"--fmu {args.fmu}: no such file")
     with contextlib.ExitStack() as stack:
         live = None
         if args.live:  # bound before any work: a taken port is bad input
@@ -110,7 +113,8 @@ def main(args: argparse.Namespace) -> int:
             stack.callback(bar.close)
         outcome = run_experiment(config, args.plant, plan, folder,
                                  continuous=False if args.no_continuous else None,
-                                 planner_callback=bar, fmu_path=args.fmu, live=live)
+                                 planner_callback=bar, fmu_path=args.fmu, live=live,
+                                 allow_unconverged=args.allow_unconverged)
     with reporting():
         for line in plan_note(outcome.plan):
             print(line)

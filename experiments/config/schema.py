@@ -18,12 +18,13 @@ from typing import Annotated, Literal
 
 import msgspec
 
+from ptlum.errors import UsageError
 from ptlum.fmu import IMPLEMENTATIONS
 from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
 from ptlum.planner.reachable import SNAP_TOLERANCE
 
 __all__ = ["ExperimentFile", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT", "VARY_PATHS",
-           "SETTING_NAMES"]
+           "SETTING_NAMES", "PATTERN_RULES"]
 
 #: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
 ANGLE_LIMIT = 1e3
@@ -38,8 +39,11 @@ def _positive(description: str, **extra) -> object:
 Angle = Annotated[float, msgspec.Meta(ge=-ANGLE_LIMIT, le=ANGLE_LIMIT)]
 Angles = Annotated[tuple[Angle, Angle], msgspec.Meta(
     description="[q1, q2] in rad, each within +-1000")]
-Name = Annotated[str, msgspec.Meta(min_length=1, pattern=r"^[^/\s][^/]*$",
-                                   description="a name without '/'")]
+_NAME_PATTERN = r"^[^/\s.][^/]*$"
+#: Plain words for the patterns of the schema, for messages.
+PATTERN_RULES = {_NAME_PATTERN: "a name without '/' that starts with neither a space nor '.'"}
+Name = Annotated[str, msgspec.Meta(min_length=1, pattern=_NAME_PATTERN,
+                                   description=PATTERN_RULES[_NAME_PATTERN])]
 
 
 class _Section(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
@@ -158,13 +162,12 @@ class ExperimentFile(_Section):
         if duration < self.task.tf:
             raise ValueError(f"simulation.duration ({duration}) must be at least task.tf "
                              f"({self.task.tf}): the run is checked at tf")
-        if step > duration:
-            raise ValueError(f"simulation.step ({step}) must not exceed simulation.duration "
-                             f"({duration})")
-        steps = round(duration / step)
-        if abs(steps * step - duration) > 1e-9 * duration:
-            raise ValueError(f"simulation.duration ({duration}) must be a whole number of "
-                             f"simulation.step ({step})")
+        from ..cosim import communication_points
+
+        try:
+            communication_points(step, duration)  # whole steps, not too many
+        except UsageError as exc:
+            raise ValueError(str(exc)) from None
         if step / self.plant.max_step > SUBSTEP_LIMIT:
             raise ValueError(f"plant.max_step ({self.plant.max_step}) would take "
                              f"{step / self.plant.max_step:.3g} RK4 substeps per "

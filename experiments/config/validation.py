@@ -9,6 +9,7 @@ closest valid one from the schema itself.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import re
 from typing import Any
@@ -18,13 +19,15 @@ from msgspec import inspect as schema_types
 
 from ptlum.errors import UsageError
 
+from .schema import PATTERN_RULES
+
 __all__ = ["convert", "first_non_finite"]
 
-_LOCATED = re.compile(r"^(?P<what>.*) - at `\$(?P<path>[^`]*)`(?: in `\$(?P<outer>[^`]*)`)?$")
+_LOCATED = re.compile(r"^(?P<what>.*) - at `\$(?P<path>[^`]*)`$", re.S)
 _STEP = re.compile(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]")
 
 
-def first_non_finite(value, path: str = "") -> tuple[str, float] | None:
+def first_non_finite(value, path: tuple = ()) -> tuple[str, float] | None:
     """The first (key path, value) of a non-finite number in a parsed file, or None.
 
     TOML spells ``nan`` and ``inf``; no key of a ptlum config takes them, so they are
@@ -36,11 +39,11 @@ def first_non_finite(value, path: str = "") -> tuple[str, float] | None:
     ('plant.m2', nan)
     """
     if isinstance(value, float) and not math.isfinite(value):
-        return path, value
+        return _display(list(path)), value
     if isinstance(value, dict):
-        items = [(f"{path}.{k}" if path else str(k), v) for k, v in value.items()]
+        items = [((*path, str(k)), v) for k, v in value.items()]
     elif isinstance(value, list | tuple):
-        items = [(f"{path}[{i}]", v) for i, v in enumerate(value)]
+        items = [((*path, i), v) for i, v in enumerate(value)]
     else:
         return None
     for key, item in items:
@@ -78,12 +81,14 @@ def _steps(path: str, root: type) -> list[str | int]:
 
 
 def _display(steps: list[str | int]) -> str:
+    """A key path as TOML writes it: ``vary."plant.m2".relative``, ``task.q0[1]``."""
     text = ""
     for step in steps:
         if isinstance(step, int):
             text += f"[{step}]"
         else:
-            name = f'"{step}"' if "." in step else step
+            bare = step and all(c.isalnum() or c in "_-" for c in step)
+            name = step if bare else json.dumps(step)
             text += f".{name}" if text else name
     return text
 
@@ -143,7 +148,7 @@ def _describe_type(kind: str) -> str:
 
 def _message(what: str, where: str, value, root: type, steps) -> str:
     got = f", got {value!r}" if value is not None else ""
-    if m := re.match(r"Object contains unknown field `(.+)`", what):
+    if m := re.match(r"Object contains unknown field `(.*)`", what, re.S):
         key = m.group(1)
         info = _type_at(root, steps)
         valid = [f.encode_name for f in info.fields] if isinstance(
@@ -151,7 +156,7 @@ def _message(what: str, where: str, value, root: type, steps) -> str:
         close = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
         hint = f"; did you mean {_display([*steps, close[0]])}?" if close else ""
         return f"unknown key {_display([*steps, key])}{hint} (valid: {', '.join(valid)})"
-    if m := re.match(r"Object missing required field `(.+)`", what):
+    if m := re.match(r"Object missing required field `(.*)`", what, re.S):
         return f"missing key {_display([*steps, m.group(1)])}"
     if what.startswith("Invalid enum value"):
         info = _type_at(root, steps)
@@ -164,10 +169,16 @@ def _message(what: str, where: str, value, root: type, steps) -> str:
         return f"{where} must be {m.group(2)} {shown}{got}"
     if m := re.match(r"Expected `(\w+)` of length (\d+), got (\d+)", what):
         return f"{where} must be a list of {m.group(2)} numbers{got}"
-    if m := re.match(r"Expected `([\w |]+)`(?: matching regex '(.*)')?", what):
+    if re.match(r"Expected `str` of length >= 1", what):
+        return f"{where} must be a non-empty string{got}"
+    if m := re.match(r"Expected `([\w |]+)`(?: matching regex '(.*)')?", what, re.S):
         kinds = [k for k in m.group(1).split(" | ") if k != "null"]
         kind = " or ".join(_describe_type(k) for k in kinds)
-        return f"{where} must be {kind}{' without /' if m.group(2) else ''}{got}"
+        # msgspec quotes the pattern as repr() would: compare it in that form.
+        rules = {repr(pattern)[1:-1]: text for pattern, text in PATTERN_RULES.items()}
+        rule = f" ({rules.get(m.group(2), 'matching ' + str(m.group(2)))})" \
+            if m.group(2) else ""
+        return f"{where} must be {kind}{rule}{got}"
     # A rule of a table's __post_init__: the file-wide rules name their keys themselves.
     return f"{where}: {what}" if steps else what
 
@@ -211,8 +222,7 @@ def convert(data: Any, kind: type, what: str = "config"):
     except msgspec.ValidationError as exc:
         text = str(exc)
         match = _LOCATED.match(text) or _LOCATED.match(f"{text} - at `$`")
-        # A dict key's problem is reported at its table ("outer").
-        steps = _steps(match.group("outer") or match.group("path"), kind)
+        steps = _steps(match.group("path"), kind)
         where = _display(steps) or what
         value = _lookup(data, steps)
         if isinstance(value, dict | list) and not match.group("what").startswith("Expected `"):

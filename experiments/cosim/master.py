@@ -21,7 +21,11 @@ import numpy as np
 from ptlum.errors import SimulationError, UsageError
 from ptlum.smc import OUTPUT_NAMES, Reference
 
-__all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points"]
+__all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points", "STEP_LIMIT"]
+
+#: Most communication steps in one run (duration / step): 2000 s at 1 ms; the signals
+#: of a run this long take about 200 MB.
+STEP_LIMIT = 2_000_000
 
 
 @dataclass
@@ -80,10 +84,16 @@ def communication_points(step: float, duration: float) -> np.ndarray:
         raise UsageError(f"simulation.step must be finite and > 0, got {step!r}")
     if not (duration > 0 and math.isfinite(duration)):
         raise UsageError(f"simulation.duration must be finite and > 0, got {duration!r}")
+    if step > duration:
+        raise UsageError(f"simulation.step ({step}) must not exceed simulation.duration "
+                         f"({duration})")
+    if duration / step > STEP_LIMIT:
+        raise UsageError(f"simulation.duration / simulation.step = {duration / step:.3g} "
+                         f"steps; at most {STEP_LIMIT} are allowed")
     n = round(duration / step)
     if n < 1 or abs(n * step - duration) > 1e-9 * duration:
-        raise UsageError(f"simulation.duration ({duration}) must be a whole number of steps "
-                         f"({step})")
+        raise UsageError(f"simulation.duration ({duration}) must be a whole number of "
+                         f"simulation.step ({step})")
     return np.arange(n + 1) * step
 
 
@@ -143,6 +153,7 @@ class CoSimulation:
         self._plant, self._controller = plant, controller
         self.done = 0
         self.wall_s = 0.0
+        self._stopped: str | None = None
         plant.reset(q0, dq0, 0.0)
         self._x = plant.state
 
@@ -158,35 +169,46 @@ class CoSimulation:
         ------
         SimulationError
             At the first step where a state or torque is not finite, or when the
-            plant reports an error (its message is kept).
+            plant reports an error (its message is kept). The rows evaluated before it
+            stay in :meth:`result`; the loop cannot advance any further.
         """
+        if self._stopped is not None:
+            raise SimulationError(f"the co-simulation stopped at step {self.done}: "
+                                  f"{self._stopped}")
         time, states, outputs = self.time, self._states, self._outputs
         references, disturbance = self._references, self._disturbance
         has_disturbance = bool(np.any(disturbance))
         plant, output, step = self._plant, self._controller.output, self.step
         last = len(time) - 1
         first, stop = self.done, min(until, last + 1)
-        x = self._x
+        x, done = self._x, first
         measured = np.empty(7)
         started = wallclock.perf_counter()
         try:
-            for k in range(first, stop):
-                t = time[k]
-                # A sum is finite only if every term is: one test per step instead of four.
-                if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
-                    _raise_non_finite(x, "plant state", k, t)
-                measured[:3] = references[k]
-                measured[3:] = x
-                y = output(t, (), measured)
-                if not math.isfinite(y[0] + y[1]):
-                    _raise_non_finite(y[:2], "torque", k, t)
-                states[k] = x
-                outputs[k] = y
-                if k < last:
-                    x = plant.step(step, y[:2], disturbance[k] if has_disturbance else None)
+            # A sum is finite only if every term is: one test per step instead of four;
+            # inf - inf makes the NaN that the test looks for, so numpy need not warn.
+            with np.errstate(invalid="ignore", over="ignore"):
+                for k in range(first, stop):
+                    t = time[k]
+                    if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
+                        _raise_non_finite(x, "plant state", k, t)
+                    measured[:3] = references[k]
+                    measured[3:] = x
+                    y = output(t, (), measured)
+                    if not math.isfinite(y[0] + y[1]):
+                        _raise_non_finite(y[:2], "torque", k, t)
+                    states[k] = x
+                    outputs[k] = y
+                    done = k + 1
+                    if k < last:
+                        x = plant.step(step, y[:2],
+                                       disturbance[k] if has_disturbance else None)
+        except BaseException as exc:
+            self._stopped = str(exc) or type(exc).__name__
+            raise
         finally:
             self.wall_s += wallclock.perf_counter() - started
-        self._x, self.done = x, max(first, stop)
+            self._x, self.done = x, done
         return self.done
 
     def result(self, first: int = 0) -> CosimResult:
