@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # the logs (foxglove-sdk) load only when a run writes or serv
     from .logs.live import LiveServer
 
 __all__ = ["RunOutcome", "RUN_FILES", "check_plan_matches", "simulate", "run_experiment",
-           "default_run_folder"]
+           "default_run_folder", "open_run_log"]
 
 #: What a run folder holds; an existing folder holding anything else is not replaced.
 RUN_FILES = ("plan.json", "log.mcap", "run.png", "summary.json")
@@ -201,19 +201,42 @@ def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
     return summary
 
 
-def _open_log(folder: Path, config: ExperimentConfig, plan: Plan, implementation: str,
-              context=None) -> RunLogWriter:
+def open_run_log(path: Path, config: ExperimentConfig, plan: Plan, implementation: str, *,
+                 params: PlantParams | None = None, metadata: dict | None = None,
+                 attachments: dict | None = None, context=None) -> RunLogWriter:
+    """The log writer of one run of ``config`` with ``plan``: its metadata and attachments.
+
+    Parameters
+    ----------
+    path : Path
+        The log's file (normally ``<run folder>/log.mcap``).
+    config : ExperimentConfig
+    plan : Plan
+    implementation : str
+        The plant's implementation.
+    params : PlantParams, optional
+        The true plant's parameters, when they differ from the config's (a sweep's
+        sample); they draw the arm.
+    metadata, attachments : dict, optional
+        More metadata keys and attachments (e.g. a sweep's sample).
+    context : foxglove.Context, optional
+        Log into this context (a live server's).
+
+    Returns
+    -------
+    RunLogWriter
+    """
     from .logs import RunLogWriter
 
-    metadata = {"case": config.name, "plant_implementation": implementation,
-                "config": config.source, "seed": str(plan.seed),
-                "git_revision": _git_revision()}
-    return RunLogWriter(
-        folder / "log.mcap", params=config.params, target=plan.qd, tf=plan.tf,
-        system=config.system, planner_history=plan.history or None, metadata=metadata,
-        attachments={"config.toml": ("application/toml", config.source.encode()),
-                     "plan.json": ("application/json", plan_text(plan).encode())},
-        context=context)
+    info = {"case": config.name, "plant_implementation": implementation,
+            "config": config.source, "seed": str(plan.seed),
+            "git_revision": _git_revision(), **(metadata or {})}
+    files = {"config.toml": ("application/toml", config.source.encode()),
+             "plan.json": ("application/json", plan_text(plan).encode()),
+             **(attachments or {})}
+    return RunLogWriter(path, params=params or config.params, target=plan.qd, tf=plan.tf,
+                        system=config.system, planner_history=plan.history or None,
+                        metadata=info, attachments=files, context=context)
 
 
 def _simulate_and_log(config: ExperimentConfig, plan: Plan, implementation: str,
@@ -223,8 +246,9 @@ def _simulate_and_log(config: ExperimentConfig, plan: Plan, implementation: str,
     with contextlib.ExitStack() as stack:
         writer = channels = None
         if folder is not None:
-            writer = stack.enter_context(_open_log(folder, config, plan, implementation,
-                                                   live.context if live else None))
+            writer = stack.enter_context(open_run_log(
+                folder / "log.mcap", config, plan, implementation,
+                context=live.context if live else None))
             channels = writer.channels
         elif live is not None:
             from .logs import RunChannels

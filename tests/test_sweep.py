@@ -206,3 +206,24 @@ def test_a_worker_killed_during_a_task_still_gives_a_complete_table(client, tmp_
     assert [row["sample"] for row in rows] == list(range(16))
     assert all(row["completed"] and row["failure"] == "" for row in rows)
     assert killed not in client.run(os.getpid).values()
+
+
+def test_a_sample_s_log_is_a_run_log_of_the_true_plant(tmp_path):
+    from ptlum.experiments.logs import read_run_log
+    from ptlum.experiments.sweeps.sample import plan_for
+
+    sweep = load_sweep(write_sweep(tmp_path), implementation="native")
+    sample = sweep.draw(3)
+    plan = plan_for(sweep.base)
+    outcome = run_sample(sample, make_job(sweep, plan, write_log=True))
+    path = tmp_path / "sample.mcap"
+    path.write_bytes(outcome.log)
+    log = read_run_log(path)
+    info = log.info
+    # The same keys, with the same meanings, as a run's log; the sample's own beside them.
+    assert info["config"] == sweep.base.source and info["seed"] == str(plan.seed)
+    assert info["case"] == sweep.base.name and info["sweep_sample"] == "3"
+    assert info["sweep_seed"] == str(sweep.seed) and "git_revision" in info
+    assert log.params == sample.plant != sweep.base.params
+    assert set(log.attachments) == {"config.toml", "plan.json", "sample.json"}
+    assert log.time.size == 3201 and outcome.row["completed"]     # 3.2 s at 1 ms

@@ -71,6 +71,8 @@ METADATA_KEYS: dict[str, str] = {
     "config": "the experiment config's TOML text (from the caller; also attached)",
     "seed": "random seed of the planner (from the caller)",
     "git_revision": "revision of the ptlum source, when known (from the caller)",
+    "sweep_sample": "JSON integer, the sample's index, in a sweep's log (from the caller)",
+    "sweep_seed": "JSON integer, the sweep's seed, in a sweep's log (from the caller)",
     "ptlum_version": "installed ptlum version (filled in unless given)",
     "python_version": "Python version (filled in unless given)",
     "numpy_version": "numpy version (filled in unless given)",

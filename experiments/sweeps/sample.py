@@ -180,7 +180,7 @@ def failure_row(sample: Sample, **result) -> dict:
 
 def _log_bytes(config: ExperimentConfig, plan_, sample: Sample, result,
                implementation: str) -> bytes:
-    from ..logs import write_run_log
+    from ..run import open_run_log
 
     with tempfile.TemporaryDirectory(prefix="ptlum-sweep-log-") as folder:
         path = Path(folder) / "log.mcap"
@@ -188,15 +188,12 @@ def _log_bytes(config: ExperimentConfig, plan_, sample: Sample, result,
                  "plant": sample.plant.as_dict(), "q0": list(sample.q0),
                  "disturbance": None if sample.disturbance is None else
                  [sample.disturbance.std, sample.disturbance.bandwidth_hz]}
-        write_run_log(
-            path, time=result.time, state=result.state, control=result.control,
-            reference=result.reference, params=sample.plant, target=plan_.qd, tf=plan_.tf,
-            system=config.system,
-            metadata={"case": f"{config.name} sample {sample.index}",
-                      "plant_implementation": implementation,
-                      "config": str(config.path or ""), "seed": str(sample.seed)},
-            attachments={"config.toml": ("application/toml", config.source.encode()),
-                         "sample.json": ("application/json", json.dumps(drawn).encode())})
+        with open_run_log(path, config, plan_, implementation, params=sample.plant,
+                          metadata={"sweep_sample": sample.index, "sweep_seed": sample.seed},
+                          attachments={"sample.json": ("application/json",
+                                                       json.dumps(drawn).encode())}) as log:
+            log.channels.log_steps(result.time, result.state, result.control,
+                                   result.reference)
         return path.read_bytes()
 
 
