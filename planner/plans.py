@@ -165,6 +165,14 @@ def load_plan(path: str | os.PathLike) -> Plan:
         raise UsageError(f"plan file {path}: {exc}") from None
 
 
+def _finite(value) -> bool:
+    """A finite double: an integer beyond the doubles' range is not (JSON allows it)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _number(data, key, *, positive=False, optional=False, integer=False):
     value = data.get(key)
     if value is None and optional:
@@ -172,7 +180,7 @@ def _number(data, key, *, positive=False, optional=False, integer=False):
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, int if integer else int | float):
         raise UsageError(f"field {key!r} must be {kind}, got {value!r}")
-    if not math.isfinite(value):
+    if not integer and not _finite(value):
         raise UsageError(f"field {key!r} must be finite, got {value!r}")
     if positive and value <= 0:
         raise UsageError(f"field {key!r} must be > 0, got {value!r}")
@@ -186,7 +194,7 @@ def _numbers(data, key, length, *, optional=False):
     if value is None and optional:
         return None
     if not isinstance(value, list) or len(value) != length or any(
-            isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            isinstance(v, bool) or not isinstance(v, int | float) or not _finite(v)
             for v in value):
         raise UsageError(f"field {key!r} must be a list of {length} finite numbers, "
                          f"got {value!r}")

@@ -53,7 +53,11 @@ class PlantParams:
                 raise ValueError(
                     f"PlantParams.{field.name} must be a number, got {value!r}"
                 )
-            if not math.isfinite(value) or value <= 0.0:
+            try:
+                finite = math.isfinite(value)
+            except OverflowError:      # an int beyond the doubles' range
+                finite = False
+            if not finite or value <= 0.0:
                 raise ValueError(
                     f"PlantParams.{field.name} must be finite and > 0, got {value!r}"
                 )

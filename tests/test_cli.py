@@ -193,3 +193,14 @@ def test_a_run_too_long_to_hold_is_refused(tmp_path, capsys):
     path = _config(tmp_path, "duration = 5.0", "duration = 1e300")
     assert cli.main(["run", str(path), "--out", str(tmp_path / "run")]) == 2
     _one_line_error(capsys, "at most 2000000 are allowed")
+
+
+def test_plan_replaces_only_its_own_files(tmp_path, capsys):
+    config = _config(tmp_path, "seed = 0", "seed = 1", case="sim2_pp")
+    assert cli.main(["plan", str(config), "--out", str(config)]) == 2
+    _one_line_error(capsys, "is not a ptlum plan file")
+    assert "seed = 1" in config.read_text()                    # the config is untouched
+    plan = tmp_path / "p.json"
+    assert cli.main(["plan", str(config), "--out", str(plan)]) == 0
+    assert cli.main(["plan", str(config), "--out", str(plan), "--seed", "2"]) == 0
+    assert load_plan(plan).seed == 2                           # a plan is replaced

@@ -221,10 +221,12 @@ def test_non_finite_values_are_left_out_and_read_back_as_nan(run, tmp_path):
             if schema.id not in validators:
                 validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
             validators[schema.id].validate(json.loads(message.data))
-    # No Foxglove frame is drawn from a step that is not finite (step 500: dq2 = NaN).
+    # No Foxglove frame is drawn from a step that is not finite (step 500: dq2 = NaN):
+    # its frame is drawn at the next step instead.
     drawn = {t for t, _ in _decoded(tmp_path / "log.mcap", logs.TOPIC_JOINT_STATES)}
     assert round(time[500] * 1e9) not in drawn
-    assert {round(time[490] * 1e9), round(time[510] * 1e9)} <= drawn
+    assert {round(time[k] * 1e9) for k in (490, 501, 510)} <= drawn
+    assert len(drawn) == 101
 
 
 def test_number_texts_read_back_bit_for_bit(tmp_path):

@@ -70,15 +70,28 @@ def test_installed_names(tmp_path):
     assert out[1] == "[]"
 
 
+def _package_of(path: Path) -> list[str]:
+    """The dotted package a source file belongs to, from the package-dir mapping."""
+    for name, folder in SETUPTOOLS["package-dir"].items():
+        root = ROOT / folder
+        if path.is_relative_to(root):
+            return [*name.split("."), *path.parent.relative_to(root).parts]
+    raise AssertionError(f"{path} is in no package")
+
+
 def _imported_layers(path: Path, own: str) -> set[str]:
-    """The ptlum layers a module imports, at any depth (function-level imports too)."""
+    """The ptlum layers a module imports, at any depth (function-level imports too), a
+    relative import resolved against the module's own package."""
     tree = ast.parse(path.read_text())
+    package = _package_of(path)
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            if node.level:          # relative: inside its own layer
-                continue
-            names = [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+            module = node.module or ""
+            if node.level:          # from ..x import y: up level - 1 packages
+                base = package[:len(package) - node.level + 1]
+                module = ".".join([*base, *([module] if module else [])])
+            names = [module] + [f"{module}.{a.name}" for a in node.names]
         elif isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         else:

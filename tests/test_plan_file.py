@@ -139,3 +139,15 @@ def test_same_seed_same_plan():
     first, again = plan_task(task, seed=3), plan_task(task, seed=3)
     assert first.rho == again.rho and first.beta == again.beta
     assert first.evaluations == again.evaluations and first.history == again.history
+
+
+@pytest.mark.parametrize("field", ["seed", "fitness", "residuals"])
+def test_a_number_beyond_the_doubles_is_one_line(paper_plans, tmp_path, field):
+    data = paper_plans["sim1_pp"].to_dict()
+    data[field] = [10**400] * 3 if field == "residuals" else 10**400
+    if field == "seed":
+        data["plant"]["m1"] = 10**400          # an int no double can hold
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(UsageError, match="must be"):
+        load_plan(path)

@@ -10,11 +10,13 @@ meet the config's limits, exits 1 with the best h reached and writes nothing.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from ptlum.atomic import check_writable_folder
 from ptlum.errors import UsageError
 from ptlum.planner import METHODS, save_plan
+from ptlum.planner.plans import PLAN_FORMAT
 
 from ..config import load_config
 from ..planning import plan_experiment
@@ -48,6 +50,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _is_plan_file(path: Path) -> bool:
+    try:
+        return json.loads(path.read_text()).get("format") == PLAN_FORMAT
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return False
+
+
 def default_output(config) -> Path:
     """Where the plan goes without ``--out``: ``<name>.plan.json`` in the current folder."""
     return Path(f"{config.name}.plan.json")
@@ -67,6 +76,9 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_output(config)
     if out.is_dir():
         raise UsageError(f"--out {out} is a folder; give the plan file's name")
+    if out.exists() and not _is_plan_file(out):
+        raise UsageError(f"--out {out} exists and is not a ptlum plan file; ptlum replaces "
+                         f"only its own plans")
     check_writable_folder(out.parent, f"--out {out}: folder")
     bar = planner_progress(config.name, args.quiet)
     try:

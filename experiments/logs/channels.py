@@ -175,31 +175,38 @@ def _collector_paused():
 class _FrameClock:
     """Which steps draw a Foxglove frame (and which of those the scene), block by block.
 
-    A frame is drawn at the first step at or after each multiple of 1 / rate, and at
-    the last step of the run; never at a step whose angles or torques are not finite.
+    A frame is drawn at the first drawable step (angles and torques finite) at or after
+    each multiple of 1 / rate, and at the last step of the run if it is drawable; a
+    scene likewise, among the frames, at its own rate.
     """
 
     def __init__(self, visual_rate_hz: float, scene_rate_hz: float):
         self.visual_rate_hz, self.scene_rate_hz = visual_rate_hz, scene_rate_hz
         self._last_frame = self._last_scene = -1
 
+    @staticmethod
+    def _first_of_each(index: np.ndarray, previous: int) -> np.ndarray:
+        """Where a sequence of interval numbers enters a new interval."""
+        new = np.empty(index.size, dtype=bool)
+        if index.size:
+            new[0] = index[0] != previous
+            new[1:] = index[1:] != index[:-1]
+        return new
+
     def frames(self, time: np.ndarray, drawable: np.ndarray,
                final: bool) -> tuple[np.ndarray, np.ndarray]:
-        frame = np.floor(time * self.visual_rate_hz + _FRAME_SLACK).astype(np.int64)
-        opens = np.empty(time.size, dtype=bool)
-        opens[0] = frame[0] != self._last_frame
-        opens[1:] = frame[1:] != frame[:-1]
-        if final:
+        candidates = np.flatnonzero(drawable)
+        frame = np.floor(time[candidates] * self.visual_rate_hz
+                         + _FRAME_SLACK).astype(np.int64)
+        opens = self._first_of_each(frame, self._last_frame)
+        if final and candidates.size and candidates[-1] == time.size - 1:
             opens[-1] = True
-        opens &= drawable
-        visual = np.flatnonzero(opens)
+        visual = candidates[opens]
         if visual.size:
-            self._last_frame = int(frame[visual[-1]])
+            self._last_frame = int(frame[opens][-1])
         scene_frame = np.floor(time[visual] * self.scene_rate_hz + _FRAME_SLACK).astype(np.int64)
-        scene = np.zeros(visual.size, dtype=bool)
+        scene = self._first_of_each(scene_frame, self._last_scene)
         if visual.size:
-            scene[0] = scene_frame[0] != self._last_scene
-            scene[1:] = scene_frame[1:] != scene_frame[:-1]
             if final:
                 scene[-1] = True
             self._last_scene = int(scene_frame[-1])

@@ -53,7 +53,7 @@ class LiveServer:
 
     def __init__(self, port: int = DEFAULT_PORT, speed: float = 1.0, host: str = "127.0.0.1"):
         if not (speed > 0 and speed < float("inf")):
-            raise UsageError(f"--speed must be a finite number > 0, got {speed!r}")
+            raise ValueError(f"speed must be a finite number > 0, got {speed!r}")
         self.speed = float(speed)
         self.context = foxglove.Context()
         try:
@@ -73,23 +73,25 @@ class LiveServer:
 
     def drive(self, loop, channels: RunChannels) -> None:
         """Run ``loop`` (a :class:`~ptlum.experiments.cosim.CoSimulation`) to the end in
-        slices, logging each slice on ``channels`` and pacing it to :attr:`speed`.
+        slices, pacing each to :attr:`speed` and then logging it on ``channels``.
 
-        The simulation is never slower than it can be: when it falls behind the clock
-        (a slow plant, a high speed), slices follow each other without waiting.
+        A slice is sent once the wall clock has reached its last step's time (divided by
+        :attr:`speed`), never before. When the simulation falls behind (a slow plant, a
+        high speed), the schedule moves with it instead of catching up in a burst.
         """
         per_slice = max(1, round(_SLICE / loop.step))
-        started = wallclock.perf_counter()
+        started = wallclock.perf_counter() - float(loop.time[loop.done]) / self.speed
         while not loop.finished:
             first = loop.done
             last = loop.advance(first + per_slice)
+            wait = started + float(loop.time[last - 1]) / self.speed - wallclock.perf_counter()
+            if wait > 0:
+                wallclock.sleep(wait)
+            else:
+                started -= wait          # behind: the later slices keep their spacing
             piece = loop.result(first)
             channels.log_steps(piece.time, piece.state, piece.control, piece.reference,
                                final=loop.finished)
-            due = started + float(loop.time[last - 1]) / self.speed
-            wait = due - wallclock.perf_counter()
-            if wait > 0:
-                wallclock.sleep(wait)
 
     def stop(self) -> None:
         """Stop serving; connected apps see the connection close."""
