@@ -20,6 +20,7 @@ import numpy as np
 
 __all__ = [
     "N_PARAMS",
+    "MIN_TF",
     "BASIS_ORDER",
     "BASIS_INDEX",
     "bounds",
@@ -35,6 +36,10 @@ N_PARAMS = 9
 #: Order k and index i of each of the six basis functions, in the order of the betas.
 BASIS_ORDER = np.array([1, 2, 2, 3, 3, 3])
 BASIS_INDEX = np.array([1, 1, 2, 1, 2, 3])
+#: The paper's search domain: rho_k in [RHO_MIN, tf/k - RAMP_TIME], betas in +-BETA_MAX.
+RHO_MIN, RAMP_TIME, BETA_MAX = 0.01, 0.5, 4.0
+#: The shortest motion time (s) for which every rho range is non-empty (tf/3 - 0.5 > 0.01).
+MIN_TF = 3 * (RAMP_TIME + RHO_MIN)
 
 
 def bounds(tf: float) -> tuple[np.ndarray, np.ndarray]:
@@ -43,17 +48,19 @@ def bounds(tf: float) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     tf : float
-        Motion time (s); must exceed 1.53 s so that every rho range is non-empty.
+        Motion time (s); must exceed :data:`MIN_TF` (1.53 s) so that every rho range
+        is non-empty.
 
     Returns
     -------
     lower, upper : ndarray, shape (9,)
     """
-    upper_rho = tf / np.array([1.0, 2.0, 3.0]) - 0.5
-    if np.any(upper_rho <= 0.01):
-        raise ValueError(f"tf = {tf} s is too short for the basis: need tf/3 - 0.5 > 0.01")
-    lower = np.concatenate([np.full(3, 0.01), np.full(6, -4.0)])
-    upper = np.concatenate([upper_rho, np.full(6, 4.0)])
+    if not tf > MIN_TF:
+        raise ValueError(f"tf = {tf} s is too short for the basis: it must exceed "
+                         f"{MIN_TF:.2f} s (tf/3 - {RAMP_TIME} > {RHO_MIN})")
+    upper_rho = tf / np.array([1.0, 2.0, 3.0]) - RAMP_TIME
+    lower = np.concatenate([np.full(3, RHO_MIN), np.full(6, -BETA_MAX)])
+    upper = np.concatenate([upper_rho, np.full(6, BETA_MAX)])
     return lower, upper
 
 

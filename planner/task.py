@@ -54,8 +54,9 @@ class Task:
                 raise ValueError(f"Task.{name} must be two finite angles, got {value!r}")
             object.__setattr__(self, name, value)
         tf = float(self.tf)
-        if not (math.isfinite(tf) and tf / 3.0 - 0.5 > 0.01):
-            raise ValueError(f"Task.tf must be finite and > 1.53 s (basis domain), got {tf!r}")
+        if not (math.isfinite(tf) and tf > basis.MIN_TF):
+            raise ValueError(f"Task.tf must be finite and > {basis.MIN_TF:.2f} s (the basis "
+                             f"domain), got {tf!r}")
         object.__setattr__(self, "tf", tf)
 
     @property

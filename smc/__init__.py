@@ -16,11 +16,17 @@ from .iosys import (
 )
 from .law import ControlOutput, SMCGains, sliding_mode_control, sliding_mode_terms
 from .loop import closed_loop_system
-from .reference import Reference, reference_from_plan, reference_system
+from .reference import (
+    PLANNED_PASSIVE_NAMES,
+    REFERENCE_SIGNALS,
+    Reference,
+    reference_from_plan,
+    reference_system,
+)
 
 __all__ = [
     "SMCGains", "sliding_mode_control", "sliding_mode_terms", "ControlOutput",
     "controller_system", "Reference", "reference_system", "reference_from_plan",
     "closed_loop_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
-    "GAIN_NAMES",
+    "GAIN_NAMES", "PLANNED_PASSIVE_NAMES", "REFERENCE_SIGNALS",
 ]

@@ -12,7 +12,13 @@ from ptlum.plant import System, require_system
 
 from .iosys import REFERENCE_NAMES
 
-__all__ = ["Reference", "reference_system", "reference_from_plan"]
+__all__ = ["Reference", "reference_system", "reference_from_plan", "PLANNED_PASSIVE_NAMES",
+           "REFERENCE_SIGNALS"]
+
+#: The planned passive trajectory that a reference carries along (for plots and logs).
+PLANNED_PASSIVE_NAMES = ("q_p", "dq_p")
+#: Every signal of a reference: the active joint's, then the planned passive one.
+REFERENCE_SIGNALS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES
 
 PassiveTrajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 

@@ -6,6 +6,7 @@ from dataclasses import replace
 import pytest
 
 from ptlum.experiments import cli, paper
+from ptlum.planner.optimize import DEFAULT_TOLERANCE
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,7 @@ def test_reproduction_holds_the_claims_and_writes_the_tables(reproduced):
     assert [v.case for v in verdicts] == ["sim1_pp", "sim3_pa"]
     for verdict in verdicts:
         assert verdict.holds and verdict.plant == "fmu-cs"
-        assert verdict.peak_tau_a < verdict.tau_bound and verdict.plan_h <= paper.PLAN_H
+        assert verdict.peak_tau_a < verdict.tau_bound and verdict.plan_h <= DEFAULT_TOLERANCE
         assert (folder / verdict.case / "summary.json").exists()
     table = (folder / "paper.md").read_text()
     assert table.count("\n| sim") == 2 and "**NO**" not in table

@@ -68,8 +68,8 @@ class PlannerSpec:
 class SimulationSpec:
     """The ``[simulation]`` section: duration (s) and communication step (s)."""
 
-    duration: float = 5.0
-    step: float = 0.001
+    duration: float
+    step: float
 
 
 @dataclass(frozen=True)

@@ -20,11 +20,12 @@ import msgspec
 
 from ptlum.errors import UsageError
 from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.planner.basis import MIN_TF
 from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
 from ptlum.planner.reachable import SNAP_TOLERANCE
 
 __all__ = ["ExperimentFile", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT", "VARY_PATHS",
-           "SETTING_NAMES", "PATTERN_RULES"]
+           "SETTING_NAMES", "PATTERN_RULES", "DEFAULT_THRESHOLD"]
 
 #: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
 ANGLE_LIMIT = 1e3
@@ -66,7 +67,7 @@ class TaskSection(_Section):
     q0: Angles
     qd: Angles
     tf: Annotated[float, msgspec.Meta(
-        gt=1.53, description="motion time (s); the basis needs tf/3 - 0.5 > 0.01")]
+        gt=MIN_TF, description="motion time (s); the basis needs tf/3 - 0.5 > 0.01")]
     snap_to_reachable: Annotated[bool, msgspec.Meta(
         description="acrobot only: plan for the reachable q1d of the given q2d")] = False
     snap_tolerance: _positive(
@@ -182,6 +183,8 @@ class ExperimentFile(_Section):
 
 # --------------------------------------------------------------------------- sweeps
 
+#: A sweep's default success criterion: terminal error (h at tf) at most this.
+DEFAULT_THRESHOLD = 1e-2
 #: The quantities a sweep may draw: the true plant's parameters and initial angles.
 VARY_PATHS = ("plant.m1", "plant.m2", "plant.L1", "plant.L2", "plant.J1", "plant.J2",
               "task.q0", "task.q0.q1", "task.q0.q2")
@@ -227,7 +230,7 @@ class SweepFile(_Section):
     seed: Annotated[int, msgspec.Meta(ge=0, description=(
         "draws depend on (seed, sample index, column) only"))] = 0
     success_threshold: _positive(
-        "a sample succeeds when its terminal error h(tf) is at most this") = 1e-2
+        "a sample succeeds when its terminal error h(tf) is at most this") = DEFAULT_THRESHOLD
     implementation: Literal[IMPLEMENTATIONS] | None = None
     vary: Vary = msgspec.field(default_factory=Vary)
     disturbance: DisturbanceSection = msgspec.field(default_factory=DisturbanceSection)

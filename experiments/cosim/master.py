@@ -19,7 +19,7 @@ import control
 import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
-from ptlum.smc import OUTPUT_NAMES, Reference
+from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS, Reference
 
 __all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points", "STEP_LIMIT"]
 
@@ -136,11 +136,9 @@ class CoSimulation:
                  disturbance: np.ndarray | None = None):
         self.time = time = communication_points(step, duration)
         self.step = step
-        q_ref, dq_ref, ddq_ref = reference.active(time)
-        q_p, dq_p = reference.passive(time)
-        self._reference = {"q_a_ref": q_ref, "dq_a_ref": dq_ref, "ddq_a_ref": ddq_ref,
-                           "q_p": q_p, "dq_p": dq_p}
-        self._references = np.column_stack([q_ref, dq_ref, ddq_ref])
+        signals = (*reference.active(time), *reference.passive(time))
+        self._reference = dict(zip(REFERENCE_SIGNALS, signals, strict=True))
+        self._references = np.column_stack(signals[:3])
         if disturbance is None:
             disturbance = np.zeros((len(time), 2))
         disturbance = np.asarray(disturbance, dtype=float)

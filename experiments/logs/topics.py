@@ -25,7 +25,7 @@ import json
 from collections.abc import Sequence
 
 from ptlum.plant import STATE_NAMES
-from ptlum.smc import OUTPUT_NAMES, REFERENCE_NAMES
+from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS
 
 __all__ = [
     "LOG_FORMAT", "METADATA_NAME", "METADATA_KEYS", "STATE_FIELDS", "CONTROL_FIELDS",
@@ -50,7 +50,7 @@ TOPIC_ARM = "/arm"
 
 STATE_FIELDS = ("t",) + STATE_NAMES
 CONTROL_FIELDS = OUTPUT_NAMES
-REFERENCE_FIELDS = REFERENCE_NAMES + ("q_p", "dq_p")
+REFERENCE_FIELDS = REFERENCE_SIGNALS
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.

@@ -4,7 +4,6 @@ their reproduction against the paper's claims (``ptlum paper``)."""
 from .cases import PaperCase, case_names, paper_case, paper_cases, paper_config
 from .reproduce import (
     PAPER_H_MIN,
-    PLAN_H,
     REACH_ANGLE,
     REACH_SPEED,
     CaseVerdict,
@@ -16,5 +15,5 @@ from .reproduce import (
 )
 
 __all__ = ["PaperCase", "case_names", "paper_case", "paper_cases", "paper_config",
-           "PAPER_H_MIN", "PLAN_H", "REACH_ANGLE", "REACH_SPEED", "CaseVerdict", "check_case",
+           "PAPER_H_MIN", "REACH_ANGLE", "REACH_SPEED", "CaseVerdict", "check_case",
            "default_paper_folder", "paper_folder_entries", "format_table", "reproduce_paper"]

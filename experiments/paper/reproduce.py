@@ -29,7 +29,7 @@ from ptlum.planner.optimize import DEFAULT_SETTINGS
 from ..run import RunOutcome, run_experiment
 from .cases import case_names, paper_case
 
-__all__ = ["REACH_ANGLE", "REACH_SPEED", "PLAN_H", "PAPER_H_MIN", "CaseVerdict", "check_case",
+__all__ = ["REACH_ANGLE", "REACH_SPEED", "PAPER_H_MIN", "CaseVerdict", "check_case",
            "reproduce_paper", "format_table", "default_paper_folder", "paper_folder_entries"]
 
 #: The paper's PSO stopping threshold on h: the ``pso`` method's default ``h_min``.
@@ -38,8 +38,6 @@ PAPER_H_MIN = DEFAULT_SETTINGS["pso"]["h_min"]
 REACH_ANGLE = 2e-3
 #: ... and |dq| below this (rad/s).
 REACH_SPEED = 1e-2
-#: ptlum's own planning target for h, far below the paper's h_min.
-PLAN_H = 1e-6
 
 
 @dataclass

@@ -45,14 +45,12 @@ from ptlum.errors import UsageError
 from ptlum.plant import PARAMETER_UNITS, PlantParams
 
 from ..config import ExperimentConfig, convert, load_config, read_toml
-from ..config.schema import VARY_PATHS, SweepFile
+from ..config.schema import DEFAULT_THRESHOLD, VARY_PATHS, SweepFile
 from .disturbance import TorqueNoise
 
 __all__ = ["Variation", "Sample", "SweepConfig", "PARAMETER_PATHS", "DEFAULT_THRESHOLD",
            "load_sweep", "sweep_from_dict", "sample_rng", "example_sweep"]
 
-#: Default success criterion: terminal error (h at tf) at most this (rad, rad/s).
-DEFAULT_THRESHOLD = 1e-2
 
 #: Every path ``[vary]`` accepts.
 PARAMETER_PATHS = VARY_PATHS

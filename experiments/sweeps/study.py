@@ -28,18 +28,17 @@ from matplotlib.figure import Figure
 from ptlum.atomic import atomic_path, write_text_atomic
 
 from ..reports.sweep_report import sweep_statistics, write_report
-from .config import SweepConfig, sweep_from_dict
+from .config import DEFAULT_THRESHOLD, SweepConfig, sweep_from_dict
 from .runner import run_sweep, sweep_client
 
 __all__ = ["mass_error_sweep", "mass_error_study", "format_study", "LEVELS"]
 
-_PAPER_SIM1_PP = Path(__file__).resolve().parent.parent / "paper" / "sim1_pp.toml"
 LEVELS = (0.0, 0.05, 0.10, 0.15, 0.20)
 
 
 def mass_error_sweep(level: float, samples: int = 200, seed: int = 0,
-                     implementation: str = "fmu-cs", threshold: float = 1e-2,
-                     base: str | Path = _PAPER_SIM1_PP) -> SweepConfig:
+                     implementation: str = "fmu-cs", threshold: float = DEFAULT_THRESHOLD,
+                     base: str | Path | None = None) -> SweepConfig:
     """The sweep of one level: m1 and m2 each uniform within +-``level`` of nominal.
 
     Parameters
@@ -49,7 +48,8 @@ def mass_error_sweep(level: float, samples: int = 200, seed: int = 0,
     samples, seed : int
     implementation : str, default "fmu-cs"
     threshold : float, default 1e-2
-    base : path-like, default the paper's sim1_pp config
+    base : path-like, optional
+        The base config; default the paper's sim1_pp.
 
     Returns
     -------
@@ -61,8 +61,11 @@ def mass_error_sweep(level: float, samples: int = 200, seed: int = 0,
     >>> sweep.name, sweep.columns
     ('sim1_pp_mass_05pct', ('plant.m1', 'plant.m2'))
     """
+    from ..paper import paper_config
+
     return sweep_from_dict({
-        "name": f"sim1_pp_mass_{round(100 * level):02d}pct", "base": str(base),
+        "name": f"sim1_pp_mass_{round(100 * level):02d}pct",
+        "base": str(base if base is not None else paper_config("sim1_pp")),
         "samples": samples, "seed": seed, "implementation": implementation,
         "success_threshold": threshold,
         "vary": {"plant.m1": {"relative": level}, "plant.m2": {"relative": level}}})
@@ -71,7 +74,7 @@ def mass_error_sweep(level: float, samples: int = 200, seed: int = 0,
 def mass_error_study(levels: Sequence[float] = LEVELS, samples: int = 200, seed: int = 0,
                      implementation: str = "fmu-cs", workers: int | None = None,
                      out: str | Path = "runs/sweeps/study_sim1_pp_mass",
-                     threshold: float = 1e-2, progress: bool = False) -> list[dict]:
+                     threshold: float = DEFAULT_THRESHOLD, progress: bool = False) -> list[dict]:
     """Run the study on one local cluster and write its table and figure.
 
     Parameters
