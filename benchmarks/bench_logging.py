@@ -52,10 +52,11 @@ class Tree:
     """How to run one version of ptlum: its interpreter, folder, module names."""
 
     def __init__(self, name: str, folder: Path, config: Path, cli: str, run_module: str,
-                 cli_run_module: str, writer: str, pythonpath: str | None):
+                 cli_run_module: str, writer: str, pythonpath: str | None, log_timer: str):
         self.name, self.folder, self.config, self.cli = name, folder, config, cli
         self.run_module, self.cli_run_module, self.writer = run_module, cli_run_module, writer
         self.pythonpath = pythonpath
+        self.log_timer = log_timer      # code that adds the log's own wall time to spent[0]
 
     def env(self) -> dict:
         import os
@@ -73,12 +74,50 @@ class Tree:
         return done
 
 
+# The current run logs in three calls: open_run_log (the writer's import, its file and
+# channels), RunChannels.log_steps (the messages) and RunLogWriter.close (metadata,
+# attachments, the rename). The log modules load inside the first, so the others are
+# wrapped from there: importing them here would take their import out of the timing.
+_CURRENT_LOG_TIMER = """
+import ptlum.experiments.run as r
+def timed(f):
+    def call(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            spent[0] += time.perf_counter() - t
+    return call
+def first(*a, _open=r.open_run_log, **k):
+    t = time.perf_counter()
+    writer = _open(*a, **k)
+    from ptlum.experiments.logs.channels import RunChannels
+    from ptlum.experiments.logs.writer import RunLogWriter
+    RunChannels.log_steps = timed(RunChannels.log_steps)
+    RunLogWriter.close = timed(RunLogWriter.close)
+    spent[0] += time.perf_counter() - t
+    return writer
+r.open_run_log = first
+"""
+# The hand-framed writer logged in one call.
+_BASELINE_LOG_TIMER = """
+import experiments.run as r
+def timed(*a, _write=r._write_log, **k):
+    t = time.perf_counter()
+    try:
+        return _write(*a, **k)
+    finally:
+        spent[0] += time.perf_counter() - t
+r._write_log = timed
+"""
+
+
 def _current(tmp: Path) -> Tree:
     from ptlum.experiments.paper import paper_config
 
     return Tree("foxglove-sdk writer (current)", tmp, paper_config(CASE),
                 "ptlum.experiments.cli", "ptlum.experiments.run", "ptlum.experiments.cli.run",
-                "ptlum.experiments.logs", None)
+                "ptlum.experiments.logs", None, _CURRENT_LOG_TIMER)
 
 
 def _baseline(tmp: Path) -> Tree | None:
@@ -93,15 +132,13 @@ def _baseline(tmp: Path) -> Tree | None:
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
     return Tree(f"hand-framed writer ({BASELINE_REVISION})", folder,
                 folder / "experiments" / "paper" / f"{CASE}.toml", "experiments.cli",
-                "experiments.run", "experiments.run", "experiments.mcaplog", str(folder))
+                "experiments.run", "experiments.run", "experiments.mcaplog", str(folder),
+                _BASELINE_LOG_TIMER)
 
 
 def _command(tree: Tree, plan: Path, out: Path, log: bool) -> str:
-    if log:   # time the run's own log call, and report it on stderr's last line
-        patch = (f"import time, {tree.run_module} as r; w = r._write_log; spent = []\n"
-                 f"def timed(*a, **k):\n    t = time.perf_counter(); out = w(*a, **k); "
-                 f"spent.append(time.perf_counter() - t); return out\n"
-                 f"r._write_log = timed\n")
+    if log:   # time the run's own log calls, and report them on stderr's last line
+        patch = f"import time\nspent = [0.0]\n{tree.log_timer}\n"
     else:
         patch = (f"import functools, {tree.cli_run_module} as m\n"
                  f"m.run_experiment = functools.partial(m.run_experiment, log=False)\n")
