@@ -326,11 +326,9 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
         summary = _run_summary(config, plan, result, continuous)
         files["plan"] = save_plan(plan, tmp / "plan.json").name
         if figure:
-            from .reports.run_figure import plot_run
+            from .reports.run_figure import plot_run, torque_bound
 
-            # A paper case shows the paper's claimed bound; any other run its own limit.
-            bound, label = ((config.paper.tau_bound, "paper's bound") if config.paper
-                            else (config.planner.tau_max, "tau_max (config)"))
+            bound, label = torque_bound(config)
             files["figure"] = plot_run(
                 tmp / "run.png", result.time, result.state, result.tau, result.reference,
                 plan.qd, config.system, plan.tf, title=f"{config.name} ({result.plant})",

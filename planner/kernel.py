@@ -48,7 +48,6 @@ __all__ = [
     "evaluate_swarm",
     "passive_trajectory",
     "warm_up",
-    "compile_seconds",
 ]
 
 #: Largest step of the search grid (s). With the order-6 method and breakpoints on the
@@ -62,6 +61,7 @@ REFERENCE_MAX_STEP = 1e-3
 DEFAULT_MAX_TURN = 0.1
 
 # Butcher's seven-stage sixth-order explicit Runge-Kutta method (Butcher 1964).
+# The stage times, for the record: the stepping uses their distinct values, _C_UNIQUE.
 _C = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 0.5, 0.5, 1.0])
 _A = np.array([
     [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -617,7 +617,3 @@ def warm_up() -> float:
         _compile_seconds = time.perf_counter() - start
     return _compile_seconds
 
-
-def compile_seconds() -> float | None:
-    """Seconds :func:`warm_up` took in this process, or None if it has not run."""
-    return _compile_seconds

@@ -223,3 +223,15 @@ def test_plot_log_draws_the_run_in_a_log(run, tmp_path, drawn):
     s_line = next(line for line in error.lines if line.get_label() == r"$|S|$ (rad/s)")
     np.testing.assert_allclose(s_line.get_ydata(), 2e-3)   # the log's S, not a recomputation
     assert drawn[0].get_suptitle() == f"{CASE.name} (acrobot, native)"
+
+
+def test_a_log_s_figure_draws_the_bound_its_run_drew(tmp_path, monkeypatch):
+    from ptlum.experiments.reports import run_figure
+    from ptlum.experiments.run import run_experiment
+
+    outcome = run_experiment(CASE.config, "native", folder=tmp_path / "run", figure=False,
+                             continuous=False)
+    seen = {}
+    monkeypatch.setattr(run_figure, "plot_run", lambda *a, **k: seen.update(k))
+    run_figure.plot_log(tmp_path / "x.png", read_run_log(outcome.files["log"]))
+    assert (seen["tau_bound"], seen["bound_label"]) == (CASE.tau_bound, "paper's bound")

@@ -14,7 +14,14 @@ import signal
 import sys
 
 from ptlum import __version__
-from ptlum.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, SimulationError, UsageError
+from ptlum.errors import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    SimulationError,
+    UsageError,
+)
 
 __all__ = ["main", "COMMANDS"]
 
@@ -73,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             return int(exc.code or 0)
         if args.command is None:      # bare `ptlum`: say what there is
             parser.print_help()
-            return 0
+            return EXIT_OK
         return int(_module(args.command).main(args) or 0)
     except UsageError as exc:
         print(f"ptlum {command}: error: {exc}", file=sys.stderr)

@@ -1,15 +1,15 @@
 """``ptlum run CONFIG``: plan (or replay a plan), co-simulate, write ``runs/<name>/``.
 
 The run folder appears whole or not at all (:func:`ptlum.experiments.run.run_experiment`
-assembles it under a temporary name); bad input exits 2 before any work and leaves
-no folder; Ctrl-C exits 130 only when the run did not complete.
+assembles it under a temporary name); bad input (config, plan file, folder, --fmu,
+--port) exits 2 before any work and leaves no folder; Ctrl-C exits 130 only when the
+run did not complete.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import sys
 from pathlib import Path
 
@@ -120,4 +120,4 @@ def main(args: argparse.Namespace) -> int:
             print(line)
         print(format_summary(outcome.summary))
         print(f"  -> {outcome.folder}/")
-    return 0 if math.isfinite(outcome.summary["terminal_error"]) else 1
+    return 0

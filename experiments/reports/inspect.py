@@ -3,7 +3,8 @@
 The log's ``/ptlum/state`` and ``/ptlum/control`` topics give the trajectory
 and torques; its ``ptlum`` metadata record gives ``target``, ``tf`` and
 ``system`` (see :data:`ptlum.experiments.logs.METADATA_KEYS`). Nothing else is
-read, so the summary equals the run's ``summary.json``.
+read, and every entry equals the same entry of the run's ``summary.json`` (which
+also holds what only the run knew: its wall time, the continuous yardstick).
 """
 
 from __future__ import annotations

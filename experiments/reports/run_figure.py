@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from ptlum.atomic import atomic_path
 from ptlum.plant import System
 
-__all__ = ["plot_run", "plot_log", "LOG_FLOOR"]
+__all__ = ["plot_run", "plot_log", "torque_bound", "LOG_FLOOR"]
 
 _JOINT_COLORS = ("#1f77b4", "#d62728")   # joint 1 blue, joint 2 red, in every panel
 _S_COLOR = "#6a3d9a"
@@ -223,6 +223,24 @@ def _label_targets(ax, target: Sequence[float], t_end: float) -> None:
                     annotation_clip=False)
 
 
+def torque_bound(config) -> tuple[float | None, str]:
+    """The bound a run's figure draws, and its label: the paper's claimed bound for one
+    of its cases, else the config's own ``[planner] tau_max`` (or none).
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+
+    Returns
+    -------
+    bound : float or None
+    label : str
+    """
+    if config.paper is not None:
+        return config.paper.tau_bound, "paper's bound"
+    return config.planner.tau_max, "tau_max (config)"
+
+
 def plot_log(path_png: str | os.PathLike, log, *, tau_bound: float | None = None,
              bound_label: str = "tau_max") -> Path:
     """Draw the figure of the run recorded in a log.
@@ -235,7 +253,8 @@ def plot_log(path_png: str | os.PathLike, log, *, tau_bound: float | None = None
         and the ``target``, ``tf`` and ``system`` metadata. Its control topic
         gives the tracking error and sliding variable of the last panel.
     tau_bound : float, optional
-        As for :func:`plot_run`.
+        As for :func:`plot_run`; default the bound of the config the log carries
+        (:func:`torque_bound`), as ``run.png`` drew it.
     bound_label : str, optional
         As for :func:`plot_run`.
 
@@ -249,6 +268,15 @@ def plot_log(path_png: str | os.PathLike, log, *, tau_bound: float | None = None
     if "case" in info:
         title = (f"{info['case']} ({log.system.value}, "
                  f"{info.get('plant_implementation', 'plant')})")
+    if tau_bound is None and info.get("config"):
+        from ptlum.errors import UsageError
+
+        from ..config import config_from_text
+
+        try:
+            tau_bound, bound_label = torque_bound(config_from_text(info["config"]))
+        except UsageError:      # a config this ptlum cannot read: no bound drawn
+            pass
     return plot_run(path_png, log.time, log.state, log.tau, log.reference, log.target,
                     log.system, log.tf, title=title, tau_bound=tau_bound,
                     bound_label=bound_label, control=log.control)

@@ -46,9 +46,6 @@ from .table import StreamingTable, read_results, table_header, write_table
 __all__ = ["SweepOutcome", "sweep_client", "run_sweep", "default_out_dir",
            "default_worker_count"]
 
-_log = logging.getLogger(__name__)
-
-
 # ---------------------------------------------------------------------------
 # The cluster
 # ---------------------------------------------------------------------------

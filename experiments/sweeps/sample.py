@@ -11,7 +11,6 @@ import atexit
 import contextlib
 import hashlib
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -19,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ptlum.atomic import write_bytes_atomic
-from ptlum.errors import SimulationError, UsageError
+from ptlum.errors import UsageError
 
 from ..config import ExperimentConfig, config_from_text
 from .config import Sample, SweepConfig
@@ -241,9 +240,7 @@ def run_sample(sample: Sample, job: SweepJob) -> SampleOutcome:
                           q0=sample.q0, disturbance=torque, fmu_path=fmu_path)
         summary = summarize(result.time, result.state, result.tau, plan_.qd, plan_.tf,
                             config.system)
-        error = summary["terminal_error"]
-        if not math.isfinite(error):
-            raise SimulationError(f"terminal error is {error}")
+        error = summary["terminal_error"]   # finite: the co-simulation stops at a NaN
         row = failure_row(sample, completed=True, success=bool(error <= job.success_threshold),
                    terminal_error=float(error),
                    peak_abs_tau_a=float(summary["peak_abs_tau"][config.system.active]),
