@@ -116,10 +116,12 @@ def require_params(value, function: str, argument: str = "params") -> PlantParam
     Traceback (most recent call last):
     ...
     TypeError: plant_system: argument 'params' must be a ptlum.plant.PlantParams, got \
-'pendubot' (the arguments are (system, params, ...))
+'pendubot' (ptlum's factories take the system first, then the arm's \
+parameters)
     """
     if isinstance(value, PlantParams):
         return value
     shown = repr(value) if len(repr(value)) <= 80 else f"a {type(value).__name__}"
     raise TypeError(f"{function}: argument {argument!r} must be a ptlum.plant.PlantParams, "
-                    f"got {shown} (the arguments are (system, params, ...))")
+                    f"got {shown} (ptlum's factories take the system first, then the arm's "
+                    f"parameters)")

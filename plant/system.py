@@ -83,7 +83,8 @@ def require_system(value, function: str, *, optional: bool = False) -> System | 
     Traceback (most recent call last):
     ...
     TypeError: make_plant: argument 'system' must be a ptlum.plant.System or 'pendubot' / \
-'acrobot', got 3.0 (the arguments are (system, params, ...))
+'acrobot', got 3.0 (ptlum's factories take the system first, then the arm's \
+parameters)
     """
     if isinstance(value, System) or (value is None and optional):
         return value
@@ -94,5 +95,5 @@ def require_system(value, function: str, *, optional: bool = False) -> System | 
             raise TypeError(f"{function}: argument 'system': {exc}") from None
     shown = repr(value) if len(repr(value)) <= 80 else f"a {type(value).__name__}"
     raise TypeError(f"{function}: argument 'system' must be a ptlum.plant.System or "
-                    f"'pendubot' / 'acrobot', got {shown} (the arguments are "
-                    f"(system, params, ...))")
+                    f"'pendubot' / 'acrobot', got {shown} (ptlum's factories take the system "
+                    f"first, then the arm's parameters)")
