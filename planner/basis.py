@@ -1,20 +1,30 @@
 """Sinusoidal-trapezoid basis functions of the active joint's velocity (``docs/basis.md``).
 
-For order k in {1, 2, 3} and i in {1..k}, basis V_ki lives on the segment
+For order k in {1 .. K} and i in {1..k}, basis V_ki lives on the segment
 [s, e] = [(i-1) tf/k, i tf/k]: a half-cosine ramp of duration T_k = (tf/k - rho_k)/2
 up to 1, a plateau of length rho_k, a half-cosine ramp back to 0. The active
-joint's velocity is
+joint's velocity is the sum of the K(K+1)/2 bases, each times its beta; the paper
+uses K = 3:
 
     dq_a(t) = b11 V11 + b21 V21 + b22 V22 + b31 V31 + b32 V32 + b33 V33
 
-with the parameter vector p = [rho1, rho2, rho3, b11, b21, b22, b31, b32, b33].
-dq_a and ddq_a are continuous; the jerk jumps at the ramp ends (the breakpoints).
+with the parameter vector p = [rho1 .. rhoK, b11, b21, b22, b31, ...] (K plateaus,
+then the betas order by order): for K = 3, [rho1, rho2, rho3, b11, b21, b22, b31,
+b32, b33]. A vector's length fixes its K (9 for 3, 14 for 4, 20 for 5). dq_a and
+ddq_a are continuous; the jerk jumps at the ramp ends (the breakpoints).
 
-Every function takes a batch of parameter vectors, shape (..., 9), and a batch of
+The search domain (:class:`Family`) adds what the vector does not say: the shortest
+ramp (the paper's 0.25 s, from rho_k <= tf/k - 0.5) and the bound on the betas.
+
+Every function takes a batch of parameter vectors, shape (..., n), and a batch of
 times, shape (T,), and returns shape (..., T).
 """
 
 from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,6 +33,10 @@ __all__ = [
     "MIN_TF",
     "BASIS_ORDER",
     "BASIS_INDEX",
+    "Family",
+    "PAPER_FAMILY",
+    "orders_of",
+    "basis_layout",
     "bounds",
     "velocity",
     "acceleration",
@@ -32,40 +46,134 @@ __all__ = [
     "check_parameters",
 ]
 
+#: The paper's domain: rho_k >= RHO_MIN, ramps of at least MIN_RAMP, betas in +-BETA_MAX.
+RHO_MIN, MIN_RAMP, BETA_MAX = 0.01, 0.25, 4.0
+
+
+@functools.cache
+def basis_layout(orders: int) -> tuple[np.ndarray, np.ndarray]:
+    """Order k and index i of each basis V_ki, in the order of the betas.
+
+    Examples
+    --------
+    >>> basis_layout(3)[0].tolist(), basis_layout(3)[1].tolist()
+    ([1, 2, 2, 3, 3, 3], [1, 1, 2, 1, 2, 3])
+    """
+    order = np.array([k for k in range(1, orders + 1) for _ in range(k)], dtype=np.int64)
+    index = np.array([i for k in range(1, orders + 1) for i in range(1, k + 1)], dtype=np.int64)
+    order.flags.writeable = index.flags.writeable = False
+    return order, index
+
+
+def orders_of(n_params: int) -> int:
+    """The K of a parameter vector of length ``n_params`` = K + K(K+1)/2.
+
+    Examples
+    --------
+    >>> orders_of(9), orders_of(20)
+    (3, 5)
+    """
+    orders = round((math.sqrt(9 + 8 * n_params) - 3) / 2)
+    if orders < 1 or orders + orders * (orders + 1) // 2 != n_params:
+        raise ValueError(f"a parameter vector has K + K(K+1)/2 entries (9 for the paper's "
+                         f"K = 3, 14, 20, ...), got {n_params}")
+    return orders
+
+
+#: The paper's three orders.
 N_PARAMS = 9
-#: Order k and index i of each of the six basis functions, in the order of the betas.
-BASIS_ORDER = np.array([1, 2, 2, 3, 3, 3])
-BASIS_INDEX = np.array([1, 1, 2, 1, 2, 3])
-#: The paper's search domain: rho_k in [RHO_MIN, tf/k - RAMP_TIME], betas in +-BETA_MAX.
-RHO_MIN, RAMP_TIME, BETA_MAX = 0.01, 0.5, 4.0
-#: The shortest motion time (s) for which every rho range is non-empty (tf/3 - 0.5 > 0.01).
-MIN_TF = 3 * (RAMP_TIME + RHO_MIN)
+BASIS_ORDER, BASIS_INDEX = basis_layout(3)
 
 
-def bounds(tf: float) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's search domain: rho_k in [0.01, tf/k - 0.5], every beta in [-4, 4].
+@dataclass(frozen=True)
+class Family:
+    """The planner's search domain: how many orders, the shortest ramp, the beta bound.
+
+    Parameters
+    ----------
+    orders : int, default 3
+        K: the bases of orders 1..K (the paper's 3).
+    min_ramp : float, default 0.25
+        Shortest ramp (s): rho_k <= tf/k - 2 min_ramp (the paper's tf/k - 0.5).
+    beta_max : float, default 4.0
+        Bound on every beta (rad/s).
+
+    Examples
+    --------
+    >>> Family(orders=5, min_ramp=0.1).n_params, round(Family().min_tf, 2)
+    (20, 1.53)
+    """
+
+    orders: int = 3
+    min_ramp: float = MIN_RAMP
+    beta_max: float = BETA_MAX
+
+    def __post_init__(self) -> None:
+        if isinstance(self.orders, bool) or not isinstance(self.orders, int | np.integer) \
+                or self.orders < 1:
+            raise ValueError(f"orders must be an integer >= 1, got {self.orders!r}")
+        for name in ("min_ramp", "beta_max"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0 < value < math.inf):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+    @property
+    def n_params(self) -> int:
+        return self.orders + self.orders * (self.orders + 1) // 2
+
+    @property
+    def min_tf(self) -> float:
+        """The shortest tf (s) for which every order's plateau range is non-empty."""
+        return self.orders * (2.0 * self.min_ramp + RHO_MIN)
+
+    def check_tf(self, tf: float) -> None:
+        """ValueError naming the limit when ``tf`` is too short for this family."""
+        if not (math.isfinite(tf) and tf > self.min_tf):
+            raise ValueError(
+                f"tf = {tf} s is too short for {self.orders} orders with ramps of at least "
+                f"{self.min_ramp:g} s: it must exceed K (2 min_ramp + {RHO_MIN}) = "
+                f"{self.min_tf:.4g} s; use fewer orders or a shorter min_ramp")
+
+    def bounds(self, tf: float) -> tuple[np.ndarray, np.ndarray]:
+        """rho_k in [RHO_MIN, tf/k - 2 min_ramp], every beta in [-beta_max, beta_max].
+
+        Returns
+        -------
+        lower, upper : ndarray, shape (n_params,)
+        """
+        self.check_tf(tf)
+        k = np.arange(1, self.orders + 1, dtype=float)
+        n_beta = self.n_params - self.orders
+        upper_rho = tf / k - 2.0 * self.min_ramp
+        lower = np.concatenate([np.full(self.orders, RHO_MIN), np.full(n_beta, -self.beta_max)])
+        upper = np.concatenate([upper_rho, np.full(n_beta, self.beta_max)])
+        return lower, upper
+
+
+#: The paper's family: K = 3, ramps of at least 0.25 s, betas within +-4.
+PAPER_FAMILY = Family()
+#: The shortest motion time (s) of the paper's family (tf/3 - 0.5 > 0.01).
+MIN_TF = PAPER_FAMILY.min_tf
+
+
+def bounds(tf: float, family: Family = PAPER_FAMILY) -> tuple[np.ndarray, np.ndarray]:
+    """The search domain of ``family`` (default the paper's) for motion time ``tf``.
 
     Parameters
     ----------
     tf : float
-        Motion time (s); must exceed :data:`MIN_TF` (1.53 s) so that every rho range
-        is non-empty.
+        Motion time (s); must exceed ``family.min_tf`` (1.53 s for the paper's).
+    family : Family, optional
 
     Returns
     -------
-    lower, upper : ndarray, shape (9,)
+    lower, upper : ndarray, shape (n_params,)
     """
-    if not tf > MIN_TF:
-        raise ValueError(f"tf = {tf} s is too short for the basis: it must exceed "
-                         f"{MIN_TF:.2f} s (tf/3 - {RAMP_TIME} > {RHO_MIN})")
-    upper_rho = tf / np.array([1.0, 2.0, 3.0]) - RAMP_TIME
-    lower = np.concatenate([np.full(3, RHO_MIN), np.full(6, -BETA_MAX)])
-    upper = np.concatenate([upper_rho, np.full(6, BETA_MAX)])
-    return lower, upper
+    return family.bounds(tf)
 
 
 def check_parameters(p, tf: float) -> np.ndarray:
-    """Validate a batch of parameter vectors: shape (..., 9), finite, 0 < rho_k < tf/k.
+    """Validate a batch of parameter vectors: a K's length, finite, 0 <= rho_k < tf/k.
 
     Returns
     -------
@@ -73,23 +181,25 @@ def check_parameters(p, tf: float) -> np.ndarray:
         ``p`` as a float array.
     """
     p = np.asarray(p, dtype=float)
-    if p.shape[-1:] != (N_PARAMS,):
-        raise ValueError(f"parameter vectors must have {N_PARAMS} entries, got shape {p.shape}")
+    if p.ndim == 0:
+        raise ValueError("a parameter vector must be an array")
+    orders = orders_of(p.shape[-1])
     if not np.all(np.isfinite(p)):
         raise ValueError("parameter vectors must be finite")
-    rho = p[..., :3]
-    if np.any(rho < 0.0) or np.any(rho >= tf / np.array([1.0, 2.0, 3.0])):
+    rho = p[..., :orders]
+    if np.any(rho < 0.0) or np.any(rho >= tf / np.arange(1, orders + 1)):
         raise ValueError(f"plateau times rho_k must lie in [0, tf/k) for tf = {tf}")
     return p
 
 
 def _geometry(p: np.ndarray, tf: float):
-    """Segment start s, end e (shape (6,)) and ramp time T (shape (..., 6))."""
-    k = BASIS_ORDER.astype(float)
-    i = BASIS_INDEX.astype(float)
+    """Segment start s, end e (shape (n_basis,)) and ramp time T (shape (..., n_basis))."""
+    order, index = basis_layout(orders_of(p.shape[-1]))
+    k = order.astype(float)
+    i = index.astype(float)
     start = (i - 1.0) * tf / k
     end = i * tf / k
-    ramp = 0.5 * (tf / k - p[..., BASIS_ORDER - 1])
+    ramp = 0.5 * (tf / k - p[..., order - 1])
     return start, end, ramp
 
 
@@ -98,7 +208,7 @@ def _pieces(p, t, tf, checked=False):
         p = check_parameters(p, tf)
     t = np.asarray(t, dtype=float)
     start, end, ramp = _geometry(p, tf)
-    # (..., 6, T): time since the segment started and since the down-ramp started.
+    # (..., n_basis, T): time since the segment started and since the down-ramp started.
     ramp_ = ramp[..., None]
     rel_up = t - start[:, None]
     rel_down = t - (end[:, None] - ramp_)
@@ -110,7 +220,7 @@ def _pieces(p, t, tf, checked=False):
 
 
 def _combine(p, per_basis):
-    return np.einsum("...j,...jt->...t", p[..., 3:], per_basis)
+    return np.einsum("...j,...jt->...t", p[..., orders_of(p.shape[-1]):], per_basis)
 
 
 def velocity(p, t, tf: float) -> np.ndarray:
@@ -118,7 +228,8 @@ def velocity(p, t, tf: float) -> np.ndarray:
 
     Parameters
     ----------
-    p : array_like, shape (..., 9)
+    p : array_like, shape (..., n)
+        Parameter vectors of any K (n = K + K(K+1)/2).
     t : array_like, shape (T,)
     tf : float
 
@@ -154,7 +265,7 @@ def evaluate(p, t, tf: float, q0: float = 0.0, checked: bool = False):
 
     Parameters
     ----------
-    p : array_like, shape (..., 9)
+    p : array_like, shape (..., n)
     t : array_like, shape (T,)
     tf : float
     q0 : float
@@ -208,7 +319,7 @@ def breakpoints(p, tf: float) -> np.ndarray:
 
     Parameters
     ----------
-    p : array_like, shape (9,)
+    p : array_like, shape (n,)
     tf : float
 
     Returns
@@ -218,7 +329,7 @@ def breakpoints(p, tf: float) -> np.ndarray:
     """
     p = check_parameters(p, tf)
     if p.ndim != 1:
-        raise ValueError("breakpoints takes one parameter vector of shape (9,)")
+        raise ValueError("breakpoints takes one parameter vector")
     start, end, ramp = _geometry(p, tf)
     times = np.concatenate([start, start + ramp, end - ramp, end, [0.0, tf]])
     return np.unique(np.clip(times, 0.0, tf))

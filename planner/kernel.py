@@ -77,30 +77,31 @@ _B = np.array([11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 
 # Distinct stage times of the method, and which of them each stage uses.
 _C_UNIQUE = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 0.5, 1.0])
 _STAGE_SOURCE = np.array([0, 1, 2, 1, 3, 3, 4])
-_ORDER = basis.BASIS_ORDER.astype(np.int64)
-_INDEX = basis.BASIS_INDEX.astype(np.int64)
 # Layout of Task.constants().
 _TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE = range(9)
 
 
+# The bases are described by two arrays, ``order`` and ``index`` (k and i of each V_ki,
+# basis.basis_layout(K)); the vector p holds K plateaus, then one beta per basis.
 @numba.njit(cache=True)
-def _segment(j, p, tf):
+def _segment(j, p, tf, order, index):
     """Start s, end e and ramp time T of basis j (``docs/basis.md``)."""
-    k = _ORDER[j]
+    k = order[j]
     seg = tf / k
-    return (_INDEX[j] - 1) * seg, _INDEX[j] * seg, 0.5 * (seg - p[k - 1])
+    return (index[j] - 1) * seg, index[j] * seg, 0.5 * (seg - p[k - 1])
 
 
 @numba.njit(cache=True, fastmath=False)
-def _active(p, t, tf):
+def _active(p, t, tf, order, index):
     """Closed-form (q_a - q_a0, dq_a, ddq_a) at time t (``docs/basis.md``)."""
     area_sum = 0.0
     vel = 0.0
     acc = 0.0
-    for j in range(6):
-        s, e, ramp = _segment(j, p, tf)
-        rho = p[_ORDER[j] - 1]
-        beta = p[3 + j]
+    n_rho = order[-1]
+    for j in range(order.shape[0]):
+        s, e, ramp = _segment(j, p, tf, order, index)
+        rho = p[order[j] - 1]
+        beta = p[n_rho + j]
         if t < s:
             continue
         if t <= s + ramp:
@@ -146,31 +147,32 @@ def _passive_accel(qa, dqa, ddqa, qp, dqp, a, b, d, passive):
 
 
 @numba.njit(cache=True)
-def _grid_breakpoints(p, tf):
+def _grid_breakpoints(p, tf, order, index):
     """Sorted breakpoints of one parameter vector (segment ends and ramp ends)."""
-    times = np.empty(26)
+    n_basis = order.shape[0]
+    times = np.empty(4 * n_basis + 2)
     n = 0
-    for j in range(6):
-        s, e, ramp = _segment(j, p, tf)
+    for j in range(n_basis):
+        s, e, ramp = _segment(j, p, tf, order, index)
         times[n] = s
         times[n + 1] = s + ramp
         times[n + 2] = e - ramp
         times[n + 3] = e
         n += 4
-    times[24] = 0.0
-    times[25] = tf
-    for m in range(26):
+    times[n] = 0.0
+    times[n + 1] = tf
+    for m in range(times.shape[0]):
         times[m] = min(max(times[m], 0.0), tf)
     return np.sort(times)
 
 
 @numba.njit(cache=True)
-def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn):
+def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn, order, index):
     """Which piece of each basis covers the interval [t0, t1] (between two breakpoints
     no basis changes piece), and cos/sin of each ramp's phase at t0."""
     mid = 0.5 * (t0 + t1)
-    for j in range(6):
-        s, e, T = _segment(j, p, tf)
+    for j in range(order.shape[0]):
+        s, e, T = _segment(j, p, tf, order, index)
         seg_start[j] = s
         seg_end[j] = e
         ramp[j] = T
@@ -194,7 +196,7 @@ def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn):
 
 @numba.njit(cache=True)
 def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, rot_s,
-                      last_dt, start, act):
+                      last_dt, start, act, order):
     """Active (offset, dq_a, ddq_a) at the method's distinct stage times into act (5, 3).
 
     Row 0 (c = 0) is copied from ``start`` (the previous step's c = 1 row). The ramps'
@@ -205,8 +207,10 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
     act[0, 0] = start[0]
     act[0, 1] = start[1]
     act[0, 2] = start[2]
+    n_basis = order.shape[0]
+    n_rho = order[-1]
     if dt != last_dt:
-        for j in range(6):
+        for j in range(n_basis):
             if piece[j] == 1 or piece[j] == 3:
                 for u in range(1, 5):
                     delta = math.pi * _C_UNIQUE[u] * dt / ramp[j]
@@ -217,12 +221,12 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
         area_sum = 0.0
         vel = 0.0
         acc = 0.0
-        for j in range(6):
+        for j in range(n_basis):
             kind = piece[j]
             if kind == 0:
                 continue
-            k = _ORDER[j]
-            beta = p[3 + j]
+            k = order[j]
+            beta = p[n_rho + j]
             T = ramp[j]
             if kind == 2:
                 vel += beta
@@ -244,7 +248,7 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
         act[u, 0] = area_sum
         act[u, 1] = vel
         act[u, 2] = acc
-    for j in range(6):
+    for j in range(n_basis):
         if piece[j] == 1 or piece[j] == 3:
             c = cs[j] * rot_c[j, 4] - sn[j] * rot_s[j, 4]
             sn[j] = sn[j] * rot_c[j, 4] + cs[j] * rot_s[j, 4]
@@ -297,12 +301,13 @@ def _next_step(t, end, qp_speed, qa_speed, max_step, max_turn):
 
 
 @numba.njit(cache=True)
-def _integrate(p, consts, nodes, max_step, max_turn, out):
+def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
     """Integrate one particle from 0 through every node (breakpoints included).
 
     Fills ``out`` (len(nodes), 4) with q_p, dq_p, ddq_p, tau_a at each node (unless
     ``out`` has no rows) and returns (q_p(tf), dq_p(tf), peak |tau_a|, peak |dq_a|,
-    peak |dq_p|) over every step's end.
+    peak |dq_p|, effort) over every step's end, the effort being the integral of
+    tau_a^2 by the trapezoid rule on the steps.
     """
     tf = consts[_TF]
     a = consts[_A_COEF]
@@ -315,17 +320,18 @@ def _integrate(p, consts, nodes, max_step, max_turn, out):
     k_dq = np.empty(7)
     act = np.empty((5, 3))
     start = np.empty(3)
-    piece = np.empty(6, dtype=np.int64)
-    ramp = np.empty(6)
-    seg_start = np.empty(6)
-    seg_end = np.empty(6)
-    cs = np.zeros(6)
-    sn = np.zeros(6)
-    rot_c = np.zeros((6, 5))
-    rot_s = np.zeros((6, 5))
+    n_basis = order.shape[0]
+    piece = np.empty(n_basis, dtype=np.int64)
+    ramp = np.empty(n_basis)
+    seg_start = np.empty(n_basis)
+    seg_end = np.empty(n_basis)
+    cs = np.zeros(n_basis)
+    sn = np.zeros(n_basis)
+    rot_c = np.zeros((n_basis, 5))
+    rot_s = np.zeros((n_basis, 5))
     qp = consts[_QP0]
     dqp = 0.0
-    offset, dqa, ddqa = _active(p, 0.0, tf)
+    offset, dqa, ddqa = _active(p, 0.0, tf, order, index)
     start[0] = offset
     start[1] = dqa
     start[2] = ddqa
@@ -333,6 +339,7 @@ def _integrate(p, consts, nodes, max_step, max_turn, out):
     top_tau = abs(tau)
     top_dqa = abs(dqa)
     top_dqp = 0.0
+    effort = 0.0
     if record:
         out[0, 0] = qp
         out[0, 1] = dqp
@@ -342,19 +349,22 @@ def _integrate(p, consts, nodes, max_step, max_turn, out):
         t = nodes[m]
         end = nodes[m + 1]
         if end - t > 1e-12:
-            _interval_setup(p, tf, t, end, piece, ramp, seg_start, seg_end, cs, sn)
+            _interval_setup(p, tf, t, end, piece, ramp, seg_start, seg_end, cs, sn, order,
+                            index)
             last_dt = -1.0
             while t < end:
                 dt = _next_step(t, end, dqp, start[1], max_step, max_turn)
                 last_dt = _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn,
-                                            rot_c, rot_s, last_dt, start, act)
+                                            rot_c, rot_s, last_dt, start, act, order)
                 qp, dqp = _rk_step(dt, qp, dqp, consts, act, k_q, k_dq)
                 t = end if end - (t + dt) <= 1e-12 else t + dt
                 start[0] = act[4, 0]
                 start[1] = act[4, 1]
                 start[2] = act[4, 2]
+                previous_tau = tau
                 ddqp, tau = _passive_accel(qa0 + start[0], start[1], start[2], qp, dqp,
                                            a, b, d, passive)
+                effort += 0.5 * dt * (previous_tau * previous_tau + tau * tau)
                 top_tau = max(top_tau, abs(tau))
                 top_dqa = max(top_dqa, abs(start[1]))
                 top_dqp = max(top_dqp, abs(dqp))
@@ -363,22 +373,25 @@ def _integrate(p, consts, nodes, max_step, max_turn, out):
             out[m + 1, 1] = dqp
             out[m + 1, 2] = ddqp
             out[m + 1, 3] = tau
-    return qp, dqp, top_tau, top_dqa, top_dqp
+    return qp, dqp, top_tau, top_dqa, top_dqp, effort
 
 
 @numba.njit(cache=True)
-def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq):
-    """Integrate every particle; fill residuals (N,3), h (N,), peaks (N,), (N,2)."""
+def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq, effort, order,
+           index):
+    """Integrate every particle; fill residuals (N,3), h (N,), peaks (N,), (N,2), and
+    effort (N,)."""
     tf = consts[_TF]
     passive = int(consts[_PASSIVE])
     active = 1 - passive
     no_record = np.empty((0, 4))
     for n in range(P.shape[0]):
         p = P[n]
-        nodes = _grid_breakpoints(p, tf)
-        qp, dqp, top_tau, top_dqa, top_dqp = _integrate(p, consts, nodes, max_step, max_turn,
-                                                        no_record)
-        offset, _, _ = _active(p, tf, tf)
+        nodes = _grid_breakpoints(p, tf, order, index)
+        qp, dqp, top_tau, top_dqa, top_dqp, work = _integrate(p, consts, nodes, max_step,
+                                                              max_turn, no_record, order,
+                                                              index)
+        offset, _, _ = _active(p, tf, tf, order, index)
         r0 = consts[_QA0] + offset - consts[_QAD]
         r1 = qp - consts[_QPD]
         residuals[n, 0] = r0
@@ -388,6 +401,7 @@ def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq):
         peak_tau[n] = top_tau
         peak_dq[n, active] = top_dqa
         peak_dq[n, passive] = top_dqp
+        effort[n] = work
 
 
 @dataclass(frozen=True)
@@ -404,12 +418,15 @@ class SwarmEvaluation:
         Peak |tau_a| over the search grid's nodes (N m).
     peak_abs_dq : ndarray, shape (N, 2)
         Peak |dq1|, |dq2| over the nodes (rad/s).
+    effort : ndarray, shape (N,)
+        Integral of tau_a^2 over the motion (N^2 m^2 s), trapezoid rule on the grid.
     """
 
     residuals: np.ndarray
     h: np.ndarray
     peak_abs_tau_a: np.ndarray
     peak_abs_dq: np.ndarray
+    effort: np.ndarray
 
 
 def _check_steps(max_step, max_turn) -> None:
@@ -421,8 +438,12 @@ def _check_steps(max_step, max_turn) -> None:
 def _as_swarm(task: Task, P) -> np.ndarray:
     P = basis.check_parameters(P, task.tf)
     if P.ndim != 2:
-        raise ValueError(f"a swarm must have shape (N, 9), got {P.shape}")
+        raise ValueError(f"a swarm must have shape (N, n_params), got {P.shape}")
     return np.ascontiguousarray(P, dtype=np.float64)
+
+
+def _layout(n_params: int) -> tuple[np.ndarray, np.ndarray]:
+    return basis.basis_layout(basis.orders_of(n_params))
 
 
 def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
@@ -432,8 +453,8 @@ def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
     Parameters
     ----------
     task : Task
-    P : array_like, shape (N, 9)
-        Parameter vectors [rho1..3, b11, b21, b22, b31, b32, b33].
+    P : array_like, shape (N, n)
+        Parameter vectors [rho1..K, b11, b21, ...] of one K (the paper's: n = 9).
     max_step : float, default DEFAULT_MAX_STEP
         Largest integration step between breakpoints (s).
     max_turn : float, default DEFAULT_MAX_TURN
@@ -460,8 +481,10 @@ def evaluate_swarm(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
     h = np.empty(n)
     peak_tau = np.empty(n)
     peak_dq = np.empty((n, 2))
-    _swarm(P, task.constants(), float(max_step), float(max_turn), residuals, h, peak_tau, peak_dq)
-    return SwarmEvaluation(residuals, h, peak_tau, peak_dq)
+    effort = np.empty(n)
+    _swarm(P, task.constants(), float(max_step), float(max_turn), residuals, h, peak_tau, peak_dq,
+           effort, *_layout(P.shape[1]))
+    return SwarmEvaluation(residuals, h, peak_tau, peak_dq, effort)
 
 
 def swarm_fitness(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
@@ -471,7 +494,7 @@ def swarm_fitness(task: Task, P, max_step: float = DEFAULT_MAX_STEP,
     Parameters
     ----------
     task : Task
-    P : array_like, shape (N, 9)
+    P : array_like, shape (N, n)
     max_step : float, default DEFAULT_MAX_STEP
     max_turn : float, default DEFAULT_MAX_TURN
 
@@ -524,7 +547,8 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     Parameters
     ----------
     task : Task
-    p : array_like, shape (9,)
+    p : array_like, shape (n,)
+        A parameter vector of any K.
     t : array_like, shape (T,), optional
         Sample times in [0, tf], increasing; default a grid of step ``max_step``.
     max_step : float, default REFERENCE_MAX_STEP
@@ -548,7 +572,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     _check_steps(max_step, max_turn)
     p = basis.check_parameters(p, task.tf)
     if p.ndim != 1:
-        raise ValueError("passive_trajectory takes one parameter vector of shape (9,)")
+        raise ValueError("passive_trajectory takes one parameter vector")
     tf = task.tf
     if t is None:
         t = np.linspace(0.0, tf, int(math.ceil(tf / max_step - 1e-9)) + 1)
@@ -569,7 +593,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     nodes = np.concatenate([anchors[:1], inner])
     out = np.empty((nodes.size, 4))
     _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
-               float(max_turn), out)
+               float(max_turn), out, *_layout(p.shape[0]))
     pick = np.searchsorted(nodes, t)
     sampled = out[pick]
     active, passive = task.system.active, task.system.passive

@@ -76,9 +76,35 @@ def test_breakpoints_are_segment_and_ramp_ends():
 
 
 def test_bad_parameter_vectors_are_rejected():
-    with pytest.raises(ValueError, match="9 entries"):
+    with pytest.raises(ValueError, match=r"K \+ K\(K\+1\)/2 entries \(9 for the paper"):
         basis.velocity(np.zeros(8), [0.0], TF)
     with pytest.raises(ValueError, match="finite"):
         basis.velocity(np.full(9, np.nan), [0.0], TF)
     with pytest.raises(ValueError, match="rho"):
         basis.velocity(np.array([3.0, 0.1, 0.1] + [0.0] * 6), [0.0], TF)
+
+
+@pytest.mark.parametrize("orders", [1, 2, 4, 5])
+def test_any_number_of_orders_integrates_to_its_plateaus(orders):
+    # Each V_ki integrates to (tf/k + rho_k)/2 over its segment, whatever K is.
+    family = basis.Family(orders=orders, min_ramp=0.1)
+    lower, upper = family.bounds(TF)
+    rng = np.random.default_rng(orders)
+    p = lower + (upper - lower) * rng.random(family.n_params)
+    order, index = basis.basis_layout(orders)
+    betas = p[orders:]
+    expected = sum(b * (TF / k + p[k - 1]) / 2 for b, k in zip(betas, order, strict=True))
+    t = np.linspace(0.0, TF, 30001)
+    q = basis.position(p, t, TF)
+    assert q[-1] == pytest.approx(expected, rel=1e-12)
+    # ... and the closed-form position is the integral of the velocity (trapezoid, 0.1 ms).
+    v = basis.velocity(p, t, TF)
+    assert np.trapezoid(v, t) == pytest.approx(q[-1], abs=1e-7)
+    assert v[0] == v[-1] == 0.0 and len(basis.breakpoints(p, TF)) <= 4 * len(order) + 2
+
+
+def test_a_family_too_long_for_tf_names_the_limit():
+    with pytest.raises(ValueError, match=r"too short for 5 orders with ramps of at least "
+                                         r"0.25 s: it must exceed .* = 2.55 s"):
+        basis.Family(orders=5).bounds(2.0)
+    assert basis.Family(orders=5, min_ramp=0.05).bounds(2.0)[1][4] == pytest.approx(0.3)

@@ -99,7 +99,26 @@ def test_trajectory_agrees_with_swarm_and_inverse_dynamics():
 
 def test_bad_swarms_are_rejected():
     task = paper_case("sim1_pp").task
-    with pytest.raises(ValueError, match="9 entries"):
+    with pytest.raises(ValueError, match=r"K \+ K\(K\+1\)/2 entries \(9 for the paper"):
         kernel.evaluate_swarm(task, np.zeros((2, 8)))
     with pytest.raises(ValueError, match="max_step"):
         kernel.evaluate_swarm(task, [paper_case("sim1_pp").table3], max_step=math.nan)
+
+
+def test_the_kernel_integrates_any_number_of_orders():
+    # A K = 5 vector against DOP853 on the plain numpy right-hand side.
+    task = paper_case("sim1_pp").task
+    family = basis.Family(orders=5, min_ramp=0.1)
+    lower, upper = family.bounds(task.tf)
+    p = lower + (upper - lower) * np.random.default_rng(11).random(family.n_params)
+    p[5:] *= 0.3     # a moderate motion
+    result = kernel.evaluate_swarm(task, [p], max_step=1e-3)
+    reference = solve_ivp(task.constraint_rhs(p), (0.0, task.tf), [task.q_p0, 0.0],
+                          method="DOP853", rtol=1e-12, atol=1e-12,
+                          t_eval=[task.tf]).y[:, -1]
+    assert result.residuals[0, 1] + task.q_pd == pytest.approx(reference[0], abs=1e-7)
+    assert result.residuals[0, 2] == pytest.approx(reference[1], abs=1e-7)
+    # The effort is the integral of tau_a^2 of the planned motion.
+    motion = kernel.passive_trajectory(task, p, np.linspace(0, task.tf, 30001))
+    assert result.effort[0] == pytest.approx(np.trapezoid(motion.tau_a ** 2, motion.t),
+                                             rel=1e-4)

@@ -98,7 +98,7 @@ def test_live_view_serves_the_channels_and_streams_paced_messages(tmp_path):
     # The state messages decode to the logged fields, at their simulation time.
     states = [(wall, log_time, json.loads(payload)) for wall, topic, log_time, payload
               in received if topic == "/ptlum/state"]
-    assert len(states) > 100
+    assert len(states) > 100, (stderr, len(received), time.monotonic())
     for _, log_time, message in states:
         assert set(message) == {"t", "q1", "q2", "dq1", "dq2"}
         assert log_time == round(message["t"] * 1e9)
