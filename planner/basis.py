@@ -43,6 +43,7 @@ __all__ = [
     "position",
     "evaluate",
     "breakpoints",
+    "displacement_gradient",
     "check_parameters",
 ]
 
@@ -128,7 +129,9 @@ class Family:
 
     def check_tf(self, tf: float) -> None:
         """ValueError naming the limit when ``tf`` is too short for this family."""
-        if not (math.isfinite(tf) and tf > self.min_tf):
+        # A relative 1e-9 of slack: a motion sped up to the family's shortest time lands
+        # on min_tf up to rounding.
+        if not (math.isfinite(tf) and tf > self.min_tf * (1.0 - 1e-9)):
             raise ValueError(
                 f"tf = {tf} s is too short for {self.orders} orders with ramps of at least "
                 f"{self.min_ramp:g} s: it must exceed K (2 min_ramp + {RHO_MIN}) = "
@@ -312,6 +315,38 @@ def _displacement(pieces):
     area = np.where(down, area_down, area)
     area = np.where(after, total, area)
     return _combine(p, area)
+
+
+def displacement_gradient(p, tf: float) -> np.ndarray:
+    """Derivative of the whole displacement q_a(tf) - q_a0 with respect to ``p``.
+
+    The displacement is sum_ki beta_ki (tf/k + rho_k) / 2, linear in each beta and in
+    each rho.
+
+    Parameters
+    ----------
+    p : array_like, shape (n,)
+    tf : float
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> displacement_gradient([1.0, 0.5, 0.01, 1.0, 0, 0, 0, 0, 0], 3.0)[[0, 3]].tolist()
+    [0.5, 2.0]
+    """
+    p = check_parameters(p, tf)
+    if p.ndim != 1:
+        raise ValueError("displacement_gradient takes one parameter vector")
+    orders = orders_of(p.size)
+    order, _ = basis_layout(orders)
+    beta = p[orders:]
+    gradient = np.empty(p.size)
+    gradient[orders:] = 0.5 * (tf / order + p[order - 1])
+    gradient[:orders] = 0.5 * np.bincount(order - 1, weights=beta, minlength=orders)
+    return gradient
 
 
 def breakpoints(p, tf: float) -> np.ndarray:

@@ -46,6 +46,8 @@ __all__ = [
     "Trajectory",
     "swarm_fitness",
     "evaluate_swarm",
+    "Sensitivities",
+    "evaluate_sensitivities",
     "passive_trajectory",
     "warm_up",
 ]
@@ -195,20 +197,65 @@ def _interval_setup(p, tf, t0, t1, piece, ramp, seg_start, seg_end, cs, sn, orde
 
 
 @numba.njit(cache=True)
+def _basis_partials(kind, beta, T, rho, tau, seg_start, seg_end, c, s):
+    """Derivatives of one basis' (offset, dq_a, ddq_a) at time tau with respect to its beta
+    and to its order's plateau rho (``docs/optimal.md``); c, s: cos/sin of the ramp's
+    phase at tau (ramps only). Returns the beta triple, then the rho triple."""
+    if kind == 0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if kind == 2:
+        return tau - seg_start - 0.5 * T, 1.0, 0.0, 0.25 * beta, 0.0, 0.0
+    if kind == 4:
+        return T + rho, 0.0, 0.0, 0.5 * beta, 0.0, 0.0
+    # A ramp: the phase grows from 0 to pi over T = (tf/k - rho) / 2, so dT/drho = -1/2.
+    if kind == 1:
+        x = math.pi * (tau - seg_start) / T
+        off_b = 0.5 * (tau - seg_start) - 0.5 * T / math.pi * s
+        vel_b = 0.5 * (1.0 - c)
+        acc_b = 0.5 * math.pi / T * s
+        off_r = beta * (s - x * c) / (4.0 * math.pi)
+        vel_r = beta * x * s / (4.0 * T)
+        acc_r = beta * math.pi / (4.0 * T * T) * (s + x * c)
+    else:
+        y = math.pi * (tau - seg_end + T) / T
+        off_b = 0.5 * T + rho + 0.5 * (tau - seg_end + T) + 0.5 * T / math.pi * s
+        vel_b = 0.5 * (1.0 + c)
+        acc_b = -0.5 * math.pi / T * s
+        off_r = beta * (0.5 - (s + (math.pi - y) * c) / (4.0 * math.pi))
+        vel_r = beta * s * (math.pi - y) / (4.0 * T)
+        acc_r = beta * math.pi / (4.0 * T * T) * (c * (math.pi - y) - s)
+    return off_b, vel_b, acc_b, off_r, vel_r, acc_r
+
+
+@numba.njit(cache=True)
 def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, rot_s,
-                      last_dt, start, act, order):
+                      last_dt, start, act, order, dact):
     """Active (offset, dq_a, ddq_a) at the method's distinct stage times into act (5, 3).
 
     Row 0 (c = 0) is copied from ``start`` (the previous step's c = 1 row). The ramps'
     phases grow linearly in time, so their cos/sin at the stage times follow from those
     at t by rotation; the rotations are recomputed only when dt changes. On return
     cs/sn hold the phases at t + dt. Returns the dt the rotations belong to.
+
+    With a non-empty ``dact`` (5, 3, n) the same rows get the derivatives with respect to
+    each parameter; row 0 is the previous step's row 4, except at the first step of an
+    interval (``last_dt`` < 0), where a basis may have changed piece and the derivative
+    of ddq_a with respect to rho jumps, so it is computed afresh.
     """
     act[0, 0] = start[0]
     act[0, 1] = start[1]
     act[0, 2] = start[2]
     n_basis = order.shape[0]
     n_rho = order[-1]
+    gradient = dact.shape[2] > 0
+    first_u = 1
+    if gradient:
+        if last_dt < 0.0:
+            first_u = 0
+        else:
+            dact[0, :, :] = dact[4, :, :]
+        for u in range(first_u, 5):
+            dact[u, :, :] = 0.0
     if dt != last_dt:
         for j in range(n_basis):
             if piece[j] == 1 or piece[j] == 3:
@@ -216,7 +263,7 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
                     delta = math.pi * _C_UNIQUE[u] * dt / ramp[j]
                     rot_c[j, u] = math.cos(delta)
                     rot_s[j, u] = math.sin(delta)
-    for u in range(1, 5):
+    for u in range(first_u, 5):
         tau = t + _C_UNIQUE[u] * dt
         area_sum = 0.0
         vel = 0.0
@@ -228,14 +275,20 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
             k = order[j]
             beta = p[n_rho + j]
             T = ramp[j]
+            c = 0.0
+            s = 0.0
             if kind == 2:
                 vel += beta
                 area_sum += beta * (0.5 * T + (tau - seg_start[j] - T))
             elif kind == 4:
                 area_sum += beta * (T + p[k - 1])
             else:
-                c = cs[j] * rot_c[j, u] - sn[j] * rot_s[j, u]
-                s = sn[j] * rot_c[j, u] + cs[j] * rot_s[j, u]
+                if u == 0:
+                    c = cs[j]
+                    s = sn[j]
+                else:
+                    c = cs[j] * rot_c[j, u] - sn[j] * rot_s[j, u]
+                    s = sn[j] * rot_c[j, u] + cs[j] * rot_s[j, u]
                 if kind == 1:
                     vel += beta * 0.5 * (1.0 - c)
                     acc += beta * 0.5 * math.pi / T * s
@@ -245,9 +298,19 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
                     acc -= beta * 0.5 * math.pi / T * s
                     area_sum += beta * (0.5 * T + p[k - 1] + 0.5 * (tau - seg_end[j] + T)
                                         + 0.5 * T / math.pi * s)
-        act[u, 0] = area_sum
-        act[u, 1] = vel
-        act[u, 2] = acc
+            if gradient:
+                ob, vb, ab, orr, vr, ar = _basis_partials(kind, beta, T, p[k - 1], tau,
+                                                          seg_start[j], seg_end[j], c, s)
+                dact[u, 0, n_rho + j] = ob
+                dact[u, 1, n_rho + j] = vb
+                dact[u, 2, n_rho + j] = ab
+                dact[u, 0, k - 1] += orr
+                dact[u, 1, k - 1] += vr
+                dact[u, 2, k - 1] += ar
+        if u > 0:
+            act[u, 0] = area_sum
+            act[u, 1] = vel
+            act[u, 2] = acc
     for j in range(n_basis):
         if piece[j] == 1 or piece[j] == 3:
             c = cs[j] * rot_c[j, 4] - sn[j] * rot_s[j, 4]
@@ -257,13 +320,60 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
 
 
 @numba.njit(cache=True)
-def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq):
-    """One step of the order-6 method from (q_p, dq_p) with the active motion ``act``."""
+def _passive_partials(qa, dqa, ddqa, qp, dqp, ddqp, a, b, d, passive):
+    """Partial derivatives of ddq_p and of tau_a (through ddq_p too) with respect to
+    (q_a, dq_a, ddq_a, q_p, dq_p), at a point where ddq_p is already known."""
+    if passive == 1:  # Pendubot: the passive angle q2 sets the inertia
+        c2 = math.cos(qp)
+        s2 = math.sin(qp)
+        m11 = a + 2.0 * b * c2
+        m12 = d + b * c2
+        f_qa = 0.0
+        f_dqa = -2.0 * b * s2 * dqa / d
+        f_ddqa = -m12 / d
+        f_qp = (b * s2 * ddqa - b * c2 * dqa * dqa) / d
+        f_dqp = 0.0
+        t_qa = 0.0
+        t_dqa = -2.0 * b * s2 * dqp
+        t_ddqa = m11
+        t_qp = (-2.0 * b * s2 * ddqa - b * s2 * ddqp
+                - b * c2 * (dqp * dqp + 2.0 * dqa * dqp))
+        t_dqp = -2.0 * b * s2 * (dqp + dqa)
+    else:  # Acrobot: the active angle q2 sets the inertia
+        c2 = math.cos(qa)
+        s2 = math.sin(qa)
+        m11 = a + 2.0 * b * c2
+        m12 = d + b * c2
+        coupling = m12 * ddqa - b * s2 * (dqa * dqa + 2.0 * dqp * dqa)
+        f_qa = (-(-b * s2 * ddqa - b * c2 * (dqa * dqa + 2.0 * dqp * dqa)) * m11
+                - coupling * 2.0 * b * s2) / (m11 * m11)
+        f_dqa = 2.0 * b * s2 * (dqa + dqp) / m11
+        f_ddqa = -m12 / m11
+        f_qp = 0.0
+        f_dqp = 2.0 * b * s2 * dqa / m11
+        t_qa = -b * s2 * ddqp + b * c2 * dqp * dqp
+        t_dqa = 0.0
+        t_ddqa = d
+        t_qp = 0.0
+        t_dqp = 2.0 * b * s2 * dqp
+    # tau_a depends on ddq_p with the factor m12.
+    return (f_qa, f_dqa, f_ddqa, f_qp, f_dqp, t_qa + m12 * f_qa, t_dqa + m12 * f_dqa,
+            t_ddqa + m12 * f_ddqa, t_qp + m12 * f_qp, t_dqp + m12 * f_dqp)
+
+
+@numba.njit(cache=True)
+def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq, dact, sq, sdq, ks_q, ks_dq):
+    """One step of the order-6 method from (q_p, dq_p) with the active motion ``act``.
+
+    With n > 0 parameters (``dact`` (5, 3, n)), the forward sensitivities sq, sdq (n,) of
+    (q_p, dq_p) take the same step, in place (stage work arrays ks_q, ks_dq (7, n)).
+    """
     a = consts[_A_COEF]
     b = consts[_B_COEF]
     d = consts[_D_COEF]
     qa0 = consts[_QA0]
     passive = int(consts[_PASSIVE])
+    n = dact.shape[2]
     for stage in range(7):
         yq = qp
         ydq = dqp
@@ -271,15 +381,31 @@ def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq):
             yq += dt * _A[stage, m] * k_q[m]
             ydq += dt * _A[stage, m] * k_dq[m]
         u = _STAGE_SOURCE[stage]
-        ddqp, _ = _passive_accel(qa0 + act[u, 0], act[u, 1], act[u, 2], yq, ydq, a, b, d,
-                                 passive)
+        qa = qa0 + act[u, 0]
+        ddqp, _ = _passive_accel(qa, act[u, 1], act[u, 2], yq, ydq, a, b, d, passive)
         k_q[stage] = ydq
         k_dq[stage] = ddqp
+        if n > 0:
+            f_qa, f_dqa, f_ddqa, f_qp, f_dqp, _, _, _, _, _ = _passive_partials(
+                qa, act[u, 1], act[u, 2], yq, ydq, ddqp, a, b, d, passive)
+            for i in range(n):
+                y_q = sq[i]
+                y_dq = sdq[i]
+                for m in range(stage):
+                    y_q += dt * _A[stage, m] * ks_q[m, i]
+                    y_dq += dt * _A[stage, m] * ks_dq[m, i]
+                ks_q[stage, i] = y_dq
+                ks_dq[stage, i] = (f_qp * y_q + f_dqp * y_dq + f_qa * dact[u, 0, i]
+                                   + f_dqa * dact[u, 1, i] + f_ddqa * dact[u, 2, i])
     new_q = qp
     new_dq = dqp
     for stage in range(7):
         new_q += dt * _B[stage] * k_q[stage]
         new_dq += dt * _B[stage] * k_dq[stage]
+    for i in range(n):
+        for stage in range(7):
+            sq[i] += dt * _B[stage] * ks_q[stage, i]
+            sdq[i] += dt * _B[stage] * ks_dq[stage, i]
     return new_q, new_dq
 
 
@@ -301,13 +427,29 @@ def _next_step(t, end, qp_speed, qa_speed, max_step, max_turn):
 
 
 @numba.njit(cache=True)
-def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
+def _torque_sensitivity(act, dact, u, qa0, qp, dqp, ddqp, sq, sdq, a, b, d, passive, dtau):
+    """d tau_a / dp into ``dtau`` at stage row u of the active motion, the passive state
+    (q_p, dq_p, ddq_p) and its sensitivities (sq, sdq) at the same time."""
+    _, _, _, _, _, t_qa, t_dqa, t_ddqa, t_qp, t_dqp = _passive_partials(
+        qa0 + act[u, 0], act[u, 1], act[u, 2], qp, dqp, ddqp, a, b, d, passive)
+    for i in range(dtau.shape[0]):
+        dtau[i] = (t_qa * dact[u, 0, i] + t_dqa * dact[u, 1, i] + t_ddqa * dact[u, 2, i]
+                   + t_qp * sq[i] + t_dqp * sdq[i])
+
+
+@numba.njit(cache=True)
+def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, grad):
     """Integrate one particle from 0 through every node (breakpoints included).
 
     Fills ``out`` (len(nodes), 4) with q_p, dq_p, ddq_p, tau_a at each node (unless
     ``out`` has no rows) and returns (q_p(tf), dq_p(tf), peak |tau_a|, peak |dq_a|,
     peak |dq_p|, effort) over every step's end, the effort being the integral of
     tau_a^2 by the trapezoid rule on the steps.
+
+    With ``grad`` of shape (3, n) the forward sensitivities are integrated alongside:
+    ``grad`` gets the derivatives of q_p(tf), dq_p(tf) and the effort with respect to the
+    n parameters, and ``dout`` (len(nodes), 3, n) those of tau_a, dq_a and dq_p at the
+    nodes. ``grad`` with no columns: values only, at the cost of the values alone.
     """
     tf = consts[_TF]
     a = consts[_A_COEF]
@@ -329,6 +471,14 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
     sn = np.zeros(n_basis)
     rot_c = np.zeros((n_basis, 5))
     rot_s = np.zeros((n_basis, 5))
+    n = grad.shape[1]
+    dact = np.zeros((5, 3, n))
+    sq = np.zeros(n)
+    sdq = np.zeros(n)
+    ks_q = np.empty((7, n))
+    ks_dq = np.empty((7, n))
+    dtau = np.zeros(n)  # d tau_a / dp at the current step's end (0 at rest at t = 0)
+    deffort = np.zeros(n)
     qp = consts[_QP0]
     dqp = 0.0
     offset, dqa, ddqa = _active(p, 0.0, tf, order, index)
@@ -345,6 +495,8 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
         out[0, 1] = dqp
         out[0, 2] = ddqp
         out[0, 3] = tau
+    if n > 0 and record:
+        dout[0, :, :] = 0.0
     for m in range(nodes.shape[0] - 1):
         t = nodes[m]
         end = nodes[m + 1]
@@ -354,9 +506,16 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
             last_dt = -1.0
             while t < end:
                 dt = _next_step(t, end, dqp, start[1], max_step, max_turn)
+                fresh = last_dt < 0.0
                 last_dt = _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn,
-                                            rot_c, rot_s, last_dt, start, act, order)
-                qp, dqp = _rk_step(dt, qp, dqp, consts, act, k_q, k_dq)
+                                            rot_c, rot_s, last_dt, start, act, order, dact)
+                if n > 0 and fresh:
+                    # The interval's own d tau_a / dp at its start: it jumps at a ramp end,
+                    # and the trapezoid over this interval needs the value from the right.
+                    _torque_sensitivity(act, dact, 0, qa0, qp, dqp, ddqp, sq, sdq, a, b, d,
+                                        passive, dtau)
+                qp, dqp = _rk_step(dt, qp, dqp, consts, act, k_q, k_dq, dact, sq, sdq, ks_q,
+                                   ks_dq)
                 t = end if end - (t + dt) <= 1e-12 else t + dt
                 start[0] = act[4, 0]
                 start[1] = act[4, 1]
@@ -368,11 +527,27 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index):
                 top_tau = max(top_tau, abs(tau))
                 top_dqa = max(top_dqa, abs(start[1]))
                 top_dqp = max(top_dqp, abs(dqp))
+                if n > 0:
+                    for i in range(n):
+                        deffort[i] += dt * previous_tau * dtau[i]
+                    _torque_sensitivity(act, dact, 4, qa0, qp, dqp, ddqp, sq, sdq, a, b, d,
+                                        passive, dtau)
+                    for i in range(n):
+                        deffort[i] += dt * tau * dtau[i]
         if record:
             out[m + 1, 0] = qp
             out[m + 1, 1] = dqp
             out[m + 1, 2] = ddqp
             out[m + 1, 3] = tau
+            if n > 0:
+                for i in range(n):
+                    dout[m + 1, 0, i] = dtau[i]
+                    dout[m + 1, 1, i] = dact[4, 1, i]
+                    dout[m + 1, 2, i] = sdq[i]
+    for i in range(n):
+        grad[0, i] = sq[i]
+        grad[1, i] = sdq[i]
+        grad[2, i] = deffort[i]
     return qp, dqp, top_tau, top_dqa, top_dqp, effort
 
 
@@ -385,23 +560,87 @@ def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq, effor
     passive = int(consts[_PASSIVE])
     active = 1 - passive
     no_record = np.empty((0, 4))
+    no_dout = np.empty((0, 3, 0))
+    no_grad = np.empty((3, 0))
     for n in range(P.shape[0]):
         p = P[n]
         nodes = _grid_breakpoints(p, tf, order, index)
-        qp, dqp, top_tau, top_dqa, top_dqp, work = _integrate(p, consts, nodes, max_step,
-                                                              max_turn, no_record, order,
-                                                              index)
-        offset, _, _ = _active(p, tf, tf, order, index)
-        r0 = consts[_QA0] + offset - consts[_QAD]
-        r1 = qp - consts[_QPD]
-        residuals[n, 0] = r0
-        residuals[n, 1] = r1
-        residuals[n, 2] = dqp
-        h[n] = abs(r0) + abs(r1) + abs(dqp)
+        qp, dqp, top_tau, top_dqa, top_dqp, work = _integrate(
+            p, consts, nodes, max_step, max_turn, no_record, order, index, no_dout, no_grad)
+        h[n] = _residuals(p, consts, qp, dqp, residuals[n], order, index)
         peak_tau[n] = top_tau
         peak_dq[n, active] = top_dqa
         peak_dq[n, passive] = top_dqp
         effort[n] = work
+
+
+@numba.njit(cache=True)
+def _merge_nodes(t, breaks):
+    """Sorted union of the sample times t and the sorted breakpoints (0 first), with the
+    index of each sample time in it; times closer than 1e-12 s count as one."""
+    nodes = np.empty(t.shape[0] + breaks.shape[0] + 1)
+    pick = np.empty(t.shape[0], dtype=np.int64)
+    nodes[0] = 0.0
+    n = 1
+    i = 0
+    j = 0
+    while i < t.shape[0] or j < breaks.shape[0]:
+        take_t = j >= breaks.shape[0] or (i < t.shape[0] and t[i] <= breaks[j])
+        value = t[i] if take_t else breaks[j]
+        if value - nodes[n - 1] > 1e-12:
+            nodes[n] = value
+            n += 1
+        if take_t:
+            pick[i] = n - 1
+            i += 1
+        else:
+            j += 1
+    return nodes[:n], pick
+
+
+@numba.njit(cache=True)
+def _sensitivities(p, consts, t, max_step, max_turn, order, index):
+    """Values and forward sensitivities of one vector; samples at the times t."""
+    tf = consts[_TF]
+    n = p.shape[0]
+    nodes, pick = _merge_nodes(t, _grid_breakpoints(p, tf, order, index))
+    out = np.empty((nodes.shape[0], 4))
+    dout = np.empty((nodes.shape[0], 3, n))
+    grad = np.empty((3, n))
+    qp, dqp, top_tau, _, _, effort = _integrate(p, consts, nodes, max_step, max_turn, out,
+                                                order, index, dout, grad)
+    residuals = np.empty(3)
+    _residuals(p, consts, qp, dqp, residuals, order, index)
+    jacobian = np.empty((3, n))
+    # q_a(tf) - q_a0 = sum_j beta_j (T_j + rho_k) with T_j = (tf/k - rho_k) / 2.
+    n_rho = order[-1]
+    jacobian[0, :n_rho] = 0.0
+    for j in range(order.shape[0]):
+        k = order[j]
+        jacobian[0, n_rho + j] = 0.5 * (tf / k + p[k - 1])
+        jacobian[0, k - 1] += 0.5 * p[n_rho + j]
+    jacobian[1, :] = grad[0, :]
+    jacobian[2, :] = grad[1, :]
+    samples = np.empty((t.shape[0], 3))
+    dsamples = np.empty((t.shape[0], 3, n))
+    for m in range(t.shape[0]):
+        row = pick[m]
+        samples[m, 0] = out[row, 3]
+        samples[m, 1] = _active(p, t[m], tf, order, index)[1]
+        samples[m, 2] = out[row, 1]
+        dsamples[m] = dout[row]
+    return residuals, jacobian, effort, grad[2].copy(), top_tau, samples, dsamples
+
+
+@numba.njit(cache=True)
+def _residuals(p, consts, qp, dqp, row, order, index):
+    """Fill ``row`` with the three residuals at tf; return h, their absolute sum."""
+    tf = consts[_TF]
+    offset, _, _ = _active(p, tf, tf, order, index)
+    row[0] = consts[_QA0] + offset - consts[_QAD]
+    row[1] = qp - consts[_QPD]
+    row[2] = dqp
+    return abs(row[0]) + abs(row[1]) + abs(row[2])
 
 
 @dataclass(frozen=True)
@@ -537,6 +776,114 @@ class Trajectory:
     tau_a: np.ndarray
 
 
+def _nodes_through(p: np.ndarray, tf: float, t: np.ndarray, max_step: float) -> np.ndarray:
+    """Integration nodes through 0, the sample times ``t`` and the breakpoints of ``p``,
+    each gap split into equal steps no longer than ``max_step``."""
+    anchors = np.unique(np.concatenate([[0.0], t, basis.breakpoints(p, tf)]))
+    # All gaps at once (a Python loop over 5000 sample times costs ~40 ms).
+    gaps = np.diff(anchors)
+    steps = np.maximum(1, np.ceil(gaps / max_step - 1e-9).astype(np.int64))
+    owner = np.repeat(np.arange(gaps.size), steps)
+    within = np.arange(owner.size) - np.repeat(np.cumsum(steps) - steps, steps) + 1
+    inner = anchors[owner] + gaps[owner] * (within / steps[owner])
+    inner[np.cumsum(steps) - 1] = anchors[1:]  # land every anchor exactly
+    return np.concatenate([anchors[:1], inner])
+
+
+def _sample_times(tf: float, t, step: float) -> np.ndarray:
+    """``t`` checked (finite, non-decreasing, within [0, tf]), or a grid of ``step``."""
+    if t is None:
+        return np.linspace(0.0, tf, int(math.ceil(tf / step - 1e-9)) + 1)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError("sample times must be a finite, non-decreasing 1-D array")
+    if t.size and (t[0] < 0.0 or t[-1] > tf):
+        raise ValueError(f"sample times must lie in [0, tf = {tf}]")
+    return t
+
+
+@dataclass(frozen=True)
+class Sensitivities:
+    """One vector's values and their derivatives (:func:`evaluate_sensitivities`).
+
+    Attributes
+    ----------
+    residuals : ndarray, shape (3,)
+        [q_a(tf) - q_ad, q_p(tf) - q_pd, dq_p(tf)].
+    residuals_jacobian : ndarray, shape (3, n)
+    effort : float
+        Integral of tau_a^2 (N^2 m^2 s), trapezoid rule on the steps.
+    effort_gradient : ndarray, shape (n,)
+    peak_abs_tau_a : float
+        Peak |tau_a| over every step's end (N m).
+    t : ndarray, shape (S,)
+        The sample times (s).
+    tau_a, dq_a, dq_p : ndarray, shape (S,)
+        Active torque (N m) and joint velocities (rad/s) at the sample times.
+    tau_a_jacobian, dq_a_jacobian, dq_p_jacobian : ndarray, shape (S, n)
+    """
+
+    residuals: np.ndarray
+    residuals_jacobian: np.ndarray
+    effort: float
+    effort_gradient: np.ndarray
+    peak_abs_tau_a: float
+    t: np.ndarray
+    tau_a: np.ndarray
+    dq_a: np.ndarray
+    dq_p: np.ndarray
+    tau_a_jacobian: np.ndarray
+    dq_a_jacobian: np.ndarray
+    dq_p_jacobian: np.ndarray
+
+
+def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_STEP,
+                           max_turn: float = DEFAULT_MAX_TURN) -> Sensitivities:
+    """Residuals, effort and samples of one vector, with their derivatives.
+
+    The forward sensitivities of the passive state with respect to every parameter are
+    integrated with the state, by the same order-6 steps (``docs/optimal.md``): the
+    derivatives cost about two evaluations, where finite differences cost n + 1. They
+    are the derivatives of the exact motion, which the grid's values follow within its
+    integration error.
+
+    Parameters
+    ----------
+    task : Task
+    p : array_like, shape (n,)
+        A parameter vector of any K.
+    t : array_like, shape (S,), optional
+        Sample times in [0, tf] (grid nodes); default a grid of step ``max_step``.
+    max_step, max_turn : float
+        As in :func:`evaluate_swarm`.
+
+    Returns
+    -------
+    Sensitivities
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> result = evaluate_sensitivities(task, table3)
+    >>> result.residuals_jacobian.shape, result.tau_a_jacobian.shape
+    ((3, 9), (241, 9))
+    """
+    _check_steps(max_step, max_turn)
+    p = np.ascontiguousarray(basis.check_parameters(p, task.tf), dtype=np.float64)
+    if p.ndim != 1:
+        raise ValueError("evaluate_sensitivities takes one parameter vector")
+    tf = task.tf
+    t = np.ascontiguousarray(_sample_times(tf, t, max_step))
+    residuals, jacobian, effort, effort_gradient, peak, samples, dsamples = _sensitivities(
+        p, task.constants(), t, float(max_step), float(max_turn), *_layout(p.shape[0]))
+    return Sensitivities(residuals, jacobian, float(effort), effort_gradient, float(peak), t,
+                         samples[:, 0], samples[:, 1], samples[:, 2], dsamples[:, 0],
+                         dsamples[:, 1], dsamples[:, 2])
+
+
 def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_STEP,
                        max_turn: float = DEFAULT_MAX_TURN) -> Trajectory:
     """Both joints' motion for one parameter vector, sampled at the times ``t``.
@@ -574,26 +921,11 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     if p.ndim != 1:
         raise ValueError("passive_trajectory takes one parameter vector")
     tf = task.tf
-    if t is None:
-        t = np.linspace(0.0, tf, int(math.ceil(tf / max_step - 1e-9)) + 1)
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
-        raise ValueError("sample times must be a finite, non-decreasing 1-D array")
-    if t.size and (t[0] < 0.0 or t[-1] > tf):
-        raise ValueError(f"sample times must lie in [0, tf = {tf}]")
-    anchors = np.unique(np.concatenate([[0.0], t, basis.breakpoints(p, tf)]))
-    # Split each gap between anchors into equal steps no longer than max_step,
-    # all gaps at once (a Python loop over 5000 sample times costs ~40 ms).
-    gaps = np.diff(anchors)
-    steps = np.maximum(1, np.ceil(gaps / max_step - 1e-9).astype(np.int64))
-    owner = np.repeat(np.arange(gaps.size), steps)
-    within = np.arange(owner.size) - np.repeat(np.cumsum(steps) - steps, steps) + 1
-    inner = anchors[owner] + gaps[owner] * (within / steps[owner])
-    inner[np.cumsum(steps) - 1] = anchors[1:]  # land every anchor exactly
-    nodes = np.concatenate([anchors[:1], inner])
+    t = _sample_times(tf, t, max_step)
+    nodes = _nodes_through(p, tf, t, max_step)
     out = np.empty((nodes.size, 4))
     _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
-               float(max_turn), out, *_layout(p.shape[0]))
+               float(max_turn), out, *_layout(p.shape[0]), np.empty((0, 3, 0)), np.empty((3, 0)))
     pick = np.searchsorted(nodes, t)
     sampled = out[pick]
     active, passive = task.system.active, task.system.passive
