@@ -46,11 +46,12 @@ def plan_experiment(config: ExperimentConfig, seed: int | None = None,
     settings = dict(spec.settings)
     if chosen != spec.method:
         # Keep what the other method accepts (e.g. the shared tolerance).
-        allowed = check_settings(chosen, {})
+        allowed = check_settings(chosen, {}, spec.objective)
         settings = {k: v for k, v in settings.items() if k in allowed}
     return plan_task(
         config.task, chosen, spec.seed if seed is None else seed, settings, spec.tau_max,
-        spec.dq_max, snap_to_reachable=config.snap_to_reachable,
+        spec.dq_max, objective=spec.objective, family=spec.family,
+        snap_to_reachable=config.snap_to_reachable,
         snap_tolerance=config.snap_tolerance,
         allow_unconverged=spec.allow_unconverged if allow_unconverged is None
         else allow_unconverged, callback=callback)

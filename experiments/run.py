@@ -72,9 +72,10 @@ def default_run_folder(config: ExperimentConfig) -> Path:
 
 def check_plan_matches(config: ExperimentConfig, plan: Plan,
                        allow_unconverged: bool | None = None) -> None:
-    """Refuse a plan that the config would not have produced: another task, a plan that
-    does not land (unless allowed), limits the config does not grant, or a target snapped
-    further than the config allows. UsageError naming the field.
+    """Refuse a plan that the config would not have produced: another task (a tf other
+    than the config's, unless a least-time plan's shorter one), a plan that does not land
+    (unless allowed), limits the config does not grant, or a target snapped further than
+    the config allows. UsageError naming the field.
 
     Parameters
     ----------
@@ -84,12 +85,18 @@ def check_plan_matches(config: ExperimentConfig, plan: Plan,
         Accept a plan with ``converged = False``; default the config's
         ``[planner] allow_unconverged``.
     """
-    expected = {"system": config.system.value, "tf": config.tf,
-                "q0": list(config.q0), "plant": config.params.as_dict()}
+    expected = {"system": config.system.value, "q0": list(config.q0),
+                "plant": config.params.as_dict()}
     for key, value in expected.items():
         if getattr(plan, key) != value:
             raise UsageError(f"plan was made for {key} = {getattr(plan, key)!r}, "
                              f"but the config has {key} = {value!r}")
+    # The least time's plan is shorter than the config's tf, its upper bound.
+    if plan.tf != config.tf and not (plan.objective == "time" and plan.tf < config.tf):
+        raise UsageError(f"plan was made for tf = {plan.tf!r}, but the config has "
+                         f"tf = {config.tf!r}" + (" (a plan of objective 'time' may be "
+                                                  "shorter, not longer)"
+                                                  if plan.objective == "time" else ""))
     wanted = plan.qd_requested if plan.qd_requested is not None else plan.qd
     if list(wanted) != list(config.qd):
         raise UsageError(f"plan was made for qd = {wanted!r}, but the config has "

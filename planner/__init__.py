@@ -2,7 +2,8 @@
 
 :mod:`~ptlum.planner.basis` (the closed-form basis), :mod:`~ptlum.planner.kernel`
 (the compiled passive-joint kernel), :mod:`~ptlum.planner.optimize` (PSO, CMA-ES, DE,
-least-squares polish), :mod:`~ptlum.planner.reachable` (the Acrobot's reachable
+least-squares polish), :mod:`~ptlum.planner.optimal` (the least peak torque, effort or
+time), :mod:`~ptlum.planner.reachable` (the Acrobot's reachable
 targets), :mod:`~ptlum.planner.planning` (:func:`plan_task`, the front door) and
 :mod:`~ptlum.planner.plans` (plans and their file format).
 
@@ -16,7 +17,9 @@ Examples
 True
 """
 
-from . import basis, kernel, optimize
+from . import basis, kernel, optimal, optimize
+from .basis import PAPER_FAMILY, Family
+from .optimal import OBJECTIVES
 from .optimize import DEFAULT_METHOD, METHODS, Limits
 from .planning import PlanningError, plan_task
 from .plans import Plan, load_plan, plan_from_dict, plan_text, save_plan
@@ -30,7 +33,8 @@ from .reachable import (
 from .task import Task
 
 __all__ = [
-    "basis", "kernel", "optimize", "Task", "Limits", "METHODS", "DEFAULT_METHOD", "Plan",
+    "basis", "kernel", "optimize", "optimal", "Task", "Limits", "METHODS", "DEFAULT_METHOD",
+    "OBJECTIVES", "Family", "PAPER_FAMILY", "Plan",
     "PlanningError", "UnreachableTargetError", "plan_task", "plan_text", "save_plan",
     "load_plan", "plan_from_dict", "check_reachable", "reachable_task",
     "acrobot_passive_at_rest", "SNAP_TOLERANCE",

@@ -46,6 +46,7 @@ __all__ = [
     "Objective",
     "Progress",
     "optimize",
+    "landed_starts",
     "resolve_method",
     "check_settings",
     "default_tolerance",
@@ -63,6 +64,10 @@ DEFAULT_SETTINGS: dict[str, dict[str, object]] = {
     "de": {"popsize": 10, "iterations": 300, "mutation": 0.7, "recombination": 0.9,
            "h_min": 1e-3},
     "polish": {"starts": 40, "max_nfev": 20, "h_tol": 1e-9, "candidates": 8},
+    # Not a method: the search of the optimal objectives (ptlum.planner.optimal), which
+    # lands its starts with the polish.
+    "optimal": {"landed_starts": 8, "screen_iterations": 25, "refine": 2,
+                "local_iterations": 200},
 }
 #: Settings shared by every method. ``tolerance`` is the h a plan must reach to count as
 #: landed (None: the method's default, see :func:`default_tolerance`).
@@ -73,7 +78,8 @@ DEFAULT_TOLERANCE = 1e-6
 METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polish",
            "de+polish")
 
-_INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates"}
+_INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates",
+                     "landed_starts", "screen_iterations", "refine", "local_iterations"}
 #: Ranges the libraries behind a method require: (method part, setting) -> (low, high).
 _RANGES = {("cmaes", "popsize"): (2, math.inf), ("de", "mutation"): (0.0, 2.0),
            ("de", "recombination"): (0.0, 1.0)}
@@ -128,7 +134,8 @@ def default_tolerance(method: str, settings: Mapping[str, object]) -> float:
     return float(settings.get("h_min", DEFAULT_SETTINGS[global_method]["h_min"]))
 
 
-def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, object]:
+def check_settings(method: str, settings: Mapping[str, object],
+                   objective: str = "land") -> dict[str, object]:
     """Validate optimiser settings for a method and fill in the defaults.
 
     Parameters
@@ -137,6 +144,9 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
     settings : mapping
         Any subset of the settings of the method's parts (see :data:`DEFAULT_SETTINGS`)
         and of :data:`COMMON_SETTINGS`.
+    objective : str, default "land"
+        Any other objective searches with its own multistart, whose settings are
+        ``DEFAULT_SETTINGS["optimal"]`` and the polish's; its method must be "default".
 
     Returns
     -------
@@ -155,8 +165,14 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
     """
     global_method, polish = resolve_method(method)
     parts = ([global_method] if global_method else []) + (["polish"] if polish else [])
-    # The parts' setting names are distinct, except none: a global method and the polish
-    # share no name, so the settings stay flat as in the config's [planner] table.
+    if objective != "land":
+        if method != "default":
+            raise ValueError(f"method {method!r} searches for objective 'land' only; "
+                             f"objective {objective!r} runs its own multistart (method "
+                             f"'default')")
+        parts = ["polish", "optimal"]
+    # The parts' setting names are distinct: no two parts share a name, so the settings
+    # stay flat as in the config's [planner] table.
     allowed: dict[str, object] = dict(COMMON_SETTINGS)
     for part in parts:
         allowed.update(DEFAULT_SETTINGS[part])
@@ -186,6 +202,9 @@ def check_settings(method: str, settings: Mapping[str, object]) -> dict[str, obj
         merged[key] = value
     if merged["tolerance"] is None:
         merged["tolerance"] = default_tolerance(method, merged)
+    if objective != "land" and merged["refine"] > merged["landed_starts"]:
+        raise ValueError(f"setting 'refine' ({merged['refine']}) must be at most "
+                         f"'landed_starts' ({merged['landed_starts']})")
     return merged
 
 
@@ -336,7 +355,7 @@ class SearchResult:
 
     Attributes
     ----------
-    p : ndarray, shape (9,)
+    p : ndarray, shape (n,)
         Best parameter vector (its score is the lowest seen).
     score : float
         Its h plus the limits' excess.
@@ -485,8 +504,9 @@ def _random_starts(rng: np.random.Generator, lower, upper, count: int) -> np.nda
 def optimize(task: Task, method: str = "default", seed: int = 0,
              settings: Mapping[str, object] | None = None, limits: Limits | None = None,
              callback: ProgressCallback | None = None,
-             accept: Callable[[np.ndarray], bool] | None = None) -> SearchResult:
-    """Search the nine parameters that bring the task's passive joint to rest on target.
+             accept: Callable[[np.ndarray], bool] | None = None,
+             family: basis.Family = basis.PAPER_FAMILY) -> SearchResult:
+    """Search the parameters that bring the task's passive joint to rest on target.
 
     Parameters
     ----------
@@ -506,6 +526,8 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         ``accept(p) -> bool``: the final check of a polished point (the planner passes the
         reference-grid limits check). The polish tries further starting points until one
         is accepted and reaches ``h_tol``, or its ``starts`` run out.
+    family : basis.Family, default the paper's
+        The search domain (orders, shortest ramp, beta bound).
 
     Returns
     -------
@@ -520,13 +542,11 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     >>> result.evaluations
     40
     """
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     config = check_settings(method, settings or {})
     limits = limits or Limits()
     global_method, polish = resolve_method(method)
-    lower, upper = basis.bounds(task.tf)
-    rng = np.random.default_rng(seed)
+    lower, upper = family.bounds(task.tf)
+    rng = _generator(seed)
     progress = Progress(callback)
     search = Objective(task, limits, float(config["search_max_step"]), progress)
     if global_method is not None:
@@ -537,22 +557,13 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 
     starts = int(config["starts"])
     if global_method is None:
-        # Start from the lowest coarse scores of a random pool: the same seed draws the
-        # same pool, and Gauss-Newton converges best where the residuals are small.
-        pool = _random_starts(rng, lower, upper, starts * int(config["candidates"]))
-        pool_score = search(pool)
-        candidates = list(pool[np.argsort(pool_score, kind="stable")[:starts]])
+        candidates = _pool_candidates(search, rng, lower, upper, starts,
+                                      int(config["candidates"]))
     else:
         candidates = [search.best_p] + list(_random_starts(rng, lower, upper, starts - 1))
-    # Each start is polished on the search's coarse grid first (cheap), and only a
-    # promising result again on the accurate grid, where the reported h is measured.
     fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
     best_p, best_score = None, math.inf
-    for x0 in candidates:
-        p, score = _polish_from(limits, x0, lower, upper, int(config["max_nfev"]), search)
-        if score > _PROMISING:
-            continue
-        p, score = _polish_from(limits, p, lower, upper, _FINE_NFEV, fine)
+    for p, score in _polished(candidates, limits, lower, upper, config, search, fine):
         if score < best_score and (accept is None or accept(p)):
             best_p, best_score = p, score
         if best_score <= config["h_tol"]:
@@ -561,3 +572,91 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         best_p, best_score = (fine.best_p, fine.best_score) if fine.best_p is not None \
             else (search.best_p, search.best_score)
     return SearchResult(best_p, best_score, progress.evaluations, progress.history)
+
+
+def landed_starts(task: Task, count: int, seed: int = 0,
+                  settings: Mapping[str, object] | None = None, limits: Limits | None = None,
+                  family: basis.Family = basis.PAPER_FAMILY,
+                  progress: Progress | None = None) -> list[np.ndarray]:
+    """Up to ``count`` distinct plans that land, from the polish's multistart.
+
+    The starting points of a search for the best plan (:mod:`ptlum.planner.optimal`): the
+    polish of :func:`optimize` from the best points of a random pool, every landed result
+    kept instead of the first. Fewer than ``count`` when the pool runs out first.
+
+    Parameters
+    ----------
+    task : Task
+    count : int
+        How many landed plans to collect.
+    seed : int, default 0
+    settings : mapping, optional
+        Settings of the ``polish`` method; ``starts`` is raised to ``count`` at least.
+    limits : Limits, optional
+    family : basis.Family, default the paper's
+    progress : Progress, optional
+        Shared with the caller's later phases.
+
+    Returns
+    -------
+    list of ndarray, shape (family.n_params,)
+        Each within ``h_tol`` of landing on the accurate grid, in the order found.
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> len(landed_starts(task, 3))
+    3
+    """
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ValueError(f"count must be an integer >= 1, got {count!r}")
+    config = check_settings("polish", settings or {})
+    limits = limits or Limits()
+    lower, upper = family.bounds(task.tf)
+    rng = _generator(seed)
+    progress = progress or Progress()
+    search = Objective(task, limits, float(config["search_max_step"]), progress)
+    fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
+    # A pool several times the polish's own: most polished points land somewhere, but
+    # some not within the limits.
+    pool_starts = max(int(config["starts"]), 4 * count)
+    candidates = _pool_candidates(search, rng, lower, upper, pool_starts,
+                                  int(config["candidates"]))
+    found = []
+    for p, score in _polished(candidates, limits, lower, upper, config, search, fine):
+        if score <= config["h_tol"]:
+            found.append(p)
+            if len(found) == count:
+                break
+    return found
+
+
+def _generator(seed) -> np.random.Generator:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    return np.random.default_rng(seed)
+
+
+def _pool_candidates(search: Objective, rng, lower, upper, starts: int, per_start: int):
+    """The ``starts`` lowest coarse scores of a random pool of ``starts * per_start``: the
+    same seed draws the same pool, and Gauss-Newton converges best where the residuals
+    are small."""
+    pool = _random_starts(rng, lower, upper, starts * per_start)
+    pool_score = search(pool)
+    return list(pool[np.argsort(pool_score, kind="stable")[:starts]])
+
+
+def _polished(candidates, limits: Limits, lower, upper, config, search: Objective,
+              fine: Objective):
+    """Yield (p, score) of each candidate that polishes to a promising point.
+
+    Each start is polished on the search's coarse grid first (cheap), and only a
+    promising result again on the accurate grid, where the reported h is measured.
+    """
+    for x0 in candidates:
+        p, score = _polish_from(limits, x0, lower, upper, int(config["max_nfev"]), search)
+        if score > _PROMISING:
+            continue
+        yield _polish_from(limits, p, lower, upper, _FINE_NFEV, fine)

@@ -1,22 +1,25 @@
 """Planning a task: check it, search, verify the plan on the reference grid.
 
 :func:`plan_task` is the planner's front door. It refuses a task that cannot be
-planned (an unreachable Acrobot target, bad settings), runs the chosen search, and
-holds its best vector to the landing tolerance and to the torque and speed limits
-on the 1 ms reference grid (:data:`ptlum.planner.kernel.REFERENCE_MAX_STEP`),
-which is where a plan's reported h and peaks are measured.
+planned (an unreachable Acrobot target, bad settings, a tf too short for the family),
+runs the chosen search (any landing plan, or the best for an objective), and holds its
+best vector to the landing tolerance and to the torque and speed limits on the 1 ms
+reference grid (:data:`ptlum.planner.kernel.REFERENCE_MAX_STEP`), which is where a
+plan's reported h, peaks and objective value are measured.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 
 import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
 
 from . import basis, kernel
+from .optimal import OBJECTIVES, optimal_search
 from .optimize import METHODS, Limits, check_settings, optimize
 from .plans import Plan
 from .reachable import SNAP_TOLERANCE, check_reachable, reachable_task
@@ -30,13 +33,13 @@ class PlanningError(SimulationError):
 
 
 def _reference(task: Task, p: np.ndarray):
-    """Residuals, h and peaks of one vector on the reference grid."""
+    """Residuals, h, peaks and effort of one vector on the reference grid."""
     motion = kernel.passive_trajectory(task, p)
     a, pj = task.system.active, task.system.passive
     residuals = np.array([motion.q[-1, a] - task.q_ad, motion.q[-1, pj] - task.q_pd,
                           motion.dq[-1, pj]])
     return (residuals, float(np.abs(residuals).sum()), float(np.abs(motion.tau_a).max()),
-            np.abs(motion.dq).max(axis=0))
+            np.abs(motion.dq).max(axis=0), float(np.trapezoid(motion.tau_a ** 2, motion.t)))
 
 
 def _within(limits: Limits, peak_tau: float, peak_dq: np.ndarray) -> bool:
@@ -47,7 +50,8 @@ def _within(limits: Limits, peak_tau: float, peak_dq: np.ndarray) -> bool:
 
 def plan_task(task: Task, method: str = "default", seed: int = 0,
               settings: Mapping[str, object] | None = None, tau_max: float | None = None,
-              dq_max: float | None = None, *, snap_to_reachable: bool = False,
+              dq_max: float | None = None, *, objective: str = "land",
+              family: basis.Family = basis.PAPER_FAMILY, snap_to_reachable: bool = False,
               snap_tolerance: float = SNAP_TOLERANCE, allow_unconverged: bool = False,
               callback: Callable[[int, float, int], None] | None = None) -> Plan:
     """Plan a task: check it, search, verify the landing and the limits.
@@ -66,6 +70,12 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
         Bound on the peak |tau_a| (N m).
     dq_max : float, optional
         Bound on the peak |dq| of both joints (rad/s).
+    objective : str, default "land"
+        One of :data:`ptlum.planner.optimal.OBJECTIVES`: any plan that lands, or the one
+        of least peak torque, effort or time (which needs ``tau_max``; the task's tf is
+        then the longest allowed, and the plan's tf may be shorter).
+    family : basis.Family, default the paper's
+        The basis family searched (orders, shortest ramp).
     snap_to_reachable : bool, default False
         Acrobot only: plan for the reachable q1d of the requested q2d instead of
         refusing an off-curve target (the plan records both).
@@ -84,8 +94,9 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     Raises
     ------
     UsageError
-        Bad method, settings or limits; an unreachable Acrobot target, or a snap that
-        would move it more than ``snap_tolerance``.
+        Bad method, objective, settings or limits; a tf too short for the family; an
+        unreachable Acrobot target, or a snap that would move it more than
+        ``snap_tolerance``.
     PlanningError
         No plan within the limits, or (unless ``allow_unconverged``) none that lands.
 
@@ -101,23 +112,38 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     started = time.perf_counter()
     if method not in METHODS:
         raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    if objective not in OBJECTIVES:
+        raise UsageError(f"unknown objective {objective!r}; expected one of "
+                         f"{', '.join(OBJECTIVES)}")
+    if objective == "time" and tau_max is None:
+        raise UsageError('objective "time" needs tau_max, the torque bound the motion is '
+                         'timed against')
     try:
-        checked = check_settings(method, settings or {})
+        checked = check_settings(method, settings or {}, objective)
         limits = Limits(tau_max=tau_max, dq_max=dq_max)
+        family.check_tf(task.tf)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     requested = task.qd
     if snap_to_reachable:
         task, _ = reachable_task(task, snap_tolerance)
     check_reachable(task)
+    optimum = None
+    if objective == "land":
+        def accept(p: np.ndarray) -> bool:
+            _, _, peak_tau, peak_dq, _ = _reference(task, p)
+            return _within(limits, peak_tau, peak_dq)
 
-    def accept(p: np.ndarray) -> bool:
-        _, _, peak_tau, peak_dq = _reference(task, p)
-        return _within(limits, peak_tau, peak_dq)
-
-    found = optimize(task, method, int(seed), checked, limits, callback, accept)
-    p = np.clip(found.p, *basis.bounds(task.tf))
-    residuals, h, peak_tau, peak_dq = _reference(task, p)
+        found = optimize(task, method, int(seed), checked, limits, callback, accept, family)
+        p, evaluations, history = found.p, found.evaluations, found.history
+    else:
+        optimum = optimal_search(task, objective, family, limits, int(seed), checked, callback)
+        p, evaluations, history = optimum.p, optimum.evaluations, optimum.history
+        task = replace(task, tf=optimum.tf)
+    p = np.clip(p, *family.bounds(task.tf))
+    residuals, h, peak_tau, peak_dq, effort = _reference(task, p)
+    searched = (f"method {method!r}" if objective == "land"
+                else f"objective {objective!r}")
     if not _within(limits, peak_tau, peak_dq):
         wanted = []
         if tau_max is not None:
@@ -126,22 +152,27 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
             wanted.append(f"dq_max = {dq_max} rad/s (best plan reaches "
                           f"{float(np.max(peak_dq)):.4g})")
         raise PlanningError(f"no plan within {' and '.join(wanted)}; best h = {h:.3g} "
-                            f"after {found.evaluations} evaluations with method {method!r}")
+                            f"after {evaluations} evaluations with {searched}")
     tolerance = float(checked["tolerance"])
     converged = h <= tolerance
     if not converged and not allow_unconverged:
         raise PlanningError(
             f"the search did not land: best h = {h:.3g} > tolerance {tolerance:g} after "
-            f"{found.evaluations} evaluations with method {method!r} (peak |tau_a| "
-            f"{peak_tau:.4g} N m); try another seed or method, or keep it for study "
-            f"with --allow-unconverged")
+            f"{evaluations} evaluations with {searched} (peak |tau_a| {peak_tau:.4g} N m); "
+            f"try another seed or method, or keep it for study with --allow-unconverged")
+    value = {"land": None, "peak_torque": peak_tau, "effort": effort, "time": task.tf}
+    orders = family.orders
     return Plan(
         system=task.system.value, plant=task.params.as_dict(), tf=task.tf,
-        q0=list(task.q0), qd=list(task.qd), rho=p[:3].tolist(), beta=p[3:].tolist(),
-        fitness=h, residuals=residuals.tolist(), method=method, seed=int(seed),
-        evaluations=int(found.evaluations), wall_s=time.perf_counter() - started,
+        q0=list(task.q0), qd=list(task.qd), rho=p[:orders].tolist(),
+        beta=p[orders:].tolist(), fitness=h, residuals=residuals.tolist(), method=method,
+        seed=int(seed), evaluations=int(evaluations), wall_s=time.perf_counter() - started,
         peak_abs_tau_a=peak_tau, peak_abs_dq=peak_dq.tolist(), tau_max=tau_max,
         dq_max=dq_max, qd_requested=list(requested) if snap_to_reachable else None,
-        settings=dict(checked), history=[list(entry) for entry in found.history],
-        converged=bool(converged), tolerance=tolerance,
+        settings=dict(checked), history=[list(entry) for entry in history],
+        converged=bool(converged), tolerance=tolerance, objective=objective,
+        objective_value=value[objective], orders=orders, min_ramp=family.min_ramp,
+        beta_max=family.beta_max,
+        optimum_converged=None if optimum is None else optimum.converged,
+        optimum_message=None if optimum is None else optimum.message,
     )

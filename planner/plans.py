@@ -1,6 +1,6 @@
 """Plans: the planner's result and its file format.
 
-A plan is the nine trajectory parameters found for a task plus what the co-simulation
+A plan is the trajectory parameters found for a task plus what the co-simulation
 and the reader need to trust them: the fitness and residuals (measured on the reference
 grid of :data:`ptlum.planner.kernel.REFERENCE_MAX_STEP`), whether that fitness reached
 the landing tolerance, the predicted peak |tau_a| and peak |dq| by inverse dynamics of
@@ -22,16 +22,20 @@ from ptlum.errors import UsageError
 from ptlum.plant import PlantParams, System
 
 from . import basis, kernel
+from .optimal import OBJECTIVES
 from .optimize import METHODS
 from .task import Task
 
 __all__ = ["PLAN_FORMAT", "PLAN_VERSION", "Plan", "save_plan", "load_plan", "plan_from_dict",
-           "plan_text"]
+           "plan_text", "objective_text"]
 
 PLAN_FORMAT = "ptlum-plan"
-#: Version 2 adds ``converged`` and ``tolerance``; version 1 files still load.
-PLAN_VERSION = 2
-_READABLE_VERSIONS = (1, 2)
+#: Version 2 added ``converged`` and ``tolerance``; version 3 the family (``orders``,
+#: ``min_ramp``, ``beta_max``) and the objective (``objective``, ``objective_value``,
+#: ``optimum_converged``, ``optimum_message``). Versions 1 and 2 still load, as the
+#: paper's family and objective "land".
+PLAN_VERSION = 3
+_READABLE_VERSIONS = (1, 2, 3)
 
 
 @dataclass(frozen=True)
@@ -47,9 +51,10 @@ class Plan:
     tf : float
     q0, qd : list of float
         Start and target [q1, q2] (rad); ``qd`` is the target planned for.
-    rho : list of float, length 3
-    beta : list of float, length 6
-        [b11, b21, b22, b31, b32, b33].
+    rho : list of float, length K
+        The plateaus of orders 1..K.
+    beta : list of float, length K(K+1)/2
+        [b11, b21, b22, b31, b32, b33, ...].
     fitness : float
         h = sum of the absolute residuals.
     residuals : list of float, length 3
@@ -75,6 +80,21 @@ class Plan:
         The fitness reached ``tolerance`` (a plan kept for study may not have).
     tolerance : float or None
         The landing tolerance the plan was held to (None in version-1 files).
+    objective : str
+        "land", "peak_torque", "effort" or "time" (:mod:`ptlum.planner.optimal`).
+    objective_value : float or None
+        The objective's value on the reference grid: peak |tau_a| (N m), the integral of
+        tau_a^2 (N^2 m^2 s) or tf (s); None for "land".
+    orders : int
+        K, the orders of the basis family.
+    min_ramp : float
+        The family's shortest ramp (s).
+    beta_max : float
+        The family's bound on every beta (rad/s).
+    optimum_converged : bool or None
+        The optimum's local search reported convergence (None for "land").
+    optimum_message : str or None
+        Its message.
     """
 
     system: str
@@ -99,11 +119,23 @@ class Plan:
     history: list = field(default_factory=list)
     converged: bool = True
     tolerance: float | None = None
+    objective: str = "land"
+    objective_value: float | None = None
+    orders: int = 3
+    min_ramp: float = basis.MIN_RAMP
+    beta_max: float = basis.BETA_MAX
+    optimum_converged: bool | None = None
+    optimum_message: str | None = None
 
     @property
     def p(self) -> np.ndarray:
-        """The parameter vector [rho1..3, b11..b33], shape (9,)."""
+        """The parameter vector [rho1..K, b11, ...], shape (K + K(K+1)/2,)."""
         return np.array(list(self.rho) + list(self.beta), dtype=float)
+
+    @property
+    def family(self) -> basis.Family:
+        """The basis family the plan was searched in."""
+        return basis.Family(self.orders, self.min_ramp, self.beta_max)
 
     @property
     def task(self) -> Task:
@@ -136,6 +168,31 @@ def save_plan(plan_: Plan, path: str | os.PathLike) -> Path:
     'acrobot'
     """
     return write_text_atomic(path, plan_text(plan_))
+
+
+def objective_text(plan_: Plan) -> str:
+    """The plan's objective and its value, in words.
+
+    Examples
+    --------
+    >>> plan = plan_from_dict({
+    ...     "system": "pendubot", "tf": 3.0, "q0": [2.8, 1.9], "qd": [2.01, 0.94],
+    ...     "plant": {"m1": 0.2, "m2": 0.5, "L1": 0.5, "L2": 0.8, "J1": 0.0042, "J2": 0.0267},
+    ...     "rho": [1.0, 0.5, 0.01], "beta": [0.0] * 6, "fitness": 0.0,
+    ...     "residuals": [0.0] * 3, "method": "default", "seed": 0, "evaluations": 1,
+    ...     "wall_s": 1.0, "peak_abs_tau_a": 0.55, "peak_abs_dq": [1.0, 1.0],
+    ...     "objective": "effort", "objective_value": 0.30564})
+    >>> objective_text(plan)
+    'least effort 0.3056 N^2 m^2 s'
+    """
+    value = plan_.objective_value
+    if plan_.objective == "peak_torque":
+        return f"least peak |tau_a| {value:.4g} N m"
+    if plan_.objective == "effort":
+        return f"least effort {value:.4g} N^2 m^2 s"
+    if plan_.objective == "time":
+        return f"least time tf = {value:.4g} s within tau_max = {plan_.tau_max:g} N m"
+    return "lands"
 
 
 def plan_text(plan_: Plan) -> str:
@@ -204,7 +261,8 @@ def _numbers(data, key, length, *, optional=False):
 _REQUIRED = ("system", "plant", "tf", "q0", "qd", "rho", "beta", "fitness", "residuals",
              "method", "seed", "evaluations", "wall_s", "peak_abs_tau_a", "peak_abs_dq")
 _OPTIONAL = ("format", "version", "tau_max", "dq_max", "qd_requested", "settings",
-             "history", "converged", "tolerance")
+             "history", "converged", "tolerance", "objective", "objective_value", "orders",
+             "min_ramp", "beta_max", "optimum_converged", "optimum_message")
 
 
 def plan_from_dict(data) -> Plan:
@@ -253,18 +311,38 @@ def plan_from_dict(data) -> Plan:
         raise UsageError(f"field 'plant': {exc}") from None
     tf = _number(data, "tf", positive=True)
     q0, qd = _numbers(data, "q0", 2), _numbers(data, "qd", 2)
-    rho, beta = _numbers(data, "rho", 3), _numbers(data, "beta", 6)
+    orders = data.get("orders", 3)
+    if isinstance(orders, bool) or not isinstance(orders, int) or orders < 1:
+        raise UsageError(f"field 'orders' must be an integer >= 1, got {orders!r}")
+    family = basis.Family(orders, _number(data, "min_ramp", positive=True, optional=True)
+                          or basis.MIN_RAMP,
+                          _number(data, "beta_max", positive=True, optional=True)
+                          or basis.BETA_MAX)
+    rho = _numbers(data, "rho", orders)
+    beta = _numbers(data, "beta", family.n_params - orders)
     try:
-        lower, upper = basis.bounds(tf)
+        lower, upper = family.bounds(tf)
     except ValueError as exc:
         raise UsageError(f"field 'tf': {exc}") from None
     p = np.array(rho + beta)
     outside = np.flatnonzero((p < lower - 1e-12) | (p > upper + 1e-12))
     if outside.size:
         i = int(outside[0])
-        name, j = ("rho", i) if i < 3 else ("beta", i - 3)
+        name, j = ("rho", i) if i < orders else ("beta", i - orders)
         raise UsageError(f"field {name!r}[{j}] = {p[i]} is outside the basis domain "
                          f"[{lower[i]:.4g}, {upper[i]:.4g}] for tf = {tf}")
+    objective = data.get("objective", "land")
+    if objective not in OBJECTIVES:
+        raise UsageError(f"field 'objective' must be one of {', '.join(OBJECTIVES)}, "
+                         f"got {objective!r}")
+    optimum_converged = data.get("optimum_converged")
+    if optimum_converged is not None and not isinstance(optimum_converged, bool):
+        raise UsageError(f"field 'optimum_converged' must be true, false or null, "
+                         f"got {optimum_converged!r}")
+    optimum_message = data.get("optimum_message")
+    if optimum_message is not None and not isinstance(optimum_message, str):
+        raise UsageError(f"field 'optimum_message' must be a string or null, "
+                         f"got {optimum_message!r}")
     method = data["method"]
     if method not in METHODS:
         raise UsageError(f"field 'method' must be one of {', '.join(METHODS)}, got {method!r}")
@@ -293,4 +371,7 @@ def plan_from_dict(data) -> Plan:
         qd_requested=_numbers(data, "qd_requested", 2, optional=True),
         settings=settings, history=history, converged=converged,
         tolerance=_number(data, "tolerance", positive=True, optional=True),
+        objective=objective, objective_value=_number(data, "objective_value", optional=True),
+        orders=orders, min_ramp=family.min_ramp, beta_max=family.beta_max,
+        optimum_converged=optimum_converged, optimum_message=optimum_message,
     )

@@ -54,9 +54,9 @@ class Task:
                 raise ValueError(f"Task.{name} must be two finite angles, got {value!r}")
             object.__setattr__(self, name, value)
         tf = float(self.tf)
-        if not (math.isfinite(tf) and tf > basis.MIN_TF):
-            raise ValueError(f"Task.tf must be finite and > {basis.MIN_TF:.2f} s (the basis "
-                             f"domain), got {tf!r}")
+        # How short tf may be depends on the planner's family (basis.Family.check_tf).
+        if not (math.isfinite(tf) and tf > 0.0):
+            raise ValueError(f"Task.tf must be finite and > 0 s, got {tf!r}")
         object.__setattr__(self, "tf", tf)
 
     @property
@@ -95,7 +95,7 @@ class Task:
 
         Parameters
         ----------
-        p : array_like, shape (9,)
+        p : array_like, shape (n,)
             The basis parameters driving the active joint.
 
         Returns

@@ -35,8 +35,8 @@ class Reference:
     Parameters
     ----------
     system : System or str
-    parameters : array_like, shape (9,)
-        [rho1, rho2, rho3, b11, b21, b22, b31, b32, b33].
+    parameters : array_like, shape (n,)
+        [rho1..K, b11, b21, b22, ...]: the paper's nine for K = 3, any K.
     tf : float
         Motion time (s).
     q0 : array_like, shape (2,)

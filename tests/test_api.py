@@ -82,13 +82,22 @@ def test_closed_loop_system_wires_everything_and_warns_about_nothing():
     assert np.all(response.outputs[5] == 0.0)                 # the passive torque
 
 
-def test_a_version_1_plan_file_still_loads(tmp_path):
+_VERSION_3_FIELDS = ("objective", "objective_value", "orders", "min_ramp", "beta_max",
+                     "optimum_converged", "optimum_message")
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_older_plan_files_still_load(tmp_path, version):
     plan = plan_experiment(CASE.config)
     data = json.loads(plan_text(plan))
-    assert data["version"] == 2 and data["converged"] is True
-    del data["converged"], data["tolerance"]
-    data["version"] = 1
+    assert data["version"] == 3 and data["converged"] is True and data["orders"] == 3
+    for key in _VERSION_3_FIELDS + (("converged", "tolerance") if version == 1 else ()):
+        del data[key]
+    data["version"] = version
     path = tmp_path / "old.json"
     path.write_text(json.dumps(data))
     old = load_plan(path)
-    assert old.converged is True and old.tolerance is None and np.array_equal(old.p, plan.p)
+    # An old file is a plan of the paper's family that lands, read back unchanged.
+    assert old.converged is True and np.array_equal(old.p, plan.p)
+    assert (old.objective, old.orders, old.min_ramp, old.beta_max) == ("land", 3, 0.25, 4.0)
+    assert old.tolerance == (None if version == 1 else plan.tolerance)

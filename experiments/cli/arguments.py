@@ -54,7 +54,8 @@ def positive_float(text: str) -> float:
 
 
 def plan_note(plan: Plan) -> list[str]:
-    """What a user must be told about a plan beyond its h: a moved target, no landing.
+    """What a user must be told about a plan beyond its h: a moved target, no landing, an
+    optimum whose search stopped early.
 
     Examples
     --------
@@ -72,6 +73,9 @@ def plan_note(plan: Plan) -> list[str]:
     if not plan.converged:
         notes.append(f"  NOT CONVERGED: h = {plan.fitness:.3g} > tolerance {plan.tolerance:g}; "
                      f"kept for study (the plan file says converged: false)")
+    if plan.optimum_converged is False:
+        notes.append(f"  the optimum's last local search stopped early ({plan.optimum_message}); "
+                     f"the plan lands, and more local_iterations may lower its value")
     return notes
 
 

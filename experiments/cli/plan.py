@@ -1,7 +1,8 @@
 """``ptlum plan CONFIG``: plan a config's trajectory and write the plan file.
 
-Prints one line (h, evaluations, seconds, peak torque, output path), and says so when
-an Acrobot target was snapped onto its reachable curve. On a terminal a progress bar
+Prints one line (h, evaluations, seconds, peak torque, the objective's value for an
+optimal plan, output path), and says so when an Acrobot target was snapped onto its
+reachable curve. On a terminal a progress bar
 shows the iteration and the best score; ``--quiet`` and non-terminals get none. Bad
 input exits 2 with one line and writes nothing; a search that cannot land, or cannot
 meet the config's limits, exits 1 with the best h reached and writes nothing.
@@ -16,7 +17,7 @@ from pathlib import Path
 from ptlum.atomic import check_writable_folder
 from ptlum.errors import UsageError
 from ptlum.planner import METHODS, save_plan
-from ptlum.planner.plans import PLAN_FORMAT
+from ptlum.planner.plans import PLAN_FORMAT, objective_text
 
 from ..config import load_config
 from ..planning import plan_experiment
@@ -89,9 +90,11 @@ def main(args: argparse.Namespace) -> int:
             bar.close()
     save_plan(result, out)
     with reporting():
+        searched = (f"{result.method}, seed {result.seed}" if result.objective == "land" else
+                    f"{objective_text(result)}, K = {result.orders}, seed {result.seed}")
         print(f"{config.name}: h = {result.fitness:.3e}, {result.evaluations} evaluations, "
               f"{result.wall_s:.2f} s, peak |tau_a| = {result.peak_abs_tau_a:.3f} N m "
-              f"({result.method}, seed {result.seed}) -> {out}")
+              f"({searched}) -> {out}")
         for line in plan_note(result):
             print(line)
     return 0

@@ -10,8 +10,8 @@ simulation (every key: :class:`~ptlum.experiments.config.schema.ExperimentFile`,
     m1 = 0.2; m2 = 0.5; L1 = 0.5; L2 = 0.8; J1 = 0.0042; J2 = 0.0267
     [task]
     q0 = [2.80, 1.90]; qd = [2.010, 0.940]; tf = 3.0
-    [planner]                      # optional: method "default", seed 0
-    tau_max = 3.0
+    [planner]                      # optional: objective "land", method "default", seed 0
+    tau_max = 3.0                  # objective = "effort" | "peak_torque" | "time"; orders = 5
     [controller]
     mu = 0.20; phi = 1.00; eps = 1.30; zeta = 0.01
 
@@ -29,7 +29,8 @@ from pathlib import Path
 from types import MappingProxyType
 
 from ptlum.errors import UsageError
-from ptlum.planner import Task
+from ptlum.planner import Family, Task
+from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import PlantParams, System
 from ptlum.smc import SMCGains
 
@@ -54,6 +55,12 @@ class PlannerSpec:
         Limits on the planned motion (N m on the active joint; rad/s on both joints).
     allow_unconverged : bool
         Keep a plan whose h stays above its tolerance (marked as such).
+    objective : str
+        "land", "peak_torque", "effort" or "time".
+    orders : int
+        K, the basis orders 1..K.
+    min_ramp : float
+        The shortest ramp (s).
     """
 
     method: str
@@ -62,6 +69,14 @@ class PlannerSpec:
     tau_max: float | None = None
     dq_max: float | None = None
     allow_unconverged: bool = False
+    objective: str = "land"
+    orders: int = 3
+    min_ramp: float = MIN_RAMP
+
+    @property
+    def family(self) -> Family:
+        """The basis family to search."""
+        return Family(self.orders, self.min_ramp)
 
 
 @dataclass(frozen=True)
@@ -172,7 +187,8 @@ def config_from_dict(data: Mapping, source: str = "",
         snap_to_reachable=task.snap_to_reachable, snap_tolerance=task.snap_tolerance,
         planner=PlannerSpec(planner.method, planner.seed,
                             MappingProxyType(planner.settings()), planner.tau_max,
-                            planner.dq_max, planner.allow_unconverged),
+                            planner.dq_max, planner.allow_unconverged, planner.objective,
+                            planner.orders, planner.min_ramp),
         gains=SMCGains(spec.controller.mu, spec.controller.phi, spec.controller.eps,
                        spec.controller.zeta),
         simulation=SimulationSpec(spec.simulation.duration, spec.simulation.step),

@@ -20,7 +20,8 @@ import msgspec
 
 from ptlum.errors import UsageError
 from ptlum.fmu import IMPLEMENTATIONS
-from ptlum.planner.basis import MIN_TF
+from ptlum.planner.basis import MIN_RAMP
+from ptlum.planner.optimal import OBJECTIVES
 from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
 from ptlum.planner.reachable import SNAP_TOLERANCE
 
@@ -67,7 +68,8 @@ class TaskSection(_Section):
     q0: Angles
     qd: Angles
     tf: Annotated[float, msgspec.Meta(
-        gt=MIN_TF, description="motion time (s); the basis needs tf/3 - 0.5 > 0.01")]
+        gt=0, description="motion time (s), the longest for objective 'time'; the basis "
+                          "needs tf > K (2 min_ramp + 0.01), 1.53 s for the paper's")]
     snap_to_reachable: Annotated[bool, msgspec.Meta(
         description="acrobot only: plan for the reachable q1d of the given q2d")] = False
     snap_tolerance: _positive(
@@ -88,10 +90,15 @@ _SETTING_HELP = {
     "h_tol": "the polish stops once h is below this",
     "candidates": "random points drawn per polish start",
     "search_max_step": "largest kernel step of the search (s)",
+    "landed_starts": "optimal objectives: landed plans the multistart begins from",
+    "screen_iterations": "optimal objectives: SLSQP iterations of each start's screening",
+    "refine": "optimal objectives: best screened starts searched to the end",
+    "local_iterations": "optimal objectives: SLSQP iterations of the final searches",
     "tolerance": "h a plan must reach to count as landed (default: 1e-6 after a polish, "
                  "else the method's h_min)",
 }
-_INTEGER = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates"}
+_INTEGER = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates",
+            "landed_starts", "screen_iterations", "refine", "local_iterations"}
 
 
 def _setting_type(name: str):
@@ -105,8 +112,15 @@ PlannerSettings = msgspec.defstruct(
 
 
 class PlannerSection(PlannerSettings):
+    objective: Annotated[Literal[OBJECTIVES], msgspec.Meta(
+        description="land: any plan that lands; peak_torque, effort, time: the least of "
+                    "it (time needs tau_max)")] = "land"
+    orders: Annotated[int, msgspec.Meta(
+        ge=1, description="K: the basis orders 1..K (the paper's 3)")] = 3
+    min_ramp: _positive("shortest ramp of a basis (s); the paper's 0.25") = MIN_RAMP
     method: Annotated[Literal[METHODS], msgspec.Meta(
-        description="search method; 'default' is the measured best")] = "default"
+        description="search method of objective 'land'; 'default' is the measured "
+                    "best")] = "default"
     seed: Annotated[int, msgspec.Meta(ge=0, description="random seed of the search")] = 0
     tau_max: _positive("bound on the planned peak |tau_a| (N m)") | None = None
     dq_max: _positive("bound on the planned peak |dq| of both joints (rad/s)") | None = None
@@ -173,10 +187,29 @@ class ExperimentFile(_Section):
             raise ValueError(f"plant.max_step ({self.plant.max_step}) would take "
                              f"{step / self.plant.max_step:.3g} RK4 substeps per "
                              f"communication step; at most {SUBSTEP_LIMIT} are allowed")
+        self._check_planner()
+
+    def _check_planner(self) -> None:
+        from ptlum.planner.basis import RHO_MIN, Family
         from ptlum.planner.optimize import check_settings
 
+        planner, tf = self.planner, self.task.tf
+        if planner.objective == "time" and planner.tau_max is None:
+            raise ValueError('planner.objective = "time" needs planner.tau_max, the torque '
+                             'bound the motion is timed against')
+        if planner.min_ramp >= tf / 2:
+            raise ValueError(f"planner.min_ramp ({planner.min_ramp}) must be < task.tf / 2 "
+                             f"= {tf / 2:g} s")
+        family = Family(planner.orders, planner.min_ramp)
+        if tf <= family.min_tf:
+            most = int((tf - 1e-12) // (2 * planner.min_ramp + RHO_MIN))
+            raise ValueError(
+                f"planner.orders = {planner.orders} is too large for task.tf = {tf} s with "
+                f"planner.min_ramp = {planner.min_ramp} s: K orders need tf > K (2 min_ramp "
+                f"+ {RHO_MIN}) = {family.min_tf:.4g} s; use at most {most} orders or a "
+                f"shorter min_ramp")
         try:
-            check_settings(self.planner.method, self.planner.settings())
+            check_settings(planner.method, planner.settings(), planner.objective)
         except ValueError as exc:
             raise ValueError(f"planner: {exc}") from None
 

@@ -1,0 +1,529 @@
+"""Optimal plans: the least peak torque, effort or time among the plans that land.
+
+Objectives (the ``objective`` of a config's ``[planner]``):
+
+``land``
+    Any plan that lands (:func:`ptlum.planner.optimize.optimize`); not searched here.
+``peak_torque``
+    The least peak |tau_a| over the motion.
+``effort``
+    The least integral of tau_a^2 over the motion.
+``time``
+    The least motion time within the torque bound ``tau_max``; the config's tf is the
+    longest allowed.
+
+Each optimum lands (h within the tolerance) and keeps to ``tau_max`` and ``dq_max``. The
+family is multimodal (measured: landed plans of sim1_pp fall into at least five local
+optima of effort between 0.30 and 3.3), so the search is a multistart
+(``docs/optimal.md``): landed plans of the family's first orders (at most three, where
+landing is cheap) from the least-squares polish (:func:`ptlum.planner.optimize.landed_starts`),
+each improved by scipy's SLSQP; the best ``refine`` of them are then carried into the
+whole family, with the same motion (the new betas zero), and improved again there. The
+gradients of the objective and of every constraint come from the kernel's forward
+sensitivities (:func:`ptlum.planner.kernel.evaluate_sensitivities`).
+
+The least time uses no search of its own over tf: without gravity, running a motion
+``w`` times faster multiplies its torque by ``w^2`` and its velocities by ``w``
+(``docs/optimal.md``), so a motion planned at the config's tf, sped up by the largest
+``w`` its torque, ramps, betas and velocities allow, is the fastest of its shape. SLSQP
+then searches the shape and ``w`` together.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from . import basis, kernel
+from .optimize import (
+    DEFAULT_SETTINGS,
+    Limits,
+    Objective,
+    Progress,
+    ProgressCallback,
+    _polish_from,
+    check_settings,
+    landed_starts,
+)
+from .task import Task
+
+__all__ = [
+    "OBJECTIVES",
+    "OPTIMAL_SETTINGS",
+    "Optimum",
+    "optimal_search",
+    "speed_up",
+    "embed",
+]
+
+#: The planner's objectives; "land" is the search of :mod:`ptlum.planner.optimize`.
+OBJECTIVES = ("land", "peak_torque", "effort", "time")
+#: Settings of the search for an optimum (besides the polish's, which land its starts).
+OPTIMAL_SETTINGS = DEFAULT_SETTINGS["optimal"]
+#: Step of the sample grid on which the torques and velocities are held (s), at most;
+#: a quarter of the shortest ramp when that is shorter, so that no torque spike of a
+#: ramp falls between samples. The reference grid (1 ms) then measures the plan.
+_SAMPLE_STEP = kernel.DEFAULT_MAX_STEP
+#: The orders of the cheap first stage.
+_FIRST_ORDERS = 3
+#: SLSQP's tolerance on the (scaled) objective.
+_FTOL = 1e-8
+#: A local search that ends with h above this has not found the landing: it ranks last.
+_NEAR_LANDED = 1e-4
+#: Residual evaluations of the final landing polish.
+_FINE_NFEV = 12
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """What :func:`optimal_search` returns.
+
+    Attributes
+    ----------
+    p : ndarray, shape (family.n_params,)
+        The best vector, for motion time ``tf``.
+    tf : float
+        Its motion time (s): the task's, except for the least time.
+    value : float
+        The objective at ``p`` on the search's grid: peak |tau_a| (N m), effort
+        (N^2 m^2 s) or tf (s).
+    converged : bool
+        SLSQP reported success on the best vector's last local search.
+    message : str
+        SLSQP's message for it.
+    starts : int
+        Landed starts searched from.
+    evaluations : int
+        Kernel evaluations spent (one with sensitivities counts as one).
+    history : list of (iteration, best value, evaluations)
+    """
+
+    p: np.ndarray
+    tf: float
+    value: float
+    converged: bool
+    message: str
+    starts: int
+    evaluations: int
+    history: list
+
+
+def embed(p, orders: int, tf: float, family: basis.Family) -> np.ndarray:
+    """The same motion as vector ``p`` in a family of more orders.
+
+    The new orders' betas are zero, so the motion is unchanged; their plateaus start at
+    the family's smallest (the longest ramps, the smoothest bases).
+
+    Parameters
+    ----------
+    p : array_like, shape (n,)
+    orders : int
+        K of the result, at least that of ``p``.
+    tf : float
+    family : basis.Family
+        The target family (its bounds place the new plateaus).
+
+    Returns
+    -------
+    ndarray, shape (K + K(K+1)/2,)
+
+    Examples
+    --------
+    >>> family = basis.Family(orders=4, min_ramp=0.1)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> embed(table3, 4, 3.0, family).size
+    14
+    """
+    p = basis.check_parameters(p, tf)
+    have = basis.orders_of(p.size)
+    if orders < have:
+        raise ValueError(f"cannot embed {have} orders into {orders}")
+    lower, _ = family.bounds(tf)
+    n_beta = orders * (orders + 1) // 2 - have * (have + 1) // 2
+    return np.concatenate([p[:have], lower[have:orders], p[have:], np.zeros(n_beta)])
+
+
+def speed_up(p, w: float, tf: float) -> tuple[np.ndarray, float]:
+    """The motion of ``p`` run ``w`` times faster: the vector and its motion time.
+
+    The segments, ramps and plateaus shrink by ``w`` and the velocities grow by ``w``;
+    without gravity the torque grows by ``w^2`` (``docs/optimal.md``).
+
+    Parameters
+    ----------
+    p : array_like, shape (n,)
+    w : float
+        Speed-up factor, > 0.
+    tf : float
+        Motion time of ``p`` (s).
+
+    Returns
+    -------
+    p_fast : ndarray, shape (n,)
+    tf_fast : float
+        ``tf / w``.
+
+    Examples
+    --------
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> fast, tf_fast = speed_up(table3, 2.0, 3.0)
+    >>> round(float(fast[0]), 3), round(float(fast[3]), 3), tf_fast
+    (0.714, 2.412, 1.5)
+    """
+    p = np.array(p, dtype=float)
+    if not (math.isfinite(w) and w > 0.0):
+        raise ValueError(f"w must be finite and > 0, got {w!r}")
+    orders = basis.orders_of(p.size)
+    p[:orders] /= w
+    p[orders:] *= w
+    return p, tf / w
+
+
+class _Local:
+    """SLSQP on one objective in one family, from landed vectors (unit-box coordinates).
+
+    The variables are u in [0, 1]^n (the vector, scaled to the family's box) and, for
+    the least peak, the bound s on |tau_a|; for the least time, the speed-up w >= 1.
+    """
+
+    def __init__(self, task: Task, family: basis.Family, objective: str, limits: Limits,
+                 progress: Progress):
+        self.task, self.family, self.objective = task, family, objective
+        self.limits, self.progress = limits, progress
+        # The search holds the bounds a margin inside, because it sees the torques and
+        # velocities on its sample grid only; the plan is checked on the reference grid.
+        inset = 1.0 - limits.margin
+        self.tau_bound = None if limits.tau_max is None else limits.tau_max * inset
+        self.dq_bound = None if limits.dq_max is None else limits.dq_max * inset
+        self.lower, self.upper = family.bounds(task.tf)
+        self.span = self.upper - self.lower
+        self.n = self.lower.size
+        step = min(_SAMPLE_STEP, 0.25 * family.min_ramp)
+        self.t = np.linspace(0.0, task.tf, int(math.ceil(task.tf / step)) + 1)
+        # Trapezoid weights of the sample grid, for the effort.
+        self._weights = np.full(self.t.size, self.t[1] - self.t[0])
+        self._weights[[0, -1]] *= 0.5
+        order, _ = basis.basis_layout(family.orders)
+        self._k = np.arange(1, family.orders + 1, dtype=float)
+        self._order = order
+        self._key: bytes | None = None
+        self._at: kernel.Sensitivities | None = None
+
+    # -- the kernel, one evaluation per point SLSQP visits ---------------------------
+    def at(self, z: np.ndarray) -> kernel.Sensitivities:
+        u = z[:self.n]
+        key = u.tobytes()
+        if key != self._key:
+            x = self.lower + self.span * np.clip(u, 0.0, 1.0)
+            self._at = kernel.evaluate_sensitivities(self.task, x, self.t)
+            self._key = key
+            self.progress.evaluations += 1
+        return self._at
+
+    def vector(self, z: np.ndarray) -> np.ndarray:
+        return self.lower + self.span * np.clip(z[:self.n], 0.0, 1.0)
+
+    # -- objectives -------------------------------------------------------------------
+    def start(self, p: np.ndarray) -> np.ndarray:
+        """The SLSQP variables for a landed vector ``p`` (its own s or w)."""
+        u = np.clip((p - self.lower) / self.span, 0.0, 1.0)
+        if self.objective == "effort":
+            return u
+        at = self.at(u)
+        if self.objective == "peak_torque":
+            return np.append(u, float(np.abs(at.tau_a).max()))
+        return np.append(u, max(1.0, self._fastest(u, at)))
+
+    def start_from(self, smaller: _Local, z: np.ndarray) -> np.ndarray:
+        """These variables for the motion of ``smaller``'s variables ``z`` (same s or w)."""
+        p = embed(smaller.vector(z), self.family.orders, self.task.tf, self.family)
+        u = np.clip((p - self.lower) / self.span, 0.0, 1.0)
+        return np.append(u, z[smaller.n:])
+
+    def _fastest(self, u: np.ndarray, at: kernel.Sensitivities) -> float:
+        """The largest speed-up of the vector at ``u`` within the bounds (the time
+        objective's start)."""
+        x = self.lower + self.span * u
+        orders = self.family.orders
+        rho, beta = x[:orders], x[orders:]
+        ramps = 0.5 * (self.task.tf / self._k - rho)
+        allowed = [math.sqrt(self.tau_bound / max(float(np.abs(at.tau_a).max()), 1e-12)),
+                   float(np.min(ramps)) / self.family.min_ramp,
+                   float(np.min(rho)) / basis.RHO_MIN,
+                   self.family.beta_max / max(float(np.abs(beta).max()), 1e-12)]
+        if self.dq_bound is not None:
+            top = max(float(np.abs(at.dq_a).max()), float(np.abs(at.dq_p).max()), 1e-12)
+            allowed.append(self.dq_bound / top)
+        return min(allowed)
+
+    def _fun_jac(self):
+        n = self.n
+        if self.objective == "effort":
+            # The effort by the trapezoid rule on the fixed sample grid: smooth in u, and
+            # its gradient is exactly that of the value SLSQP sees.
+            scale = [None]
+
+            def fun(z):
+                value = float(self._weights @ self.at(z).tau_a ** 2)
+                if scale[0] is None:
+                    scale[0] = max(value, 1e-12)
+                return value / scale[0]
+
+            def jac(z):
+                at = self.at(z)
+                gradient = 2.0 * (self._weights * at.tau_a) @ at.tau_a_jacobian
+                return gradient * self.span / scale[0]
+            return fun, jac
+        if self.objective == "peak_torque":
+            unit = np.zeros(n + 1)
+            unit[n] = 1.0
+            return (lambda z: z[n]), (lambda z: unit)
+
+        def time_jac(z):
+            grad = np.zeros(n + 1)
+            grad[n] = -1.0 / z[n] ** 2
+            return grad
+        return (lambda z: 1.0 / z[n]), time_jac
+
+    # -- constraints ------------------------------------------------------------------
+    def _extra(self) -> int:
+        return 0 if self.objective == "effort" else 1
+
+    def _landing(self):
+        pad = np.zeros((3, self._extra()))
+
+        def fun(z):
+            return self.at(z).residuals
+
+        def jac(z):
+            return np.hstack([self.at(z).residuals_jacobian * self.span, pad])
+        return {"type": "eq", "fun": fun, "jac": jac}
+
+    def _bounded(self, values, jacobian, z, bound, speed_power):
+        """Rows bound - w^k v >= 0 and bound + w^k v >= 0 for samples v (k = speed_power;
+        w = 1 except for the time objective), with their Jacobian in (u, extra)."""
+        w = z[self.n] if self.objective == "time" else 1.0
+        factor = w ** speed_power
+        rows = np.concatenate([bound - factor * values, bound + factor * values])
+        if jacobian is None:
+            return rows, None
+        ju = factor * jacobian * self.span
+        blocks = [np.vstack([-ju, ju])]
+        if self._extra():
+            if self.objective == "time":
+                dw = speed_power * w ** (speed_power - 1) * values
+                blocks.append(np.concatenate([-dw, dw])[:, None])
+            else:
+                blocks.append(np.zeros((rows.size, 1)))
+        return rows, np.hstack(blocks)
+
+    def _inequalities(self):
+        n, objective = self.n, self.objective
+        parts = []  # (fun, jac) pairs, each returning rows >= 0
+        if objective == "peak_torque":
+            def peak_rows(z, jacobian):
+                at = self.at(z)
+                s = z[n]
+                rows = np.concatenate([s - at.tau_a, s + at.tau_a])
+                if not jacobian:
+                    return rows
+                ju = at.tau_a_jacobian * self.span
+                ones = np.ones((at.tau_a.size, 1))
+                return np.vstack([np.hstack([-ju, ones]), np.hstack([ju, ones])])
+            parts.append(peak_rows)
+        elif self.tau_bound is not None:
+            power = 2 if objective == "time" else 0
+
+            def torque_rows(z, jacobian):
+                at = self.at(z)
+                rows, jac = self._bounded(at.tau_a, at.tau_a_jacobian if jacobian else None,
+                                          z, self.tau_bound, power)
+                return jac if jacobian else rows
+            parts.append(torque_rows)
+        if self.dq_bound is not None:
+            power = 1 if objective == "time" else 0
+
+            def speed_rows(z, jacobian):
+                at = self.at(z)
+                values = np.concatenate([at.dq_a, at.dq_p])
+                jac_in = np.vstack([at.dq_a_jacobian, at.dq_p_jacobian]) if jacobian else None
+                rows, jac = self._bounded(values, jac_in, z, self.dq_bound, power)
+                return jac if jacobian else rows
+            parts.append(speed_rows)
+        if objective == "time":
+            parts.append(self._family_rows)
+        return [{"type": "ineq", "fun": (lambda z, f=f: f(z, False)),
+                 "jac": (lambda z, f=f: f(z, True))} for f in parts]
+
+    def _family_rows(self, z, jacobian):
+        """The family's bounds at the sped-up time tf / w: ramps >= min_ramp, plateaus >=
+        RHO_MIN and |beta| <= beta_max after the speed-up (linear in u for each w)."""
+        n, orders = self.n, self.family.orders
+        w = z[n]
+        x = self.vector(z)
+        rho, beta = x[:orders], x[orders:]
+        tf = self.task.tf
+        rows = np.concatenate([0.5 * (tf / self._k - rho) - self.family.min_ramp * w,
+                               rho - basis.RHO_MIN * w,
+                               self.family.beta_max - w * beta,
+                               self.family.beta_max + w * beta])
+        if not jacobian:
+            return rows
+        n_beta = n - orders
+        jac = np.zeros((rows.size, n + 1))
+        r = np.arange(orders)
+        jac[r, r] = -0.5 * self.span[:orders]
+        jac[r, n] = -self.family.min_ramp
+        jac[orders + r, r] = self.span[:orders]
+        jac[orders + r, n] = -basis.RHO_MIN
+        b = np.arange(n_beta)
+        jac[2 * orders + b, orders + b] = -w * self.span[orders:]
+        jac[2 * orders + b, n] = -beta
+        jac[2 * orders + n_beta + b, orders + b] = w * self.span[orders:]
+        jac[2 * orders + n_beta + b, n] = beta
+        return jac
+
+    def _bounds(self):
+        unit = [(0.0, 1.0)] * self.n
+        if self.objective == "peak_torque":
+            return unit + [(0.0, self.tau_bound)]
+        if self.objective == "time":
+            return unit + [(1.0, None)]
+        return unit
+
+    # -- one local search ------------------------------------------------------------
+    def solve(self, z0: np.ndarray, iterations: int):
+        """SLSQP from the variables ``z0`` (see :meth:`start`): (vector, value, success,
+        message, variables, h)."""
+        fun, jac = self._fun_jac()
+        result = minimize(fun, z0, jac=jac, method="SLSQP", bounds=self._bounds(),
+                          constraints=[self._landing(), *self._inequalities()],
+                          options={"maxiter": iterations, "ftol": _FTOL})
+        z = result.x
+        h = float(np.abs(self.at(z).residuals).sum())
+        return self.vector(z), self.value(z), bool(result.success), str(result.message), z, h
+
+    def value(self, z: np.ndarray) -> float:
+        """The objective in its unit: N m, N^2 m^2 s or s."""
+        at = self.at(z)
+        if self.objective == "effort":
+            return float(self._weights @ at.tau_a ** 2)
+        if self.objective == "peak_torque":
+            return float(np.abs(at.tau_a).max())
+        return self.task.tf / z[self.n]
+
+
+def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPER_FAMILY,
+                   limits: Limits | None = None, seed: int = 0,
+                   settings: Mapping[str, object] | None = None,
+                   callback: ProgressCallback | None = None) -> Optimum:
+    """Search the best plan of ``family`` for one objective.
+
+    Parameters
+    ----------
+    task : Task
+    objective : {"peak_torque", "effort", "time"}
+    family : basis.Family, default the paper's
+    limits : Limits, optional
+        ``tau_max`` is required for "time".
+    seed : int, default 0
+        Seeds the landed starts; the same seed gives the same optimum, bit for bit.
+    settings : mapping, optional
+        :data:`OPTIMAL_SETTINGS` and the polish's settings
+        (:data:`ptlum.planner.optimize.DEFAULT_SETTINGS`); unnamed ones take defaults.
+    callback : callable, optional
+        ``callback(iteration, best value, evaluations)`` after every local search.
+
+    Returns
+    -------
+    Optimum
+        The best vector found; landed within the polish's ``h_tol`` on the accurate
+        grid unless no start landed (then ``starts`` is 0 and ``p`` the best polished).
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> best = optimal_search(task, "peak_torque", settings={"landed_starts": 2})
+    >>> best.starts, best.value < 1.0
+    (2, True)
+    """
+    if objective not in OBJECTIVES[1:]:
+        raise ValueError(f"unknown objective {objective!r}; expected one of "
+                         f"{', '.join(OBJECTIVES[1:])}")
+    limits = limits or Limits()
+    if objective == "time" and limits.tau_max is None:
+        raise ValueError('objective "time" needs tau_max, the torque it is timed against')
+    merged = check_settings("default", settings or {}, objective)
+    polish_settings = {k: v for k, v in merged.items() if k not in OPTIMAL_SETTINGS}
+    progress = Progress(callback)
+    first = replace(family, orders=min(family.orders, _FIRST_ORDERS))
+    starts = landed_starts(task, int(merged["landed_starts"]), seed, polish_settings, limits,
+                           first, progress)
+    if not starts:
+        return Optimum(np.clip(np.zeros(family.n_params), *family.bounds(task.tf)), task.tf,
+                       math.inf, False, "no start landed", 0, progress.evaluations,
+                       progress.history)
+    first_stage = _Local(task, first, objective, limits, progress)
+    # Screen every start with a short search (the bad basins are far apart: effort 0.3
+    # against 0.6, 2.4, 3.3 on sim1_pp), then search the best few to the end.
+    screened = []
+    for p in starts:
+        screened.append(first_stage.solve(first_stage.start(p),
+                                          int(merged["screen_iterations"])))
+        _report(progress, screened[-1][1])
+    screened.sort(key=lambda entry: (entry[5] > _NEAR_LANDED, entry[1]))
+    full = int(merged["local_iterations"])
+    if family.orders > first.orders:
+        stage = _Local(task, family, objective, limits, progress)
+        seeds = [stage.start_from(first_stage, entry[4])
+                 for entry in screened[:int(merged["refine"])]]
+    else:
+        stage = first_stage
+        seeds = [entry[4] for entry in screened[:int(merged["refine"])]]
+    finished = []
+    for z0 in seeds:
+        finished.append(stage.solve(z0, full))
+        _report(progress, finished[-1][1])
+    # The best that landed, or failing that the nearest to landing.
+    x, value, success, message, z = min(finished, key=lambda e: (e[5] > _NEAR_LANDED, e[1]))[:5]
+    tf = task.tf
+    if objective == "time":
+        x, tf = speed_up(x, z[-1], task.tf)
+    h_tol = float(merged["h_tol"])
+    x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
+    return Optimum(x, tf, float(value), success, message, len(starts), progress.evaluations,
+                   progress.history)
+
+
+def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x, tf: float,
+            value: float, h_tol: float, progress: Progress):
+    """Land the optimum within the polish's h_tol (SLSQP stops near it, not on it) and,
+    for the least time, slow it down to keep the torque bound on the reference grid."""
+    timed = replace(task, tf=tf)
+    lower, upper = family.bounds(tf)
+    # On the landing alone: the bounds were the search's, and the polish's penalty would
+    # trade the landing for the last percent of the margin.
+    free = Limits()
+    fine = Objective(timed, free, kernel.DEFAULT_MAX_STEP, progress)
+    x = np.clip(x, lower, upper)
+    if fine(x[None, :])[0] > h_tol:
+        x, _ = _polish_from(free, x, lower, upper, _FINE_NFEV, fine)
+    if objective == "time":
+        # Slowing a motion by w divides its torque by w^2 (docs/optimal.md), and only
+        # loosens the family's bounds, so this keeps the landing.
+        peak = float(np.abs(kernel.passive_trajectory(timed, x).tau_a).max())
+        if peak > limits.tau_max:
+            x, tf = speed_up(x, math.sqrt(limits.tau_max / peak) * (1.0 - 1e-9), tf)
+        value = tf
+    return x, tf, value
+
+
+def _report(progress: Progress, value: float) -> None:
+    progress.best_score = min(progress.best_score, value)
+    progress.report()
