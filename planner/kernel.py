@@ -49,6 +49,7 @@ __all__ = [
     "Sensitivities",
     "evaluate_sensitivities",
     "passive_trajectory",
+    "reference_times",
     "warm_up",
 ]
 
@@ -882,6 +883,22 @@ def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_
     return Sensitivities(residuals, jacobian, float(effort), effort_gradient, float(peak), t,
                          samples[:, 0], samples[:, 1], samples[:, 2], dsamples[:, 0],
                          dsamples[:, 1], dsamples[:, 2])
+
+
+def reference_times(p, tf: float) -> np.ndarray:
+    """The times where a plan is measured: the 1 ms reference grid and every breakpoint.
+
+    The torque has a kink at a breakpoint (the jerk jumps there), and its peak is often
+    one; a grid alone would miss it by up to a percent with short ramps.
+
+    Examples
+    --------
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> reference_times(table3, 3.0).size      # 3001 grid times and 1 breakpoint off it
+    3002
+    """
+    grid = np.linspace(0.0, tf, int(math.ceil(tf / REFERENCE_MAX_STEP - 1e-9)) + 1)
+    return np.union1d(grid, basis.breakpoints(p, tf))
 
 
 def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_STEP,

@@ -42,12 +42,11 @@ from . import basis, kernel
 from .optimize import (
     DEFAULT_SETTINGS,
     Limits,
-    Objective,
     Progress,
     ProgressCallback,
-    _polish_from,
     check_settings,
     landed_starts,
+    optimize,
 )
 from .task import Task
 
@@ -74,8 +73,8 @@ _FIRST_ORDERS = 3
 _FTOL = 1e-8
 #: A local search that ends with h above this has not found the landing: it ranks last.
 _NEAR_LANDED = 1e-4
-#: Residual evaluations of the final landing polish.
-_FINE_NFEV = 12
+#: Residual evaluations of the final landing, and slow-downs onto the torque bound.
+_LANDING_NFEV, _SLOW_DOWNS = 30, 4
 
 
 @dataclass(frozen=True)
@@ -442,7 +441,8 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     -------
     Optimum
         The best vector found; landed within the polish's ``h_tol`` on the accurate
-        grid unless no start landed (then ``starts`` is 0 and ``p`` the best polished).
+        grid unless no start landed within the bounds (then ``starts`` is 0 and ``p`` the
+        polish's best point, for the caller to report).
 
     Examples
     --------
@@ -466,9 +466,12 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     starts = landed_starts(task, int(merged["landed_starts"]), seed, polish_settings, limits,
                            first, progress)
     if not starts:
-        return Optimum(np.clip(np.zeros(family.n_params), *family.bounds(task.tf)), task.tf,
-                       math.inf, False, "no start landed", 0, progress.evaluations,
-                       progress.history)
+        # Nothing landed within the bounds: the polish's best point, for the caller to
+        # report how near it came.
+        nearest = optimize(task, "polish", seed, polish_settings, limits, family=first)
+        return Optimum(embed(nearest.p, family.orders, task.tf, family), task.tf, math.inf,
+                       False, "no start landed within the bounds", 0,
+                       progress.evaluations + nearest.evaluations, progress.history)
     first_stage = _Local(task, first, objective, limits, progress)
     # Screen every start with a short search (the bad basins are far apart: effort 0.3
     # against 0.6, 2.4, 3.3 on sim1_pp), then search the best few to the end.
@@ -506,22 +509,59 @@ def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x,
     """Land the optimum within the polish's h_tol (SLSQP stops near it, not on it) and,
     for the least time, slow it down to keep the torque bound on the reference grid."""
     timed = replace(task, tf=tf)
-    lower, upper = family.bounds(tf)
-    # On the landing alone: the bounds were the search's, and the polish's penalty would
-    # trade the landing for the last percent of the margin.
-    free = Limits()
-    fine = Objective(timed, free, kernel.DEFAULT_MAX_STEP, progress)
-    x = np.clip(x, lower, upper)
-    if fine(x[None, :])[0] > h_tol:
-        x, _ = _polish_from(free, x, lower, upper, _FINE_NFEV, fine)
+    x = _land(timed, family, x, h_tol, progress)
     if objective == "time":
-        # Slowing a motion by w divides its torque by w^2 (docs/optimal.md), and only
-        # loosens the family's bounds, so this keeps the landing.
-        peak = float(np.abs(kernel.passive_trajectory(timed, x).tau_a).max())
-        if peak > limits.tau_max:
-            x, tf = speed_up(x, math.sqrt(limits.tau_max / peak) * (1.0 - 1e-9), tf)
+        # Slowing a motion by w divides its torque by w^2 (docs/optimal.md) and only
+        # loosens the family's bounds, so it keeps the landing. The peak is sampled on
+        # the reference grid and at every breakpoint, where the torque has a kink and
+        # often its peak; a sample moves with the grid, hence a few rounds.
+        for _ in range(_SLOW_DOWNS):
+            samples = kernel.reference_times(x, tf)
+            peak = float(np.abs(kernel.passive_trajectory(timed, x, samples).tau_a).max())
+            if peak <= limits.tau_max:
+                break
+            x, tf = speed_up(x, math.sqrt(limits.tau_max / peak) * (1.0 - 1e-6), tf)
+            x = np.clip(x, *family.bounds(tf))
+            timed = replace(task, tf=tf)
         value = tf
     return x, tf, value
+
+
+def _land(task: Task, family: basis.Family, x, h_tol: float, progress: Progress):
+    """Gauss-Newton on the three residuals alone, the Jacobian from the sensitivities."""
+    from scipy.optimize import least_squares
+
+    lower, upper = family.bounds(task.tf)
+    x = np.clip(x, lower, upper)
+    end = np.array([task.tf])
+    cache: dict[bytes, kernel.Sensitivities] = {}
+
+    def at(p):
+        key = p.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = kernel.evaluate_sensitivities(task, p, end)
+            progress.evaluations += 1
+        return cache[key]
+
+    if float(np.abs(at(x).residuals).sum()) <= h_tol:
+        return x
+    # At the family's shortest tf the last plateau has a range of one point: held.
+    free = upper - lower > 1e-12
+
+    def full(y):
+        p = x.copy()
+        p[free] = y
+        return p
+
+    # trf, not the polish's dogbox: from an optimum with betas on their bounds dogbox's
+    # first step is projected to nothing and it stops at once (measured on sim1_pp,
+    # K = 6), where trf goes from h = 6.6e-5 to 7e-9.
+    fit = least_squares(lambda y: at(full(y)).residuals, x[free],
+                        jac=lambda y: at(full(y)).residuals_jacobian[:, free],
+                        bounds=(lower[free], upper[free]), method="trf",
+                        max_nfev=_LANDING_NFEV, ftol=1e-15, xtol=1e-15, gtol=1e-15)
+    return np.clip(full(fit.x), lower, upper)
 
 
 def _report(progress: Progress, value: float) -> None:

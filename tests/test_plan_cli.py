@@ -38,6 +38,16 @@ def _toml_with(tmp_path, old, new):
     ('method = "default"', 'method = "annealing"', "planner.method"),
     ("q0 = [2.80, 1.90]", "q0 = [2.80]", "task.q0"),
     ("tf = 3.0", "tf = nan", "task.tf"),
+    ('method = "default"', 'objective = "fastest"', "planner.objective"),
+    ("tau_max = 3.0", 'objective = "time"', 'planner.objective = "time" needs planner.tau_max'),
+    ('method = "default"', "orders = 0", "planner.orders"),
+    ('method = "default"', "orders = 6",
+     "planner.orders = 6 is too large for task.tf = 3.0 s with planner.min_ramp = 0.25 s"),
+    ('method = "default"', "orders = 8\nmin_ramp = 0.2", "use at most 7 orders"),
+    ('method = "default"', "min_ramp = 0.0", "planner.min_ramp"),
+    ('method = "default"', "min_ramp = 1.5", "planner.min_ramp (1.5) must be < task.tf / 2"),
+    ('method = "default"', 'method = "pso"\nobjective = "effort"',
+     "method 'pso' searches for objective 'land' only"),
 ])
 def test_bad_config_exits_2_with_one_line_and_no_file(tmp_path, capsys, old, new, culprit):
     out = tmp_path / "p.json"
@@ -63,6 +73,36 @@ def test_unsatisfiable_limit_exits_1_and_writes_nothing(tmp_path, capsys):
     assert main(["plan", str(config), "--out", str(out)]) == 1
     assert "tau_max" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_an_optimal_plan_prints_its_objective_and_runs(tmp_path, capsys):
+    config = _toml_with(tmp_path, 'method = "default"',
+                        'objective = "time"\norders = 4\nmin_ramp = 0.1\nlanded_starts = 3')
+    plan = tmp_path / "p.json"
+    assert main(["plan", str(config), "--out", str(plan)]) == 0
+    line = capsys.readouterr().out.strip()
+    data = json.loads(plan.read_text())
+    assert data["objective"] == "time" and data["tf"] < 3.0 and data["orders"] == 4
+    assert f"least time tf = {data['tf']:.4g} s within tau_max = 3 N m, K = 4" in line
+    # ptlum run takes the shorter plan and runs for the config's duration; the arm lands.
+    out = tmp_path / "run"
+    assert main(["run", str(config), "--plan", str(plan), "--out", str(out), "--quiet",
+                 "--no-continuous"]) == 0
+    capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["duration"] == 5.0 and summary["at_tf"]["t"] == pytest.approx(data["tf"],
+                                                                               abs=1e-3)
+    assert summary["terminal_error"] < 1e-2
+
+
+def test_a_landed_plan_of_another_tf_is_refused(tmp_path, capsys):
+    plan = tmp_path / "p.json"
+    assert main(["plan", str(paper_config("sim1_pp")), "--out", str(plan)]) == 0
+    config = _toml_with(tmp_path, "tf = 3.0", "tf = 3.5")
+    capsys.readouterr()
+    assert main(["run", str(config), "--plan", str(plan), "--out", str(tmp_path / "r"),
+                 "--quiet"]) == 2
+    assert "plan was made for tf = 3.0, but the config has tf = 3.5" in capsys.readouterr().err
 
 
 def test_console_script_is_quiet_off_a_terminal(tmp_path):

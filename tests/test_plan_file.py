@@ -15,6 +15,7 @@ from ptlum.planner import (
     Task,
     UnreachableTargetError,
     acrobot_passive_at_rest,
+    kernel,
     load_plan,
     plan_task,
     save_plan,
@@ -36,7 +37,7 @@ def test_every_paper_case_plans_below_1e6_within_its_bound(paper_plans, name):
     assert max(abs(r) for r in result.residuals) <= result.fitness
     # Replaying the plan by inverse dynamics reproduces the reported peak torque, and
     # the plant's own forward dynamics under that torque keeps the passive joint free.
-    motion = result.trajectory()
+    motion = result.trajectory(kernel.reference_times(result.p, result.tf))
     tau = dynamics.inverse_dynamics(case.params, motion.q, motion.dq, motion.ddq)
     assert np.abs(tau[:, case.system.active]).max() == pytest.approx(result.peak_abs_tau_a,
                                                                      rel=1e-9)
