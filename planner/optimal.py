@@ -74,7 +74,7 @@ _FTOL = 1e-8
 #: A local search that ends with h above this has not found the landing: it ranks last.
 _NEAR_LANDED = 1e-4
 #: Residual evaluations of the final landing, and slow-downs onto the torque bound.
-_LANDING_NFEV, _SLOW_DOWNS = 30, 4
+_LANDING_NFEV, _SLOW_DOWNS = 100, 4
 
 
 @dataclass(frozen=True)
@@ -554,14 +554,19 @@ def _land(task: Task, family: basis.Family, x, h_tol: float, progress: Progress)
         p[free] = y
         return p
 
-    # trf, not the polish's dogbox: from an optimum with betas on their bounds dogbox's
-    # first step is projected to nothing and it stops at once (measured on sim1_pp,
-    # K = 6), where trf goes from h = 6.6e-5 to 7e-9.
-    fit = least_squares(lambda y: at(full(y)).residuals, x[free],
-                        jac=lambda y: at(full(y)).residuals_jacobian[:, free],
-                        bounds=(lower[free], upper[free]), method="trf",
-                        max_nfev=_LANDING_NFEV, ftol=1e-15, xtol=1e-15, gtol=1e-15)
-    return np.clip(full(fit.x), lower, upper)
+    # dogbox scaled by the Jacobian lands most optima in a few evaluations (sim1_pp, K = 8:
+    # 5, to 1e-14) but from some, with betas on their bounds, its first step is projected
+    # to nothing and it stops at once (K = 6: h stays 6.6e-5); trf then gets there, more
+    # slowly (to 5e-10 in 100).
+    for method, scale in (("dogbox", "jac"), ("trf", 1.0)):
+        fit = least_squares(lambda y: at(full(y)).residuals, x[free],
+                            jac=lambda y: at(full(y)).residuals_jacobian[:, free],
+                            bounds=(lower[free], upper[free]), method=method, x_scale=scale,
+                            max_nfev=_LANDING_NFEV, ftol=1e-15, xtol=1e-15, gtol=1e-15)
+        x = np.clip(full(fit.x), lower, upper)
+        if float(np.abs(at(x).residuals).sum()) <= h_tol:
+            break
+    return x
 
 
 def _report(progress: Progress, value: float) -> None:

@@ -105,3 +105,15 @@ def test_small_sweep(tmp_path):
     successes = sum(row["success"] == "True" for row in rows)
     assert f"success (terminal error <= 0.01): {successes}/16" in out
     assert {"plan.json", "sweep.json"} <= {p.name for p in (tmp_path / "sweep").iterdir()}
+
+
+def test_optimal_plans(tmp_path):
+    out = run_example("optimal_plans", tmp_path)
+    # Each optimum wins at its own measure, and the least time is shorter than tf.
+    rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in out.splitlines()
+            if line.split() and line.split()[0] in ("land", "peak_torque", "effort", "time")}
+    assert set(rows) == {"land", "peak_torque", "effort", "time"}
+    assert rows["peak_torque"][1] == min(row[1] for row in rows.values())
+    assert rows["effort"][2] == min(row[2] for name, row in rows.items() if name != "time")
+    assert rows["time"][0] < 3.0 and rows["time"][1] <= 3.0 * (1 + 1e-3)
+    assert (tmp_path / "objectives.png").stat().st_size > 10_000
