@@ -74,7 +74,7 @@ max_step = 1e-3                # the plant's largest internal RK4 step (s)
 [task]                         # rest to rest
 q0 = [{q10!r}, {q20!r}]             # start [q1, q2] (rad)
 qd = [{q1d!r}, {q2d!r}]           # target [q1, q2] (rad)
-tf = {case.tf!r}                       # motion time (s), > 1.53
+tf = {case.tf!r}                       # motion time (s), > orders (2 min_ramp + 0.01): 1.53
 {snap}
 [planner]
 method = "default"             # default | pso | cmaes | de | polish | pso+polish | ...
@@ -82,6 +82,9 @@ seed = 0
 tau_max = {case.tau_bound!r}                  # bound on the planned peak |tau_a| (N m)
 # dq_max = 10.0                # bound on the planned peak |dq| (rad/s)
 # tolerance = 1e-6             # h a plan must reach to count as landed
+# objective = "land"           # land | peak_torque | effort | time (the least; time needs tau_max)
+# orders = 3                   # the basis orders 1..K (docs/optimal.md)
+# min_ramp = 0.25              # the shortest ramp (s)
 
 [controller]                   # sliding-mode gains (docs/controller.md)
 mu = {g.mu!r}                      # surface slope (1/s): errors decay like exp(-mu t)
