@@ -36,6 +36,7 @@ import numpy as np
 from ptlum.experiments.paper import case_names, paper_case, paper_config
 from ptlum.experiments.planning import plan_experiment
 from ptlum.planner import Family, PlanningError, kernel, plan_task
+from ptlum.planner.reachable import reachable_task
 from ptlum.planner.replay import replay
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -128,6 +129,45 @@ def print_table(rows: list[Row]) -> None:
               f"| {'' if target is None else f'{target:.4g}'} | {met} "
               f"| {statistics.median(row.walls):.2f} | {max(row.walls):.2f} "
               f"| {max(row.replay_h):.1e} | {agreement:.1e} |")
+
+
+def six_cases(families: dict[str, Family], seeds: int) -> None:
+    """The README's table: every paper case under every objective, next to its Table 3 plan."""
+    print(f"\nThe six paper cases, median over seeds 0..{seeds - 1} (time at the case's "
+          f"torque bound tau_b; Table 3 plans replayed as printed):")
+    print("| case | tau_b N m | plan | h | peak abs tau_a N m | effort N^2 m^2 s | tf s "
+          "| plan s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for case in case_names():
+        paper = paper_case(case)
+        task, tau_b = paper.task, paper.tau_bound
+        if paper.config.snap_to_reachable:   # the Acrobot cases: plan for the reachable q1d
+            task = reachable_task(task, paper.config.snap_tolerance)[0]
+        motion = replay(task, np.asarray(paper.table3))
+        print(f"| {case} | {tau_b:g} | Table 3 | {motion.h:.1e} | {motion.peak_abs_tau_a:.4g} "
+              f"| {motion.effort:.4g} | {task.tf:g} | |")
+        for name, family in families.items():
+            for objective in ("land", "peak_torque", "effort", "time"):
+                if objective == "land" and name != "paper":
+                    continue
+                tau_max = tau_b if objective in ("land", "time") else None
+                plans, failed = [], 0
+                for seed in range(seeds):
+                    try:
+                        plans.append(plan_task(task, seed=seed, objective=objective,
+                                               tau_max=tau_max, family=family))
+                    except PlanningError:
+                        failed += 1
+                label = f"{objective}, {name}" + (f" ({failed} failed)" if failed else "")
+                if not plans:
+                    print(f"| {case} | {tau_b:g} | {label} | all failed | | | | |")
+                    continue
+                motions = [replay(replace(task, tf=plan.tf), plan.p) for plan in plans]
+                print(f"| {case} | {tau_b:g} | {label} | {max(m.h for m in motions):.1e} "
+                      f"| {statistics.median(m.peak_abs_tau_a for m in motions):.4g} "
+                      f"| {statistics.median(m.effort for m in motions):.4g} "
+                      f"| {statistics.median(plan.tf for plan in plans):.4g} "
+                      f"| {statistics.median(plan.wall_s for plan in plans):.2f} |")
 
 
 def determinism(families: dict[str, Family]) -> None:
@@ -250,6 +290,8 @@ def main(argv=None) -> int:
     parser.add_argument("--orders", type=int, default=8, help="K of the richer family")
     parser.add_argument("--min-ramp", type=float, default=0.05,
                         help="shortest ramp of K = 5 and the richer family (s)")
+    parser.add_argument("--table-seeds", type=int, default=3,
+                        help="seeds per entry of the six-case table")
     args = parser.parse_args(argv)
     seeds = 2 if args.quick else args.seeds
     families = {"paper": Family(), "K = 5": Family(5, args.min_ramp),
@@ -268,6 +310,8 @@ def main(argv=None) -> int:
     print_table(rows)
     determinism({k: v for k, v in families.items() if k != "K = 5"})
     if not args.quick:
+        six_cases({k: v for k, v in families.items() if k in ("paper", "K = 5")},
+                  args.table_seeds)
         land_unchanged()
         closed_loop(families)
     return 0

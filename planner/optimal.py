@@ -38,6 +38,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize
 
+from ptlum.plant import System
+
 from . import basis, kernel
 from .optimize import (
     DEFAULT_SETTINGS,
@@ -209,6 +211,7 @@ class _Local:
         order, _ = basis.basis_layout(family.orders)
         self._k = np.arange(1, family.orders + 1, dtype=float)
         self._order = order
+        self._landing_rows = _landing_rows(task)
         self._key: bytes | None = None
         self._at: kernel.Sensitivities | None = None
 
@@ -293,13 +296,14 @@ class _Local:
         return 0 if self.objective == "effort" else 1
 
     def _landing(self):
-        pad = np.zeros((3, self._extra()))
+        rows = self._landing_rows
+        pad = np.zeros((rows.size, self._extra()))
 
         def fun(z):
-            return self.at(z).residuals
+            return self.at(z).residuals[rows]
 
         def jac(z):
-            return np.hstack([self.at(z).residuals_jacobian * self.span, pad])
+            return np.hstack([self.at(z).residuals_jacobian[rows] * self.span, pad])
         return {"type": "eq", "fun": fun, "jac": jac}
 
     def _bounded(self, values, jacobian, z, bound, speed_power):
@@ -567,6 +571,21 @@ def _land(task: Task, family: basis.Family, x, h_tol: float, progress: Progress)
         if float(np.abs(at(x).residuals).sum()) <= h_tol:
             break
     return x
+
+
+def _landing_rows(task: Task) -> np.ndarray:
+    """The residuals SLSQP holds to zero as equalities: independent ones only.
+
+    The Acrobot's landing is its active joint's alone. From rest its momentum stays zero,
+    so ``dq1 = -(m12(q2) / m11(q2)) dq2`` (docs/constraint.md): q1(tf) is a function of
+    q2(tf) whatever the path, and dq1(tf) a multiple of dq2(tf), which every vector of the
+    family brings to zero. Those two rows are a copy of the first and rounding noise, and
+    SLSQP, handed rank-deficient equalities, takes steps too short to move (measured on
+    sim2_pa: least peak stuck at its starts, 29.2 N m, above the landed plan's 27.2). The
+    target is on the reachable curve (planning checks it), and the final landing fits all
+    three.
+    """
+    return np.arange(1 if task.system is System.ACROBOT else 3)
 
 
 def _report(progress: Progress, value: float) -> None:

@@ -81,6 +81,22 @@ def test_each_objective_wins_at_its_own_measure(least_peak, least_effort):
     assert least_effort.objective_value < effort_of_peak_plan
 
 
+def test_the_acrobot_optima_improve_on_its_landed_plan():
+    # The Acrobot lands through its active joint alone (q1 follows q2 from rest); with all
+    # three landing rows as equalities the local search could not move, and sim2_pa's
+    # least peak stayed above its landed plan (29.2 against 27.2 N m). Now it is far below
+    # (17.9 N m and effort 311 against 597, seed 0): require a clear 10 % margin.
+    case = paper_case("sim2_pa")
+    landed = plan_task(case.task, tau_max=case.tau_bound, snap_to_reachable=True)
+    motion = replay(replace(case.task, qd=tuple(landed.qd)), landed.p)
+    for objective, measure in (("peak_torque", "peak_abs_tau_a"), ("effort", "effort")):
+        plan = plan_task(case.task, objective=objective, snap_to_reachable=True,
+                         settings=QUICK)
+        best = replay(replace(case.task, qd=tuple(plan.qd)), plan.p)
+        assert best.h < 1e-6
+        assert getattr(best, measure) < 0.9 * getattr(motion, measure), objective
+
+
 def test_the_least_time_is_shorter_and_keeps_the_torque_bound():
     plan = plan_task(CASE.task, objective="time", tau_max=3.0, settings=QUICK,
                      family=Family(4, 0.1))
