@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ptlum.experiments.paper import case_names, paper_case, paper_config
+from ptlum.experiments.paper.reproduce import REACH_ANGLE, REACH_SPEED
 from ptlum.experiments.planning import plan_experiment
 from ptlum.planner import Family, PlanningError, kernel, plan_task
 from ptlum.planner.reachable import reachable_task
@@ -183,8 +184,10 @@ def determinism(families: dict[str, Family]) -> None:
 
 _BASELINE_SNIPPET = """
 import json, sys
-from experiments.paper import case_names, paper_case
-from experiments.planning import plan_experiment
+import ptlum
+assert ptlum.__file__.startswith(sys.argv[1]), ptlum.__file__   # the baseline, not this tree
+from ptlum.experiments.paper import case_names, paper_case
+from ptlum.experiments.planning import plan_experiment
 out = {}
 for name in case_names():
     for seed in (0, 3):
@@ -204,7 +207,12 @@ def land_unchanged() -> None:
             print(f"  {BASELINE_REVISION} is not in this clone's history; skipped")
             return
         subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
-        done = subprocess.run([sys.executable, "-c", _BASELINE_SNIPPET], cwd=tmp,
+        # The baseline's layout as its pyproject installs it (package-dir): the layer
+        # folders become subpackages of ptlum/; PYTHONPATH then shadows the editable
+        # install of this tree.
+        for layer in ("plant", "planner", "smc", "fmu", "experiments"):
+            os.symlink(Path(tmp) / layer, Path(tmp) / "ptlum" / layer)
+        done = subprocess.run([sys.executable, "-c", _BASELINE_SNIPPET, tmp], cwd=tmp,
                               capture_output=True, text=True,
                               env=dict(os.environ, PYTHONPATH=tmp))
         if done.returncode != 0:
@@ -235,12 +243,21 @@ def _config_with(folder: Path, case: str, objective: str, family: Family,
     return path
 
 
+def _off(sample: dict, summary: dict) -> float:
+    """The larger joint angle error of a summary's state sample (rad)."""
+    target = summary["target"]
+    return max(abs(sample["q1"] - target[0]), abs(sample["q2"] - target[1]))
+
+
 def closed_loop(families: dict[str, Family]) -> None:
     print("\nAs a user runs them: `ptlum plan` (a fresh process) and `ptlum run --plan "
           "--plant fmu-cs`, sim1_pp, seed 0:")
+    print(f"Reached: both joints within {REACH_ANGLE:g} rad of the target and below "
+          f"{REACH_SPEED:g} rad/s (the paper's criterion, experiments.paper.reproduce).")
     print("| family | objective | ptlum plan s | objective value | plan tf s "
-          "| terminal error at plan tf | error at 5 s | peak |tau1| N m |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| h at plan tf | max abs(q - qd) at plan tf | ... at 5 s | max abs dq at 5 s "
+          "| reached at 5 s | peak abs tau1 N m |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for name, family in families.items():
@@ -257,7 +274,7 @@ def closed_loop(families: dict[str, Family]) -> None:
                 wall = time.perf_counter() - start
                 if planned.returncode != 0:
                     print(f"| {name} | {objective} | {wall:.2f} | failed: "
-                          f"{planned.stderr.strip()[-120:]} | | | | |")
+                          f"{planned.stderr.strip()[-120:]} | | | | | | | |")
                     continue
                 out = folder / f"{config.stem}-run"
                 ran = subprocess.run([sys.executable, "-m", "ptlum", "run", str(config),
@@ -268,17 +285,17 @@ def closed_loop(families: dict[str, Family]) -> None:
                 if ran.returncode != 0:
                     print(f"| {name} | {objective} | {wall:.2f} | {data['objective_value']} "
                           f"| {data['tf']:.4g} | run failed: {ran.stderr.strip()[-120:]} "
-                          f"| | |")
+                          f"| | | | | |")
                     continue
                 summary = json.loads((out / "summary.json").read_text())
                 final = summary["final"]
-                error_end = (abs(final["q1"] - summary["target"][0])
-                             + abs(final["q2"] - summary["target"][1])
-                             + abs(final["dq1"]) + abs(final["dq2"]))
+                speed = max(abs(final["dq1"]), abs(final["dq2"]))
+                reached = _off(final, summary) <= REACH_ANGLE and speed <= REACH_SPEED
                 value = data["objective_value"]
                 print(f"| {name} | {objective} | {wall:.2f} "
                       f"| {'' if value is None else f'{value:.4g}'} | {data['tf']:.4g} "
-                      f"| {summary['terminal_error']:.2e} | {error_end:.2e} "
+                      f"| {summary['terminal_error']:.2e} | {_off(summary['at_tf'], summary):.2e} "
+                      f"| {_off(final, summary):.2e} | {speed:.1e} | {'yes' if reached else 'no'} "
                       f"| {summary['peak_abs_tau'][0]:.3f} |")
 
 

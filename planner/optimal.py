@@ -466,7 +466,7 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     merged = check_settings("default", settings or {}, objective)
     polish_settings = {k: v for k, v in merged.items() if k not in OPTIMAL_SETTINGS}
     progress = Progress(callback)
-    first = replace(family, orders=min(family.orders, _FIRST_ORDERS))
+    first = _first_family(family, objective, task.tf)
     starts = landed_starts(task, int(merged["landed_starts"]), seed, polish_settings, limits,
                            first, progress)
     if not starts:
@@ -506,6 +506,23 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
     return Optimum(x, tf, float(value), success, message, len(starts), progress.evaluations,
                    progress.history)
+
+
+def _first_family(family: basis.Family, objective: str, tf: float) -> basis.Family:
+    """The family of the landed starts and their screening: the first three orders, and,
+    but for the least time, ramps of at least the paper's 0.25 s where tf allows.
+
+    Short ramps make the first stage's landed plans spiky and their basins worse: on
+    sim1_pp with K = 5 and 0.05 s ramps, the 8 starts of seed 8 all screened at effort
+    3.3 or more, and that seed's optimum was 2.29 against 0.27 for the others. Every
+    motion of the longer ramps is one of the whole family's. The least time is ranked by
+    how far the ramps let a motion speed up, so its first stage keeps the family's ramps.
+    """
+    first = replace(family, orders=min(family.orders, _FIRST_ORDERS))
+    gentle = replace(first, min_ramp=max(first.min_ramp, basis.PAPER_FAMILY.min_ramp))
+    if objective != "time" and tf > gentle.min_tf:
+        return gentle
+    return first
 
 
 def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x, tf: float,
