@@ -35,8 +35,12 @@ async def _watch(port: int, topics: tuple[str, ...], deadline: float):
     (wall time, channel topic, log time, payload) until the server closes."""
     while True:
         try:
+            # No keepalive pings and no handshake deadline: with a cold kernel cache the
+            # run compiles for tens of seconds on a loaded CI machine before it streams,
+            # and a client that gives up meanwhile would see no messages at all.
             connection = await websockets.connect(f"ws://127.0.0.1:{port}",
-                                                  subprotocols=[SUBPROTOCOL], max_size=None)
+                                                  subprotocols=[SUBPROTOCOL], max_size=None,
+                                                  ping_interval=None, open_timeout=None)
             break
         except OSError:
             if time.monotonic() > deadline:
