@@ -1,0 +1,290 @@
+"""Online identification of the arm from its measured motion: the momentum identities.
+
+Without gravity the dynamics are linear in three base parameters, the constants of
+:func:`ptlum.plant.dynamics.inertia_coefficients`,
+
+    theta = (a, b, d),   m11 = a + 2 b cos q2,  m12 = d + b cos q2,  m22 = d.
+
+Lagrange's equations in momentum form, dp/dt = tau + dT/dq + tau_f, integrated from the
+start at rest (p = 0 there), give two identities per sample that need only the measured
+q, dq and the applied torque, no differentiated acceleration (``docs/identification.md``):
+
+    a dq1 + b cos q2 (2 dq1 + dq2) + d dq2         + b1 (q1 - q10) + cf1 C1 = T1
+    b (cos q2 dq1 + S) + d (dq1 + dq2)             + b2 (q2 - q20) + cf2 C2 = T2
+
+with ``T_i`` the integral of the applied torque on joint i, ``S`` the integral of
+``sin q2 (dq1^2 + dq1 dq2)``, and ``C_i`` the integral of the smooth Coulomb shape
+(:mod:`ptlum.plant.friction`); the friction terms only when friction is identified too.
+The passive joint's identity is homogeneous (its T is zero): it fixes the ratios, the
+active joint's the scale.
+
+:class:`MomentumIdentifier` accumulates the normal equations of both identities sample by
+sample (recursive least squares, O(n^2) per sample) and returns an :class:`Estimate`
+with its covariance. Until the data determine every parameter to ``max_relative_error``
+(no motion yet, or too little), the estimate is the nominal model, flagged
+``identified = False``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .dynamics import inertia_coefficients
+from .friction import coulomb_shape
+from .params import PlantParams, require_params
+
+__all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
+           "MomentumIdentifier", "momentum_regressor", "equivalent_params"]
+
+#: The base parameters (kg m^2), in the order of ``Estimate.theta``.
+BASE_PARAMETER_NAMES = ("a", "b", "d")
+#: The friction parameters identified with ``friction=True``: N m s/rad, N m.
+FRICTION_PARAMETER_NAMES = ("b1", "b2", "cf1", "cf2")
+#: What counts as a large friction parameter, for scaling and relative errors only.
+_FRICTION_SCALES = (1e-2, 1e-2, 1e-2, 1e-2)
+
+
+def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
+    """The rows Y of the momentum identities, Y x = [T1, T2], for samples of a motion.
+
+    Parameters
+    ----------
+    q, dq : array_like, shape (..., 2)
+        Measured angles (rad) and velocities (rad/s).
+    s : array_like, shape (...)
+        The integral of ``sin q2 (dq1^2 + dq1 dq2)`` from the start (rad^2/s).
+    q0 : (float, float)
+        The angles at the start, at rest.
+    coulomb : array_like, shape (..., 2), optional
+        The integrals ``C_i`` of the smooth Coulomb shape (s); with it the rows also
+        have the friction columns b1, b2, cf1, cf2.
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3) or (..., 2, 7)
+        Columns a, b, d (then b1, b2, cf1, cf2); row i is joint i's identity.
+
+    Examples
+    --------
+    >>> momentum_regressor([0.0, 0.0], [1.0, 0.0], 0.0, (0.0, 0.0)).tolist()
+    [[1.0, 2.0, 0.0], [0.0, 1.0, 1.0]]
+    """
+    q = np.asarray(q, dtype=float)
+    dq = np.asarray(dq, dtype=float)
+    s = np.asarray(s, dtype=float)
+    c2 = np.cos(q[..., 1])
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    zero = np.zeros_like(dq1)
+    rows = [[dq1, c2 * (2.0 * dq1 + dq2), dq2],
+            [zero, c2 * dq1 + s, dq1 + dq2]]
+    if coulomb is not None:
+        coulomb = np.asarray(coulomb, dtype=float)
+        moved = q - np.asarray(q0, dtype=float)
+        rows[0] += [moved[..., 0], zero, coulomb[..., 0], zero]
+        rows[1] += [zero, moved[..., 1], zero, coulomb[..., 1]]
+    return np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in rows], -2)
+
+
+def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
+    """An arm with the base parameters ``theta`` and the nominal m1, L1 and L2.
+
+    The dynamics depend on the six parameters only through theta, so this arm moves
+    exactly like any other with the same theta: it is what a model that takes
+    :class:`PlantParams` (the planner, the controller) is given.
+
+    Parameters
+    ----------
+    nominal : PlantParams
+    theta : (float, float, float)
+        (a, b, d) in kg m^2.
+
+    Returns
+    -------
+    PlantParams
+        m2 = b / (L1 l2), J2 = d - m2 l2^2, J1 = a - J2 - m1 l1^2 - m2 (L1^2 + l2^2).
+
+    Raises
+    ------
+    ValueError
+        No arm with positive J1, J2 has this theta and the nominal m1, L1, L2.
+
+    Examples
+    --------
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> same = equivalent_params(arm, inertia_coefficients(arm))
+    >>> round(same.m2, 12), round(same.J1, 12), round(same.J2, 12)
+    (0.5, 0.0042, 0.0267)
+    """
+    nominal = require_params(nominal, "equivalent_params", "nominal")
+    a, b, d = (float(v) for v in theta)
+    l1, l2 = nominal.l1, nominal.l2
+    m2 = b / (nominal.L1 * l2)
+    J2 = d - m2 * l2 ** 2
+    J1 = a - J2 - nominal.m1 * l1 ** 2 - m2 * (nominal.L1 ** 2 + l2 ** 2)
+    try:
+        return replace(nominal, m2=m2, J1=J1, J2=J2)
+    except ValueError:
+        raise ValueError(f"no arm with m1 = {nominal.m1:g}, L1 = {nominal.L1:g}, "
+                         f"L2 = {nominal.L2:g} has theta = ({a:.6g}, {b:.6g}, {d:.6g}): "
+                         f"it would need m2 = {m2:.6g}, J1 = {J1:.6g}, J2 = {J2:.6g}") from None
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What :meth:`MomentumIdentifier.estimate` returns.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (3,)
+        (a, b, d), kg m^2: identified, or the nominal model's while ``identified`` is False.
+    friction : ndarray, shape (4,) or None
+        (b1, b2, cf1, cf2) when friction is identified (zeros while not identified).
+    covariance : ndarray, shape (n, n)
+        Of all the parameters, from the residual variance of the fit (inf while the data
+        do not determine them). The identities' residuals are correlated in time, so
+        read it as an excitation measure more than as a confidence region.
+    relative_error : ndarray, shape (n,)
+        Standard deviations, relative to the nominal theta and to 0.01 for friction.
+    condition : float
+        Condition number of the scaled normal equations (inf before any motion).
+    identified : bool
+        Every relative error within ``max_relative_error`` and the condition number within
+        ``max_condition``.
+    samples : int
+        Samples accumulated.
+    """
+
+    theta: np.ndarray
+    friction: np.ndarray | None
+    covariance: np.ndarray
+    relative_error: np.ndarray
+    condition: float
+    identified: bool
+    samples: int
+
+    def params(self, nominal: PlantParams) -> PlantParams:
+        """The estimate as an arm (:func:`equivalent_params`); the nominal arm itself while
+        not identified."""
+        return nominal if not self.identified else equivalent_params(nominal, self.theta)
+
+
+class MomentumIdentifier:
+    """Recursive least squares on the momentum identities, from a start at rest.
+
+    Parameters
+    ----------
+    nominal : PlantParams
+        The model believed before any data: scales the unknowns, and is the estimate until
+        the data determine it.
+    q0 : (float, float)
+        The angles at the start, where the arm is at rest.
+    friction : bool, default False
+        Identify b1, b2, cf1, cf2 too.
+    max_relative_error : float, default 0.01
+        The largest relative standard deviation of any parameter for the estimate to be
+        taken.
+    max_condition : float, default 1e8
+        The largest condition number of the scaled normal equations.
+
+    Examples
+    --------
+    A noise-free motion of the true arm, stepped by the native plant:
+
+    >>> from ptlum.plant import NativePlant, PlantParams
+    >>> true = PlantParams(0.22, 0.46, 0.5, 0.8, 0.0046, 0.0250)
+    >>> nominal = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> arm = NativePlant("pendubot", true)
+    >>> arm.reset((2.8, 1.9))
+    >>> identifier = MomentumIdentifier(nominal, (2.8, 1.9))
+    >>> for k in range(1000):
+    ...     tau = (0.3 * np.sin(6.0 * k * 1e-3), 0.0)
+    ...     x = arm.step(1e-3, tau)
+    ...     identifier.update(1e-3, x[:2], x[2:], tau)
+    >>> estimate = identifier.estimate()
+    >>> estimate.identified, np.allclose(estimate.theta, inertia_coefficients(true), rtol=1e-5)
+    (True, True)
+    """
+
+    def __init__(self, nominal: PlantParams, q0, friction: bool = False,
+                 max_relative_error: float = 0.01, max_condition: float = 1e8):
+        self.nominal = require_params(nominal, "MomentumIdentifier", "nominal")
+        self.q0 = np.array(q0, dtype=float)
+        if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
+            raise ValueError(f"q0 must be two finite angles, got {q0!r}")
+        for name, value in (("max_relative_error", max_relative_error),
+                            ("max_condition", max_condition)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        self.friction = bool(friction)
+        self.max_relative_error = float(max_relative_error)
+        self.max_condition = float(max_condition)
+        self._theta0 = np.array(inertia_coefficients(self.nominal))
+        scales = list(self._theta0) + (list(_FRICTION_SCALES) if self.friction else [])
+        self._scale = np.array(scales)
+        n = self._scale.size
+        self._normal = np.zeros((n, n))        # sum of Y^T Y, scaled columns
+        self._moment = np.zeros(n)             # sum of Y^T T
+        self._square = 0.0                     # sum of T^2
+        self._rows = 0
+        self.samples = 0
+        # Running integrals since the start: of the applied torque (zero-order hold, so
+        # exact), of sin q2 (dq1^2 + dq1 dq2) and of the Coulomb shape (trapezoid rule).
+        self._torque = np.zeros(2)
+        self._s = 0.0
+        self._coulomb = np.zeros(2)
+        self._last_g = 0.0                     # at rest: the integrands start at zero
+        self._last_shape = np.zeros(2)
+
+    def update(self, h: float, q, dq, tau) -> None:
+        """Add one sample: the state measured at the end of an interval of ``h`` s over
+        which the applied torque ``tau`` (N m, both joints, the passive one 0) was held."""
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        if not (math.isfinite(h) and h > 0):
+            raise ValueError(f"h must be a finite number > 0, got {h!r}")
+        self._torque += h * tau
+        g = math.sin(q[1]) * (dq[0] * dq[0] + dq[0] * dq[1])
+        self._s += 0.5 * h * (self._last_g + g)
+        self._last_g = g
+        coulomb = None
+        if self.friction:
+            shape = coulomb_shape(dq)
+            self._coulomb += 0.5 * h * (self._last_shape + shape)
+            self._last_shape = shape
+            coulomb = self._coulomb
+        rows = momentum_regressor(q, dq, self._s, self.q0, coulomb) * self._scale
+        self._normal += rows.T @ rows
+        self._moment += rows.T @ self._torque
+        self._square += float(self._torque @ self._torque)
+        self._rows += 2
+        self.samples += 1
+
+    def estimate(self) -> Estimate:
+        """The current estimate (the nominal model until the data determine it)."""
+        n = self._scale.size
+        nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
+        inf = np.full((n, n), np.inf)
+        eigenvalues = np.linalg.eigvalsh(self._normal)
+        condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
+                     else math.inf)
+        if self._rows <= n or condition > self.max_condition:
+            return self._result(nominal, inf, np.full(n, np.inf), condition, False)
+        x = np.linalg.solve(self._normal, self._moment)          # scaled unknowns
+        residual = max(self._square - 2.0 * x @ self._moment + x @ self._normal @ x, 0.0)
+        covariance_scaled = residual / (self._rows - n) * np.linalg.inv(self._normal)
+        relative = np.sqrt(np.diag(covariance_scaled))
+        values = x * self._scale
+        covariance = covariance_scaled * np.outer(self._scale, self._scale)
+        identified = bool(np.all(relative <= self.max_relative_error))
+        return self._result(values if identified else nominal, covariance, relative,
+                            condition, identified)
+
+    def _result(self, values, covariance, relative, condition, identified) -> Estimate:
+        return Estimate(theta=np.array(values[:3]),
+                        friction=np.array(values[3:]) if self.friction else None,
+                        covariance=covariance, relative_error=relative,
+                        condition=condition, identified=identified, samples=self.samples)

@@ -1,0 +1,143 @@
+"""Online identification: the momentum identities hold on the true arm, and the recursive
+estimator recovers its base parameters (and friction) from measured q, dq and torque."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ptlum.plant import NativePlant, PlantParams, dynamics
+from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.plant.friction import coulomb_shape, friction_torque
+from ptlum.plant.identification import MomentumIdentifier, equivalent_params, momentum_regressor
+
+NOMINAL = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+# Every parameter off by 4-10 %: the arm the model does not know.
+TRUE = PlantParams(0.22, 0.46, 0.52, 0.78, 0.0046, 0.0250)
+THETA = np.array(inertia_coefficients(TRUE))
+Q0 = (2.8, 1.9)
+FRICTION = {"b": (0.02, 0.01), "cf": (0.01, 0.005)}
+STEP = 1e-3
+
+
+def _torque(active: int, t: float) -> np.ndarray:
+    tau = np.zeros(2)
+    tau[active] = 0.3 * np.sin(4.0 * t) + 0.2 * np.sin(9.0 * t)
+    return tau
+
+
+def _rk4_with_friction(x, tau, b, cf):
+    """One 1 ms RK4 step of the true arm with friction (the native plant has none yet)."""
+    def f(x):
+        dq = x[2:]
+        return np.concatenate([dq, dynamics.forward_dynamics(
+            TRUE, x[:2], dq, tau + friction_torque(dq, b, cf))])
+    k1 = f(x)
+    k2 = f(x + 0.5 * STEP * k1)
+    k3 = f(x + 0.5 * STEP * k2)
+    k4 = f(x + STEP * k3)
+    return x + STEP / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _identify(system, friction=False, noise=None, seconds=3.0, seed=0):
+    """Drive the true arm with a two-tone torque on its active joint, feeding the
+    identifier each 1 ms sample; return the estimate."""
+    active = 0 if system == "pendubot" else 1
+    rng = np.random.default_rng(seed)
+    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction)
+    arm = NativePlant(system, TRUE)
+    arm.reset(Q0)
+    x = np.array([*Q0, 0.0, 0.0])
+    for k in range(int(round(seconds / STEP))):
+        tau = _torque(active, k * STEP)
+        x = _rk4_with_friction(x, tau, **FRICTION) if friction else arm.step(STEP, tau)
+        q, dq = x[:2], x[2:]
+        if noise is not None:
+            q = q + noise[0] * rng.standard_normal(2)
+            dq = dq + noise[1] * rng.standard_normal(2)
+        identifier.update(STEP, q, dq, tau)
+    return identifier.estimate()
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_the_momentum_identities_hold_on_the_true_arm(system):
+    # The integrals ride along as extra states of one DOP853 solution, so what is left is
+    # the identities' own error: none, up to the integrator's 1e-12.
+    active = 0 if system == "pendubot" else 1
+
+    def f(t, y):
+        q, dq = y[:2], y[2:4]
+        tau = _torque(active, t)
+        ddq = dynamics.forward_dynamics(TRUE, q, dq, tau + friction_torque(dq, **FRICTION))
+        g = np.sin(q[1]) * (dq[0] ** 2 + dq[0] * dq[1])
+        return np.concatenate([dq, ddq, tau, [g], coulomb_shape(dq)])
+
+    t = np.linspace(0.0, 3.0, 301)
+    y = solve_ivp(f, (0.0, 3.0), np.concatenate([Q0, np.zeros(7)]), t_eval=t,
+                  method="DOP853", rtol=1e-12, atol=1e-12).y.T
+    rows = momentum_regressor(y[:, :2], y[:, 2:4], y[:, 6], Q0, coulomb=y[:, 7:9])
+    unknowns = np.concatenate([THETA, FRICTION["b"], FRICTION["cf"]])
+    torque_integral = y[:, 4:6]
+    assert np.abs(torque_integral[:, active]).max() > 0.05          # the arm did move
+    assert np.abs(rows @ unknowns - torque_integral).max() < 1e-9
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_without_noise_the_estimate_is_the_true_arm(system):
+    # The only error is the trapezoid rule's on S at 1 ms (measured 2e-7 to 9e-7).
+    estimate = _identify(system)
+    assert estimate.identified
+    assert estimate.theta == pytest.approx(THETA, rel=2e-6)
+    arm = estimate.params(NOMINAL)
+    assert np.allclose(inertia_coefficients(arm), THETA, rtol=2e-6)
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_friction_is_identified_with_the_arm(system):
+    # The Coulomb shape turns over within about 10 ms of a velocity reversal, where the
+    # trapezoid rule at 1 ms is least accurate: measured error 1.3e-7 (N m s/rad, N m).
+    estimate = _identify(system, friction=True)
+    assert estimate.identified
+    assert estimate.theta == pytest.approx(THETA, rel=2e-6)
+    assert estimate.friction == pytest.approx([*FRICTION["b"], *FRICTION["cf"]], abs=1e-6)
+
+
+@pytest.mark.parametrize(("system", "bound"), [("pendubot", 0.03), ("acrobot", 0.003)])
+def test_with_measurement_noise_the_estimate_stays_within_its_bound(system, bound):
+    # sigma 1 mrad on q and 0.01 rad/s on dq. Measured over 8 seeds: 1.3-2.2 % (Pendubot),
+    # 0.04-0.12 % (Acrobot), worst parameter. The noise on dq biases the Pendubot's
+    # homogeneous passive identity; filtering the velocities is the remedy.
+    estimate = _identify(system, noise=(1e-3, 1e-2), seed=3)
+    assert estimate.identified
+    assert np.abs(estimate.theta / THETA - 1.0).max() < bound
+
+
+def test_no_motion_keeps_the_nominal_model():
+    identifier = MomentumIdentifier(NOMINAL, Q0)
+    for _ in range(200):
+        identifier.update(STEP, Q0, (0.0, 0.0), (0.0, 0.0))
+    estimate = identifier.estimate()
+    assert not estimate.identified and estimate.condition == np.inf
+    assert estimate.theta.tolist() == list(inertia_coefficients(NOMINAL))
+    assert estimate.params(NOMINAL) is NOMINAL
+
+
+def test_a_short_motion_is_not_yet_enough():
+    # 20 ms of motion: the scale is there, the ratios are not yet told apart.
+    estimate = _identify("pendubot", seconds=0.02)
+    assert not estimate.identified
+    assert estimate.theta.tolist() == list(inertia_coefficients(NOMINAL))
+
+
+def test_an_impossible_theta_names_what_it_would_need():
+    a, b, d = inertia_coefficients(NOMINAL)
+    with pytest.raises(ValueError, match="would need m2"):
+        equivalent_params(NOMINAL, (0.1 * a, b, d))
+
+
+@pytest.mark.parametrize(("kwargs", "culprit"), [
+    ({"q0": (0.0,)}, "q0"), ({"q0": (np.nan, 0.0)}, "q0"),
+    ({"q0": Q0, "max_relative_error": 0.0}, "max_relative_error"),
+    ({"q0": Q0, "max_condition": np.inf}, "max_condition")])
+def test_bad_settings_name_the_culprit(kwargs, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        MomentumIdentifier(NOMINAL, **kwargs)
