@@ -224,67 +224,94 @@ class MomentumIdentifier:
         self._theta0 = np.array(inertia_coefficients(self.nominal))
         scales = list(self._theta0) + (list(_FRICTION_SCALES) if self.friction else [])
         self._scale = np.array(scales)
-        n = self._scale.size
-        self._normal = np.zeros((n, n))        # sum of Y^T Y, scaled columns
-        self._moment = np.zeros(n)             # sum of Y^T T
-        self._square = 0.0                     # sum of T^2
-        self._rows = 0
-        self.samples = 0
-        # Running integrals since the start: of the applied torque (zero-order hold, so
-        # exact), of sin q2 (dq1^2 + dq1 dq2) and of the Coulomb shape (trapezoid rule).
-        self._torque = np.zeros(2)
-        self._s = 0.0
-        self._coulomb = np.zeros(2)
-        self._last_g = 0.0                     # at rest: the integrands start at zero
-        self._last_shape = np.zeros(2)
+        self.n = n = self._scale.size
+        # The whole memory in one flat vector, so that a discrete-time python-control
+        # system can hold it as its state (ptlum.smc.identifier_system): the running
+        # integrals since the start (of the applied torque, exact under a zero-order
+        # hold; of sin q2 (dq1^2 + dq1 dq2) and of the Coulomb shape by the trapezoid
+        # rule), the last integrands (zero at rest), then the normal equations of the
+        # scaled unknowns (sum Y^T Y, sum Y^T T, sum T^2, rows, samples).
+        names = [("torque", 2), ("s", 1), ("coulomb", 2), ("last_g", 1), ("last_shape", 2),
+                 ("normal", n * n), ("moment", n), ("square", 1), ("rows", 1),
+                 ("samples", 1)]
+        self._slices, offset = {}, 0
+        for name, size in names:
+            self._slices[name] = slice(offset, offset + size)
+            offset += size
+        self.state_size = offset
+        self.state = self.initial_state()
+
+    @property
+    def samples(self) -> int:
+        """Samples accumulated in :attr:`state`."""
+        return int(self.state[self._slices["samples"]][0])
+
+    def initial_state(self) -> np.ndarray:
+        """The memory before any sample: the arm at rest at ``q0``."""
+        return np.zeros(self.state_size)
 
     def update(self, h: float, q, dq, tau) -> None:
         """Add one sample: the state measured at the end of an interval of ``h`` s over
         which the applied torque ``tau`` (N m, both joints, the passive one 0) was held."""
-        q = np.asarray(q, dtype=float)
-        dq = np.asarray(dq, dtype=float)
-        tau = np.asarray(tau, dtype=float)
-        if not (math.isfinite(h) and h > 0):
-            raise ValueError(f"h must be a finite number > 0, got {h!r}")
-        self._torque += h * tau
-        g = math.sin(q[1]) * (dq[0] * dq[0] + dq[0] * dq[1])
-        self._s += 0.5 * h * (self._last_g + g)
-        self._last_g = g
-        coulomb = None
-        if self.friction:
-            shape = coulomb_shape(dq)
-            self._coulomb += 0.5 * h * (self._last_shape + shape)
-            self._last_shape = shape
-            coulomb = self._coulomb
-        rows = momentum_regressor(q, dq, self._s, self.q0, coulomb) * self._scale
-        self._normal += rows.T @ rows
-        self._moment += rows.T @ self._torque
-        self._square += float(self._torque @ self._torque)
-        self._rows += 2
-        self.samples += 1
+        self.state = self.advanced(self.state, h, q, dq, tau)
 
     def estimate(self) -> Estimate:
         """The current estimate (the nominal model until the data determine it)."""
-        n = self._scale.size
+        return self.estimate_of(self.state)
+
+    def advanced(self, state: np.ndarray, h: float, q, dq, tau) -> np.ndarray:
+        """The memory ``state`` after one more sample (see :meth:`update`); pure."""
+        if not (math.isfinite(h) and h > 0):
+            raise ValueError(f"h must be a finite number > 0, got {h!r}")
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        at = self._slices
+        state = np.array(state, dtype=float)
+        torque = state[at["torque"]]
+        torque += h * np.asarray(tau, dtype=float)
+        g = math.sin(q[1]) * (dq[0] * dq[0] + dq[0] * dq[1])
+        state[at["s"]] += 0.5 * h * (state[at["last_g"]] + g)
+        state[at["last_g"]] = g
+        coulomb = None
+        if self.friction:
+            shape = coulomb_shape(dq)
+            state[at["coulomb"]] += 0.5 * h * (state[at["last_shape"]] + shape)
+            state[at["last_shape"]] = shape
+            coulomb = state[at["coulomb"]]
+        rows = momentum_regressor(q, dq, state[at["s"]][0], self.q0, coulomb) * self._scale
+        state[at["normal"]] += (rows.T @ rows).ravel()
+        state[at["moment"]] += rows.T @ torque
+        state[at["square"]] += float(torque @ torque)
+        state[at["rows"]] += 2
+        state[at["samples"]] += 1
+        return state
+
+    def estimate_of(self, state: np.ndarray) -> Estimate:
+        """The estimate from the memory ``state``; pure."""
+        n, at = self.n, self._slices
+        normal = state[at["normal"]].reshape(n, n)
+        moment, square = state[at["moment"]], float(state[at["square"]][0])
+        rows, samples = int(state[at["rows"]][0]), int(state[at["samples"]][0])
         nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
         inf = np.full((n, n), np.inf)
-        eigenvalues = np.linalg.eigvalsh(self._normal)
+        eigenvalues = np.linalg.eigvalsh(normal)
         condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
                      else math.inf)
-        if self._rows <= n or condition > self.max_condition:
-            return self._result(nominal, inf, np.full(n, np.inf), condition, False)
-        x = np.linalg.solve(self._normal, self._moment)          # scaled unknowns
-        residual = max(self._square - 2.0 * x @ self._moment + x @ self._normal @ x, 0.0)
-        covariance_scaled = residual / (self._rows - n) * np.linalg.inv(self._normal)
+        if rows <= n or condition > self.max_condition:
+            return self._result(nominal, inf, np.full(n, np.inf), condition, False, samples)
+        x = np.linalg.solve(normal, moment)                      # scaled unknowns
+        residual = max(square - 2.0 * x @ moment + x @ normal @ x, 0.0)
+        covariance_scaled = residual / (rows - n) * np.linalg.inv(normal)
         relative = np.sqrt(np.diag(covariance_scaled))
         values = x * self._scale
         covariance = covariance_scaled * np.outer(self._scale, self._scale)
         identified = bool(np.all(relative <= self.max_relative_error))
         return self._result(values if identified else nominal, covariance, relative,
-                            condition, identified)
+                            condition, identified, samples)
 
-    def _result(self, values, covariance, relative, condition, identified) -> Estimate:
+    def _result(self, values, covariance, relative, condition, identified,
+                samples) -> Estimate:
         return Estimate(theta=np.array(values[:3]),
                         friction=np.array(values[3:]) if self.friction else None,
                         covariance=covariance, relative_error=relative,
-                        condition=condition, identified=identified, samples=self.samples)
+                        condition=condition, identified=identified, samples=samples)

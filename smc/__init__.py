@@ -4,9 +4,11 @@ The law as a pure vectorised function (:func:`sliding_mode_control`) with its ga
 (:class:`SMCGains`), the controller as a python-control system
 (:func:`controller_system`), the planned reference as a signal (:class:`Reference`,
 :func:`reference_system`, :func:`reference_from_plan`), and the closed loop as one
-python-control system (:func:`closed_loop_system`).
+python-control system (:func:`closed_loop_system`); the online identifier of the arm as a
+discrete-time python-control system (:func:`identifier_system`).
 """
 
+from .estimator import identifier_output_names, identifier_system
 from .iosys import (
     GAIN_NAMES,
     MEASUREMENT_NAMES,
@@ -28,5 +30,6 @@ __all__ = [
     "SMCGains", "sliding_mode_control", "sliding_mode_terms", "ControlOutput",
     "controller_system", "Reference", "reference_system", "reference_from_plan",
     "closed_loop_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
-    "GAIN_NAMES", "PLANNED_PASSIVE_NAMES", "REFERENCE_SIGNALS",
+    "GAIN_NAMES", "PLANNED_PASSIVE_NAMES", "REFERENCE_SIGNALS", "identifier_system",
+    "identifier_output_names",
 ]
