@@ -73,7 +73,7 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
     >>> sys = identifier_system(arm, (2.8, 1.9), 1e-3)
     >>> sys.isdtime(), sys.ninputs, sys.noutputs
     (True, 6, 4)
-    >>> sys.output(0, np.zeros(sys.nstates), np.zeros(6))[-1]   # nothing seen yet
+    >>> float(sys.output(0, np.zeros(sys.nstates), np.zeros(6))[-1])   # nothing seen yet
     0.0
     """
     nominal = require_params(nominal, "identifier_system", "nominal")
