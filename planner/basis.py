@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "start_term",
     "N_PARAMS",
     "MIN_TF",
     "BASIS_ORDER",
@@ -347,6 +348,43 @@ def displacement_gradient(p, tf: float) -> np.ndarray:
     gradient[orders:] = 0.5 * (tf / order + p[order - 1])
     gradient[:orders] = 0.5 * np.bincount(order - 1, weights=beta, minlength=orders)
     return gradient
+
+
+def start_term(t, velocity: float, decay: float):
+    """The term that lets a motion start moving: ``velocity (1 + cos(pi t / decay)) / 2``
+    on [0, decay], zero after (``docs/basis.md``).
+
+    Added to the basis sum, it starts the active joint at the measured ``velocity`` with
+    zero acceleration and hands over to the bases, which all start at rest, within
+    ``decay`` seconds; ``decay`` is a breakpoint of the motion.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+    velocity : float
+        The active joint's velocity at t = 0 (rad/s).
+    decay : float
+        How long the term lasts (s), > 0.
+
+    Returns
+    -------
+    offset, dq, ddq : ndarray, shape (T,)
+        Its displacement since 0 (rad), velocity and acceleration.
+
+    Examples
+    --------
+    >>> offset, dq, ddq = start_term([0.0, 0.5, 1.0], 2.0, 1.0)
+    >>> dq.tolist(), float(offset[-1])          # the displacement ends at velocity decay / 2
+    ([2.0, 1.0, 0.0], 1.0)
+    """
+    t = np.asarray(t, dtype=float)
+    inside = t < decay
+    x = np.pi * np.minimum(t, decay) / decay
+    offset = np.where(inside, velocity * (0.5 * t + 0.5 * decay / np.pi * np.sin(x)),
+                      0.5 * velocity * decay)
+    dq = np.where(inside, 0.5 * velocity * (1.0 + np.cos(x)), 0.0)
+    ddq = np.where(inside, -0.5 * velocity * np.pi / decay * np.sin(x), 0.0)
+    return offset, dq, ddq
 
 
 def breakpoints(p, tf: float) -> np.ndarray:

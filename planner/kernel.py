@@ -81,7 +81,8 @@ _B = np.array([11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 
 _C_UNIQUE = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 0.5, 1.0])
 _STAGE_SOURCE = np.array([0, 1, 2, 1, 3, 3, 4])
 # Layout of Task.constants().
-_TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE = range(9)
+_TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE, _DQA0, _DECAY, _DQP0 = \
+    range(12)
 
 
 # The bases are described by two arrays, ``order`` and ``index`` (k and i of each V_ki,
@@ -126,6 +127,31 @@ def _active(p, t, tf, order, index):
         else:
             area_sum += beta * (ramp + rho)
     return area_sum, vel, acc
+
+
+@numba.njit(cache=True)
+def _start_term(consts, t):
+    """(offset, dq_a, ddq_a) of a moving start's term at time t (basis.start_term); zero
+    for a start at rest, so that rest-to-rest motions stay bit for bit what they were."""
+    velocity = consts[_DQA0]
+    if velocity == 0.0:
+        return 0.0, 0.0, 0.0
+    decay = consts[_DECAY]
+    if t >= decay:
+        return 0.5 * velocity * decay, 0.0, 0.0
+    x = math.pi * t / decay
+    sx = math.sin(x)
+    return (velocity * (0.5 * t + 0.5 * decay / math.pi * sx),
+            0.5 * velocity * (1.0 + math.cos(x)), -0.5 * velocity * math.pi / decay * sx)
+
+
+@numba.njit(cache=True)
+def _nodes_of(p, consts, order, index):
+    """The breakpoints of one vector and, for a moving start, the end of its start term."""
+    times = _grid_breakpoints(p, consts[_TF], order, index)
+    if consts[_DQA0] == 0.0:
+        return times
+    return np.sort(np.append(times, min(consts[_DECAY], consts[_TF])))
 
 
 @numba.njit(cache=True)
@@ -229,8 +255,8 @@ def _basis_partials(kind, beta, T, rho, tau, seg_start, seg_end, c, s):
 
 
 @numba.njit(cache=True)
-def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, rot_s,
-                      last_dt, start, act, order, dact):
+def _active_at_stages(p, consts, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c,
+                      rot_s, last_dt, start, act, order, dact):
     """Active (offset, dq_a, ddq_a) at the method's distinct stage times into act (5, 3).
 
     Row 0 (c = 0) is copied from ``start`` (the previous step's c = 1 row). The ramps'
@@ -309,9 +335,10 @@ def _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn, rot_c, 
                 dact[u, 1, k - 1] += vr
                 dact[u, 2, k - 1] += ar
         if u > 0:
-            act[u, 0] = area_sum
-            act[u, 1] = vel
-            act[u, 2] = acc
+            extra_q, extra_dq, extra_ddq = _start_term(consts, tau)
+            act[u, 0] = area_sum + extra_q
+            act[u, 1] = vel + extra_dq
+            act[u, 2] = acc + extra_ddq
     for j in range(n_basis):
         if piece[j] == 1 or piece[j] == 3:
             c = cs[j] * rot_c[j, 4] - sn[j] * rot_s[j, 4]
@@ -481,15 +508,19 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
     dtau = np.zeros(n)  # d tau_a / dp at the current step's end (0 at rest at t = 0)
     deffort = np.zeros(n)
     qp = consts[_QP0]
-    dqp = 0.0
+    dqp = consts[_DQP0]
     offset, dqa, ddqa = _active(p, 0.0, tf, order, index)
+    extra_q, extra_dq, extra_ddq = _start_term(consts, 0.0)
+    offset += extra_q
+    dqa += extra_dq
+    ddqa += extra_ddq
     start[0] = offset
     start[1] = dqa
     start[2] = ddqa
     ddqp, tau = _passive_accel(qa0 + offset, dqa, ddqa, qp, dqp, a, b, d, passive)
     top_tau = abs(tau)
     top_dqa = abs(dqa)
-    top_dqp = 0.0
+    top_dqp = abs(dqp)
     effort = 0.0
     if record:
         out[0, 0] = qp
@@ -508,8 +539,9 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
             while t < end:
                 dt = _next_step(t, end, dqp, start[1], max_step, max_turn)
                 fresh = last_dt < 0.0
-                last_dt = _active_at_stages(p, t, dt, piece, ramp, seg_start, seg_end, cs, sn,
-                                            rot_c, rot_s, last_dt, start, act, order, dact)
+                last_dt = _active_at_stages(p, consts, t, dt, piece, ramp, seg_start, seg_end,
+                                            cs, sn, rot_c, rot_s, last_dt, start, act, order,
+                                            dact)
                 if n > 0 and fresh:
                     # The interval's own d tau_a / dp at its start: it jumps at a ramp end,
                     # and the trapezoid over this interval needs the value from the right.
@@ -557,7 +589,6 @@ def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq, effor
            index):
     """Integrate every particle; fill residuals (N,3), h (N,), peaks (N,), (N,2), and
     effort (N,)."""
-    tf = consts[_TF]
     passive = int(consts[_PASSIVE])
     active = 1 - passive
     no_record = np.empty((0, 4))
@@ -565,7 +596,7 @@ def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq, effor
     no_grad = np.empty((3, 0))
     for n in range(P.shape[0]):
         p = P[n]
-        nodes = _grid_breakpoints(p, tf, order, index)
+        nodes = _nodes_of(p, consts, order, index)
         qp, dqp, top_tau, top_dqa, top_dqp, work = _integrate(
             p, consts, nodes, max_step, max_turn, no_record, order, index, no_dout, no_grad)
         h[n] = _residuals(p, consts, qp, dqp, residuals[n], order, index)
@@ -604,7 +635,7 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
     """Values and forward sensitivities of one vector; samples at the times t."""
     tf = consts[_TF]
     n = p.shape[0]
-    nodes, pick = _merge_nodes(t, _grid_breakpoints(p, tf, order, index))
+    nodes, pick = _merge_nodes(t, _nodes_of(p, consts, order, index))
     out = np.empty((nodes.shape[0], 4))
     dout = np.empty((nodes.shape[0], 3, n))
     grad = np.empty((3, n))
@@ -627,7 +658,7 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
     for m in range(t.shape[0]):
         row = pick[m]
         samples[m, 0] = out[row, 3]
-        samples[m, 1] = _active(p, t[m], tf, order, index)[1]
+        samples[m, 1] = _active(p, t[m], tf, order, index)[1] + _start_term(consts, t[m])[1]
         samples[m, 2] = out[row, 1]
         dsamples[m] = dout[row]
     return residuals, jacobian, effort, grad[2].copy(), top_tau, samples, dsamples
@@ -638,6 +669,7 @@ def _residuals(p, consts, qp, dqp, row, order, index):
     """Fill ``row`` with the three residuals at tf; return h, their absolute sum."""
     tf = consts[_TF]
     offset, _, _ = _active(p, tf, tf, order, index)
+    offset += _start_term(consts, tf)[0]
     row[0] = consts[_QA0] + offset - consts[_QAD]
     row[1] = qp - consts[_QPD]
     row[2] = dqp
@@ -777,10 +809,11 @@ class Trajectory:
     tau_a: np.ndarray
 
 
-def _nodes_through(p: np.ndarray, tf: float, t: np.ndarray, max_step: float) -> np.ndarray:
-    """Integration nodes through 0, the sample times ``t`` and the breakpoints of ``p``,
-    each gap split into equal steps no longer than ``max_step``."""
-    anchors = np.unique(np.concatenate([[0.0], t, basis.breakpoints(p, tf)]))
+def _nodes_through(task: Task, p: np.ndarray, t: np.ndarray, max_step: float) -> np.ndarray:
+    """Integration nodes through 0, the sample times ``t`` and the breakpoints of ``p``
+    (a moving start's included), each gap split into equal steps no longer than
+    ``max_step``."""
+    anchors = np.unique(np.concatenate([[0.0], t, task.breakpoints(p)]))
     # All gaps at once (a Python loop over 5000 sample times costs ~40 ms).
     gaps = np.diff(anchors)
     steps = np.maximum(1, np.ceil(gaps / max_step - 1e-9).astype(np.int64))
@@ -885,8 +918,9 @@ def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_
                          dsamples[:, 1], dsamples[:, 2])
 
 
-def reference_times(p, tf: float) -> np.ndarray:
-    """The times where a plan is measured: the 1 ms reference grid and every breakpoint.
+def reference_times(p, tf: float, task: Task | None = None) -> np.ndarray:
+    """The times where a plan is measured: the 1 ms reference grid and every breakpoint
+    (with ``task``, a moving start's too: :meth:`Task.breakpoints`).
 
     The torque has a kink at a breakpoint (the jerk jumps there), and its peak is often
     one; a grid alone would miss it by up to a percent with short ramps.
@@ -898,7 +932,7 @@ def reference_times(p, tf: float) -> np.ndarray:
     3002
     """
     grid = np.linspace(0.0, tf, int(math.ceil(tf / REFERENCE_MAX_STEP - 1e-9)) + 1)
-    return np.union1d(grid, basis.breakpoints(p, tf))
+    return np.union1d(grid, basis.breakpoints(p, tf) if task is None else task.breakpoints(p))
 
 
 def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_STEP,
@@ -939,7 +973,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
         raise ValueError("passive_trajectory takes one parameter vector")
     tf = task.tf
     t = _sample_times(tf, t, max_step)
-    nodes = _nodes_through(p, tf, t, max_step)
+    nodes = _nodes_through(task, p, t, max_step)
     out = np.empty((nodes.size, 4))
     _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
                float(max_turn), out, *_layout(p.shape[0]), np.empty((0, 3, 0)), np.empty((3, 0)))
@@ -949,9 +983,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     q = np.empty((t.size, 2))
     dq = np.empty((t.size, 2))
     ddq = np.empty((t.size, 2))
-    q[:, active] = basis.position(p, t, tf, task.q_a0)
-    dq[:, active] = basis.velocity(p, t, tf)
-    ddq[:, active] = basis.acceleration(p, t, tf)
+    q[:, active], dq[:, active], ddq[:, active] = task.active_motion(p, t, checked=True)
     q[:, passive] = sampled[:, 0]
     dq[:, passive] = sampled[:, 1]
     ddq[:, passive] = sampled[:, 2]

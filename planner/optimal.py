@@ -537,7 +537,7 @@ def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x,
         # the reference grid and at every breakpoint, where the torque has a kink and
         # often its peak; a sample moves with the grid, hence a few rounds.
         for _ in range(_SLOW_DOWNS):
-            samples = kernel.reference_times(x, tf)
+            samples = kernel.reference_times(x, tf, timed)
             peak = float(np.abs(kernel.passive_trajectory(timed, x, samples).tau_a).max())
             if peak <= limits.tau_max:
                 break

@@ -35,7 +35,7 @@ class PlanningError(SimulationError):
 def _reference(task: Task, p: np.ndarray):
     """Residuals, h, peaks and effort of one vector on the reference grid and at its
     breakpoints (the torque has a kink there, and often its peak)."""
-    motion = kernel.passive_trajectory(task, p, kernel.reference_times(p, task.tf))
+    motion = kernel.passive_trajectory(task, p, kernel.reference_times(p, task.tf, task))
     a, pj = task.system.active, task.system.passive
     residuals = np.array([motion.q[-1, a] - task.q_ad, motion.q[-1, pj] - task.q_pd,
                           motion.dq[-1, pj]])

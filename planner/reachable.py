@@ -20,7 +20,7 @@ from scipy.integrate import quad
 
 from ptlum.errors import UsageError
 from ptlum.plant import PlantParams, System
-from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 
 from .task import Task
 
@@ -29,6 +29,8 @@ __all__ = ["REACH_TOL", "SNAP_TOLERANCE", "UnreachableTargetError", "acrobot_pas
 
 #: An Acrobot target within this distance (rad) of the reachable curve counts as on it.
 REACH_TOL = 1e-7
+#: The largest |p1| of a moving Acrobot start, relative to the size of its two terms.
+MOMENTUM_TOL = 1e-6
 #: The largest move of q1d (rad) that snapping a target onto the curve makes unasked.
 SNAP_TOLERANCE = 0.05
 
@@ -113,6 +115,18 @@ def check_reachable(task: Task, tol: float = REACH_TOL) -> None:
     """
     if task.system is not System.ACROBOT:
         return
+    if task.moving:
+        # p1 is conserved (tau1 = 0) and zero only at rest: a start with p1 != 0 can never
+        # stop. A measured state must be projected onto p1 = 0 first.
+        m = mass_matrix(task.params, task.q0)
+        p1 = float(m[0] @ task.dq0)
+        scale = float(np.abs(m[0] * task.dq0).sum())
+        if abs(p1) > MOMENTUM_TOL * scale:
+            raise UnreachableTargetError(
+                f"task.dq0 = {list(task.dq0)}: the acrobot cannot come to rest from this "
+                f"state: its momentum p1 = {p1:.3e} kg m^2/s is conserved (tau1 = 0) and is "
+                f"zero only at rest; use dq1 = {-m[0, 1] / m[0, 0] * task.dq0[1]:.9g} rad/s "
+                f"for dq2 = {task.dq0[1]:g}")
     q1d, q2d = task.qd
     reachable = acrobot_passive_at_rest(task.params, task.q0, q2d)
     if abs(reachable - q1d) <= tol:

@@ -82,13 +82,13 @@ def replay(task: Task, p, samples: int = 6001, rtol: float = 1e-11,
     a, pas, tf = task.system.active, task.system.passive, task.tf
     # DOP853's error control finds the jerk jumps itself; the step bound keeps it from
     # stepping over a short ramp unseen.
-    solution = solve_ivp(task.constraint_rhs(p), (0.0, tf), [task.q_p0, 0.0],
+    solution = solve_ivp(task.constraint_rhs(p), (0.0, tf), [task.q_p0, task.dq_p0],
                          method="DOP853", rtol=rtol, atol=atol, dense_output=True,
                          max_step=0.01)
     t = np.linspace(0.0, tf, samples)
     q_p, dq_p = solution.sol(t)
     q, dq, ddq = (np.empty((t.size, 2)) for _ in range(3))
-    q[:, a], dq[:, a], ddq[:, a] = basis.evaluate(p, t, tf, task.q_a0)
+    q[:, a], dq[:, a], ddq[:, a] = task.active_motion(p, t, checked=True)
     q[:, pas], dq[:, pas] = q_p, dq_p
     mass = dynamics.mass_matrix(task.params, q)
     bias = dynamics.bias(task.params, q, dq)

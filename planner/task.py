@@ -12,12 +12,21 @@ from ptlum.plant.dynamics import bias, inertia_coefficients, mass_matrix
 
 from . import basis
 
-__all__ = ["Task"]
+__all__ = ["Task", "DEFAULT_START_DECAY"]
+
+#: How long a moving start's velocity takes to hand over to the bases (s), at most tf / 2:
+#: the paper's shortest ramp.
+DEFAULT_START_DECAY = 0.25
 
 
 @dataclass(frozen=True)
 class Task:
-    """Rest-to-rest motion of the active joint that must also bring the passive joint to rest.
+    """A motion of the active joint that must bring both joints to rest at the target.
+
+    It starts at rest unless ``dq0`` says otherwise: a re-plan starts from the measured,
+    moving state, and then the active joint's velocity starts at ``dq0[a]`` through
+    :func:`basis.start_term` and the passive joint from ``q0[p]``, ``dq0[p]``. The time
+    axis is the motion's own, 0 at its start.
 
     Parameters
     ----------
@@ -29,6 +38,11 @@ class Task:
         Initial and target joint angles [q1, q2] (rad); velocities are zero at both ends.
     tf : float
         Motion time (s).
+    dq0 : tuple of float, default (0, 0)
+        Initial joint velocities [dq1, dq2] (rad/s).
+    decay : float, optional
+        How long the initial active velocity takes to hand over to the bases (s); default
+        ``min(DEFAULT_START_DECAY, tf / 2)``. Only used when the start moves.
 
     Examples
     --------
@@ -44,20 +58,76 @@ class Task:
     q0: tuple[float, float]
     qd: tuple[float, float]
     tf: float
+    dq0: tuple[float, float] = (0.0, 0.0)
+    decay: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", require_system(self.system, "Task"))
         require_params(self.params, "Task")
-        for name in ("q0", "qd"):
+        for name in ("q0", "qd", "dq0"):
             value = tuple(float(v) for v in np.asarray(getattr(self, name), dtype=float).ravel())
             if len(value) != 2 or not all(math.isfinite(v) for v in value):
-                raise ValueError(f"Task.{name} must be two finite angles, got {value!r}")
+                kind = "velocities" if name == "dq0" else "angles"
+                raise ValueError(f"Task.{name} must be two finite {kind}, got {value!r}")
             object.__setattr__(self, name, value)
         tf = float(self.tf)
         # How short tf may be depends on the planner's family (basis.Family.check_tf).
         if not (math.isfinite(tf) and tf > 0.0):
             raise ValueError(f"Task.tf must be finite and > 0 s, got {tf!r}")
         object.__setattr__(self, "tf", tf)
+        if self.decay is not None:
+            decay = float(self.decay)
+            if not (math.isfinite(decay) and 0.0 < decay <= tf):
+                raise ValueError(f"Task.decay must be in (0, tf = {tf:g}] s, got {decay!r}")
+            object.__setattr__(self, "decay", decay)
+
+    @property
+    def start_decay(self) -> float:
+        """How long the initial active velocity lasts (s): ``decay``, or by default
+        ``min(DEFAULT_START_DECAY, tf / 2)``."""
+        return min(DEFAULT_START_DECAY, 0.5 * self.tf) if self.decay is None else self.decay
+
+    @property
+    def moving(self) -> bool:
+        """Whether the motion starts moving (a re-plan), not at rest."""
+        return self.dq0 != (0.0, 0.0)
+
+    @property
+    def dq_a0(self) -> float:
+        """Initial velocity of the active joint (rad/s)."""
+        return self.dq0[self.system.active]
+
+    @property
+    def dq_p0(self) -> float:
+        """Initial velocity of the passive joint (rad/s)."""
+        return self.dq0[self.system.passive]
+
+    def active_motion(self, p, t, checked: bool = False):
+        """q_a, dq_a, ddq_a of vector ``p`` at times ``t``: the bases plus, for a moving
+        start, :func:`basis.start_term`.
+
+        Parameters
+        ----------
+        p : array_like, shape (n,)
+        t : array_like, shape (T,)
+        checked : bool, default False
+            ``p`` was validated already.
+
+        Returns
+        -------
+        q_a, dq_a, ddq_a : ndarray, shape (T,)
+        """
+        q, dq, ddq = basis.evaluate(p, t, self.tf, self.q_a0, checked=checked)
+        if self.dq_a0 != 0.0:
+            offset, dq_start, ddq_start = basis.start_term(t, self.dq_a0, self.start_decay)
+            q, dq, ddq = q + offset, dq + dq_start, ddq + ddq_start
+        return q, dq, ddq
+
+    def breakpoints(self, p) -> np.ndarray:
+        """The breakpoints of vector ``p`` (:func:`basis.breakpoints`) and, for a moving
+        start, the end of its start term."""
+        times = basis.breakpoints(p, self.tf)
+        return np.union1d(times, [self.start_decay]) if self.dq_a0 != 0.0 else times
 
     @property
     def q_a0(self) -> float:
@@ -81,10 +151,11 @@ class Task:
 
     def constants(self) -> np.ndarray:
         """The numbers the compiled kernel needs, packed as
-        [tf, a, b, d, q_a0, q_p0, q_ad, q_pd, passive index]."""
+        [tf, a, b, d, q_a0, q_p0, q_ad, q_pd, passive index, dq_a0, decay, dq_p0]."""
         a, b, d = inertia_coefficients(self.params)
         return np.array([self.tf, a, b, d, self.q_a0, self.q_p0, self.q_ad, self.q_pd,
-                         float(self.system.passive)])
+                         float(self.system.passive), self.dq_a0, self.start_decay,
+                         self.dq_p0])
 
     def constraint_rhs(self, p):
         """The underactuated constraint as a first-order ODE for scipy's ``solve_ivp``.
@@ -114,10 +185,10 @@ class Task:
         True
         """
         p = np.asarray(p, dtype=float)
-        active, passive, tf, q_a0 = self.system.active, self.system.passive, self.tf, self.q_a0
+        active, passive = self.system.active, self.system.passive
 
         def rhs(t, y):
-            q_a, dq_a, ddq_a = basis.evaluate(p, [t], tf, q_a0, checked=True)
+            q_a, dq_a, ddq_a = self.active_motion(p, [t], checked=True)
             q, dq = np.empty(2), np.empty(2)
             q[active], dq[active] = q_a[0], dq_a[0]
             q[passive], dq[passive] = y
