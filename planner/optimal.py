@@ -463,6 +463,9 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     limits = limits or Limits()
     if objective == "time" and limits.tau_max is None:
         raise ValueError('objective "time" needs tau_max, the torque it is timed against')
+    if objective == "time" and task.moving:
+        # The speed-up that times a motion scales the bases, not the measured start.
+        raise ValueError('objective "time" plans from rest; this task starts moving')
     merged = check_settings("default", settings or {}, objective)
     polish_settings = {k: v for k, v in merged.items() if k not in OPTIMAL_SETTINGS}
     progress = Progress(callback)
