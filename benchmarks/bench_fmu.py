@@ -53,11 +53,10 @@ def time_plant(plant, tau: np.ndarray, h: float, repeats: int) -> float:
 
 
 def time_raw_calls(plant: FMUPlantCS, tau: np.ndarray, h: float, repeats: int) -> float:
-    """The adapter's three C calls alone, with its prepared buffers."""
+    """The adapter's three C calls alone, as it prepared them (buffers bound)."""
     case = paper_case("sim1_pp")
-    set_real, do_step, get_real = plant._set_real, plant._do_step, plant._get_real
-    component, vr_in, vr_out = plant._component, plant._vr_inputs, plant._vr_states
-    inputs, out = plant._inputs, plant._out_pointer
+    write_inputs, advance, read_states = plant._write_inputs, plant._advance, plant._read_states
+    inputs = plant._inputs
     samples = []
     for _ in range(repeats):
         plant.reset(case.q0)
@@ -66,9 +65,9 @@ def time_raw_calls(plant: FMUPlantCS, tau: np.ndarray, h: float, repeats: int) -
         for tau1, tau2 in tau.tolist():
             inputs[0] = tau1
             inputs[1] = tau2
-            set_real(component, vr_in, 4, inputs)
-            do_step(component, t, h, 1)
-            get_real(component, vr_out, 4, out)
+            write_inputs()
+            advance(t, h, 1)
+            read_states()
             t += h
         samples.append((time.perf_counter() - start) / len(tau))
     return statistics.median(samples)

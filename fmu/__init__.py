@@ -1,10 +1,12 @@
-"""The plant as a Functional Mock-up Unit (FMI 2.0, Model Exchange and Co-Simulation).
+"""The plant as a Functional Mock-up Unit (FMI 2.0 and 3.0, Model Exchange and Co-Simulation).
 
-``fmu/src`` holds the C99 sources (``model.c``: the dynamics; ``fmi2.c``: the FMI
-layer; ``config.h``: value references and defaults), ``fmu/modelDescription.xml``
-the variables. :func:`build_fmu` compiles and zips them (``ptlum fmu build``),
-:func:`ensure_fmu` does so on demand, and :class:`FMUPlantCS` / :class:`FMUPlantME`
-run the FMU behind the interface of :class:`ptlum.plant.NativePlant`;
+``fmu/src`` holds the C99 sources (``model.c``: the dynamics; ``fmu_common.c``: the
+FMI logic both versions share; ``fmi2.c`` / ``fmi3.c``: the FMI 2.0 / 3.0 layers;
+``config.h``: value references and defaults), ``fmu/modelDescription.xml`` and
+``fmu/modelDescription3.xml`` the variables. :func:`build_fmu` compiles and zips
+them (``ptlum fmu build``; ``fmi_version=3`` for FMI 3.0), :func:`ensure_fmu` does
+so on demand, and :class:`FMUPlantCS` / :class:`FMUPlantME` run the FMU (of either
+version, ``fmi_version=``) behind the interface of :class:`ptlum.plant.NativePlant`;
 :func:`make_plant` picks one of the three by name.
 
 Examples
@@ -18,12 +20,17 @@ Examples
 """
 
 from .build import (
+    DEFAULT_FMU3_PATH,
     DEFAULT_FMU_PATH,
+    FMI_VERSIONS,
+    FMU3_FILENAME,
     FMU_FILENAME,
     MODEL_IDENTIFIER,
     CompilerNotFoundError,
     FMUBuildError,
+    UnsupportedFMIVersionError,
     build_fmu,
+    check_fmi_version,
     default_fmu_path,
     ensure_fmu,
     fmu_is_current,
@@ -34,5 +41,6 @@ __all__ = [
     "build_fmu", "ensure_fmu", "fmu_is_current", "default_fmu_path",
     "CompilerNotFoundError", "FMUBuildError", "MODEL_IDENTIFIER", "FMU_FILENAME",
     "DEFAULT_FMU_PATH", "FMUPlantCS", "FMUPlantME", "make_plant", "check_implementation",
-    "IMPLEMENTATIONS",
+    "IMPLEMENTATIONS", "FMI_VERSIONS", "FMU3_FILENAME", "DEFAULT_FMU3_PATH",
+    "UnsupportedFMIVersionError", "check_fmi_version",
 ]

@@ -19,6 +19,7 @@
     providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="model.c"/>
+      <File name="fmu_common.c"/>
       <File name="fmi2.c"/>
     </SourceFiles>
   </ModelExchange>
@@ -36,6 +37,7 @@
     providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="model.c"/>
+      <File name="fmu_common.c"/>
       <File name="fmi2.c"/>
     </SourceFiles>
   </CoSimulation>

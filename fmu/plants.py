@@ -6,6 +6,11 @@ fmpy's CVODE. Both take ``(system, params, max_step, fmu_path)`` and offer
 ``reset``, ``step``, ``state``, ``time``, ``close`` and the context-manager
 protocol, so a co-simulation swaps plants by a config value
 (``[plant] implementation = "native" | "fmu-cs" | "fmu-me"``, see :func:`make_plant`).
+Both run the FMI 2.0 FMU by default and the FMI 3.0 one with ``fmi_version=3``:
+what differs between the two versions (instantiation, function names and
+signatures, the initialisation calls) is a *binding*, :class:`_FMI2Binding`
+here and :class:`ptlum.fmu.plants3.FMI3Binding`; the plants themselves are
+written once.
 
 The per-step path calls the FMU's C functions directly, with value references
 and ctypes buffers prepared once: fmpy's convenience wrappers build new ctypes
@@ -14,7 +19,7 @@ works on its own extracted copy of the FMU, freed (instance, library, folder)
 by :meth:`close`, by the context manager, or at garbage collection, whichever
 comes first, and also when construction fails half-way.
 
-Why the module is long (about 600 lines): it is one concept, the FMU as a plant,
+Why the module is long (about 700 lines): it is one concept, the FMU as a plant,
 and the Co-Simulation and Model Exchange adapters share their loading, error
 reporting and resource release, which would otherwise be written twice.
 """
@@ -52,7 +57,7 @@ from ptlum.plant.signals import DISTURBANCE_NAMES, PARAMETER_NAMES, STATE_NAMES,
 from ptlum.plant.stepper import NativePlant
 from ptlum.plant.system import System, require_system
 
-from .build import MODEL_IDENTIFIER, ensure_fmu
+from .build import MODEL_IDENTIFIER, check_fmi_version, ensure_fmu
 
 __all__ = ["FMUPlantCS", "FMUPlantME", "make_plant", "check_implementation", "IMPLEMENTATIONS"]
 
@@ -67,8 +72,9 @@ _N_STATES = 4
 
 
 @functools.lru_cache(maxsize=16)
-def _describe(path: str, mtime_ns: int, size: int) -> tuple[str, dict[str, int]]:
-    """GUID and value references of an FMU file (cached per file version)."""
+def _describe(path: str, mtime_ns: int, size: int) -> tuple[str, int, dict[str, int]]:
+    """GUID (FMI 3.0: instantiation token), FMI major version and value references
+    of an FMU file (cached per file version)."""
     description = fmpy.read_model_description(path, validate=False)
     identifiers = {kind.modelIdentifier for kind in (description.coSimulation,
                                                       description.modelExchange) if kind}
@@ -81,7 +87,7 @@ def _describe(path: str, mtime_ns: int, size: int) -> tuple[str, dict[str, int]]
     missing = [name for name in needed if name not in references]
     if missing:
         raise UsageError(f"{path} lacks the variables {', '.join(missing)}")
-    return description.guid, references
+    return description.guid, int(description.fmiVersion.split(".")[0]), references
 
 
 def _c_function(dll, name: str, *argtypes):
@@ -93,6 +99,21 @@ def _c_function(dll, name: str, *argtypes):
     return function
 
 
+def _raw_function(dll, name: str):
+    """A C function of the FMU without argtypes, for the per-step calls.
+
+    Every argument it is ever given is a ctypes object made once when the plant is
+    bound (or a ``c_double`` of the time), so ctypes passes each as it is, where
+    ``argtypes`` would convert every argument through ``from_param`` on every call:
+    for FMI 3.0's longer argument lists that conversion costs more than the call.
+    The types are as fixed as ``argtypes`` would make them, since nothing else is
+    ever passed.
+    """
+    function = dll[name]
+    function.restype = c_int
+    return function
+
+
 def _closed(*_args):
     raise SimulationError("the FMU plant is closed")
 
@@ -100,10 +121,11 @@ def _closed(*_args):
 class _Resources:
     """What one plant holds outside Python's heap; released once, on any path."""
 
-    def __init__(self) -> None:
+    def __init__(self, free_instance: str) -> None:
         self.unzipdir: str | None = None
         self.fmu = None
         self.instantiated = False
+        self.free_instance = free_instance  # the FMI function that frees an instance
         self.keep_alive: list = []      # ctypes callbacks the FMU may still call
 
     def release(self) -> None:
@@ -111,7 +133,7 @@ class _Resources:
         try:
             if fmu is not None:
                 if self.instantiated:
-                    fmu.fmi2FreeInstance(fmu.component)
+                    getattr(fmu, self.free_instance)(fmu.component)
                     fmu.component = None
                 fmu.freeLibrary()
         finally:
@@ -121,22 +143,123 @@ class _Resources:
                 self.unzipdir = None
 
 
+class _FMI2Binding:
+    """What the plants do the FMI 2.0 way: classes, instantiation, names, signatures.
+
+    A binding only prepares callables on the plant (``bind_*``) and runs the
+    set-up sequences; the per-step code of the plants calls what it prepared.
+    :class:`ptlum.fmu.plants3.FMI3Binding` is its FMI 3.0 twin.
+    """
+
+    fmi_version = 2
+    slave_class, model_class = FMU2Slave, FMU2Model
+    free_instance = "fmi2FreeInstance"
+    instantiate_name = "fmi2Instantiate"
+    set_real, get_real, set_integer = "fmi2SetReal", "fmi2GetReal", "fmi2SetInteger"
+    do_step, set_time = "fmi2DoStep", "fmi2SetTime"
+    completed_integrator_step = "fmi2CompletedIntegratorStep"
+    flag_type = c_int               # fmi2Boolean
+
+    @staticmethod
+    def instantiate(fmu, messages, keep_alive: list) -> None:
+        def log(_env, _instance, status, category, message):
+            # The FMU escapes '%' so that the message needs no printf formatting.
+            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+            messages.append(f"[{_status_label(status)}] {text}")
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        keep_alive.append(callbacks)
+        fmu.instantiate(callbacks=callbacks, loggingOn=False)
+
+    @staticmethod
+    def bind(plant, dll, component) -> None:
+        """Variable access: the per-step reads and writes with their buffers bound."""
+        handle, four = c_void_p(component), c_size_t(4)
+        plant._write_inputs = functools.partial(_raw_function(dll, "fmi2SetReal"), handle,
+                                                plant._vr_inputs, four, plant._inputs)
+        plant._read_states = functools.partial(_raw_function(dll, "fmi2GetReal"), handle,
+                                               plant._vr_states, four, plant._out_pointer)
+        # Set-up calls, with argtypes.
+        plant._write_reals = functools.partial(
+            _c_function(dll, "fmi2SetReal", c_void_p, POINTER(c_uint), c_size_t,
+                        POINTER(c_double)), component)
+        plant._write_integers = functools.partial(
+            _c_function(dll, "fmi2SetInteger", c_void_p, POINTER(c_uint), c_size_t,
+                        POINTER(c_int)), component)
+
+    @staticmethod
+    def bind_cs(plant, dll, component) -> None:
+        do_step = _raw_function(dll, "fmi2DoStep")
+        # flags[noSetFMUStatePriorToCurrentPoint]: indexed by the 0/1 (or bool) given.
+        handle, flags = c_void_p(component), (c_int(0), c_int(1))
+
+        def advance(t, h, no_set_prior):
+            return do_step(handle, c_double(t), c_double(h), flags[no_set_prior])
+
+        plant._advance = advance
+
+    @staticmethod
+    def bind_me(plant, dll) -> None:
+        plant._set_time = _c_function(dll, "fmi2SetTime", c_void_p, c_double)
+        plant._set_x = _c_function(dll, "fmi2SetContinuousStates", c_void_p, c_void_p, c_size_t)
+        plant._get_x = _c_function(dll, "fmi2GetContinuousStates", c_void_p, c_void_p, c_size_t)
+        plant._get_dx = _c_function(dll, "fmi2GetDerivatives", c_void_p, c_void_p, c_size_t)
+        plant._get_nominals = _c_function(dll, "fmi2GetNominalsOfContinuousStates", c_void_p,
+                                          c_void_p, c_size_t)
+        plant._completed_step = _c_function(dll, "fmi2CompletedIntegratorStep", c_void_p, c_int,
+                                            POINTER(c_int), POINTER(c_int))
+
+    @staticmethod
+    def initialize(plant, t0: float) -> None:
+        plant._call("setupExperiment", None, t0)
+        plant._call("enterInitializationMode")
+        plant._call("exitInitializationMode")
+
+    @staticmethod
+    def settle_events(plant) -> None:
+        """Model Exchange, after initialisation: event iteration until nothing is left."""
+        event_info = fmi2EventInfo()
+        event_info.newDiscreteStatesNeeded = 1
+        while event_info.newDiscreteStatesNeeded:
+            plant._call("fmi2NewDiscreteStates", plant._component, ctypes.byref(event_info))
+
+
+def _status_label(status: int) -> str:
+    return _STATUS_NAMES[status] if 0 <= status < len(_STATUS_NAMES) else str(status)
+
+
+def _binding(fmi_version):
+    if check_fmi_version(fmi_version) == 2:
+        return _FMI2Binding
+    # Imported on first use: FMI 2.0 users do not pay for fmpy.fmi3.
+    from .plants3 import FMI3Binding
+
+    return FMI3Binding
+
+
 class _FMUPlant:
     """Shared machinery of the two FMU plants; see :class:`FMUPlantCS`."""
 
     implementation = "fmu"
-    _fmu_class: type = FMU2Slave
+    _interface = "slave"            # which of the binding's FMU classes: slave or model
 
     def __init__(self, system: System | str | None, params: PlantParams,
-                 max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None):
+                 max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None, *,
+                 fmi_version: int = 2):
         self.system = require_system(system, type(self).__name__, optional=True)
         self.params = require_params(params, type(self).__name__)
         if not (max_step > 0.0 and math.isfinite(max_step)):
             raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
         self.max_step = float(max_step)
+        self._api = _binding(fmi_version)
+        #: The FMI version of the FMU this plant runs (2 or 3).
+        self.fmi_version = self._api.fmi_version
         self._t = 0.0
         self._messages: collections.deque[str] = collections.deque(maxlen=20)
-        self._resources = _Resources()
+        self._resources = _Resources(self._api.free_instance)
         self._finalizer = weakref.finalize(self, self._resources.release)
         self._fmu_initialized = False
         try:
@@ -148,10 +271,9 @@ class _FMUPlant:
             raise
 
     # ----------------------------------------------------------- set-up
-    @staticmethod
-    def _locate(fmu_path) -> Path:
+    def _locate(self, fmu_path) -> Path:
         if fmu_path is None:
-            return ensure_fmu()
+            return ensure_fmu(fmi_version=self.fmi_version)
         path = Path(fmu_path).expanduser().resolve()
         if not path.is_file():
             raise UsageError(f"FMU not found: {path} (build one with `ptlum fmu build "
@@ -161,10 +283,15 @@ class _FMUPlant:
     def _open(self) -> None:
         stat = self.fmu_path.stat()
         try:
-            guid, self._vr = _describe(str(self.fmu_path), stat.st_mtime_ns, stat.st_size)
+            guid, version, self._vr = _describe(str(self.fmu_path), stat.st_mtime_ns,
+                                                stat.st_size)
         except Exception as exc:  # not a zip, no modelDescription.xml, not this model's
             raise UsageError(f"cannot load the FMU {self.fmu_path}: not a ptlum plant FMU "
                              f"({type(exc).__name__}: {exc})") from None
+        if version != self.fmi_version:
+            raise UsageError(f"{self.fmu_path} is an FMI {version}.0 FMU, but the plant was "
+                             f"asked for FMI {self.fmi_version}.0 (fmi_version={version} "
+                             "runs it)")
         res = self._resources
         res.unzipdir = tempfile.mkdtemp(prefix="ptlum-fmu-")
         try:
@@ -174,29 +301,17 @@ class _FMUPlant:
                 archive.extractall(res.unzipdir, members)
         except (OSError, zipfile.BadZipFile) as exc:
             raise UsageError(f"cannot unpack the FMU {self.fmu_path}: {exc}") from None
+        fmu_class = getattr(self._api, f"{self._interface}_class")
         try:
-            res.fmu = self._fmu_class(guid=guid, unzipDirectory=res.unzipdir,
-                                      modelIdentifier=MODEL_IDENTIFIER,
-                                      instanceName=f"ptlum-{self.implementation}")
+            res.fmu = fmu_class(guid=guid, unzipDirectory=res.unzipdir,
+                                modelIdentifier=MODEL_IDENTIFIER,
+                                instanceName=f"ptlum-{self.implementation}")
         except Exception as exc:  # fmpy raises bare Exception for a missing/bad binary
             raise UsageError(f"cannot load the FMU {self.fmu_path}: {exc}") from None
-        messages = self._messages
-
-        def log(_env, _instance, status, category, message):
-            # The FMU escapes '%' so that the message needs no printf formatting.
-            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
-            label = _STATUS_NAMES[status] if 0 <= status < len(_STATUS_NAMES) else status
-            messages.append(f"[{label}] {text}")
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        res.keep_alive.append(callbacks)
         try:
-            res.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+            self._api.instantiate(res.fmu, self._messages, res.keep_alive)
         except Exception:
-            raise SimulationError(self._failure("fmi2Instantiate", None)) from None
+            raise SimulationError(self._failure(self._api.instantiate_name, None)) from None
         res.instantiated = True
         self._component = res.fmu.component
         self._bind(res.fmu.dll)
@@ -210,17 +325,11 @@ class _FMUPlant:
         self._inputs = (c_double * 4)()
         self._out = np.zeros(_N_STATES)
         self._out_pointer = self._out.ctypes.data_as(POINTER(c_double))
-        self._set_real = _c_function(dll, "fmi2SetReal", c_void_p, POINTER(c_uint), c_size_t,
-                                     POINTER(c_double))
-        self._get_real = _c_function(dll, "fmi2GetReal", c_void_p, POINTER(c_uint), c_size_t,
-                                     POINTER(c_double))
-        self._set_integer = _c_function(dll, "fmi2SetInteger", c_void_p, POINTER(c_uint),
-                                        c_size_t, POINTER(c_int))
+        self._api.bind(self, dll, self._component)
 
     # ------------------------------------------------------------ errors
     def _failure(self, function: str, status: int | None) -> str:
-        label = "" if status is None else (
-            f" ({_STATUS_NAMES[status]})" if 0 <= status < len(_STATUS_NAMES) else f" ({status})")
+        label = "" if status is None else f" ({_status_label(status)})"
         logged = "; ".join(self._messages) or "the FMU logged no message"
         self._messages.clear()
         return f"{self.implementation} plant: {function} failed{label}: {logged}"
@@ -229,10 +338,10 @@ class _FMUPlant:
         if status > _FMI_WARNING:
             raise SimulationError(self._failure(function, status))
 
-    def _call(self, function: str, *args) -> None:
-        """A set-up call through fmpy's wrappers, its failure as a SimulationError."""
+    def _call(self, function: str, *args):
+        """A set-up call through fmpy's wrappers (its result), a failure as a SimulationError."""
         try:
-            getattr(self._resources.fmu, function)(*args)
+            return getattr(self._resources.fmu, function)(*args)
         except FMICallException as exc:
             raise SimulationError(self._failure(exc.function, exc.status)) from None
 
@@ -256,23 +365,20 @@ class _FMUPlant:
         if self._fmu_initialized:
             self._call("reset")
             self._fmu_initialized = False
-        p = self.params
+        p, api = self.params, self._api
         values = (c_double * 7)(p.m1, p.m2, p.L1, p.L2, p.J1, p.J2, self.max_step)
-        self._check("fmi2SetReal(parameters)",
-                    self._set_real(self._component, self._vr_parameters, 7, values))
+        self._check(f"{api.set_real}(parameters)", self._write_reals(self._vr_parameters, 7,
+                                                                     values))
         passive = (c_int * 1)(0 if self.system is None else self.system.passive_joint)
-        self._check("fmi2SetInteger(passive_joint)",
-                    self._set_integer(self._component, self._vr_passive, 1, passive))
+        self._check(f"{api.set_integer}(passive_joint)",
+                    self._write_integers(self._vr_passive, 1, passive))
         start = (c_double * 4)(*x)
-        self._check("fmi2SetReal(start values)",
-                    self._set_real(self._component, self._vr_states, 4, start))
-        self._call("setupExperiment", None, float(t0))
-        self._call("enterInitializationMode")
-        self._call("exitInitializationMode")
+        self._check(f"{api.set_real}(start values)", self._write_reals(self._vr_states, 4,
+                                                                       start))
+        api.initialize(self, float(t0))
         self._fmu_initialized = True
         self._after_initialization(float(t0))
-        self._check("fmi2GetReal(states)",
-                    self._get_real(self._component, self._vr_states, 4, self._out_pointer))
+        self._check(f"{api.get_real}(states)", self._read_states())
         self._t = float(t0)
 
     def _after_initialization(self, t0: float) -> None:
@@ -301,7 +407,8 @@ class _FMUPlant:
 
         Safe to call more than once; a closed plant's ``step`` raises SimulationError.
         """
-        self._set_real = self._get_real = self._set_integer = _closed
+        self._write_inputs = self._read_states = _closed
+        self._write_reals = self._write_integers = _closed
         self._finalizer()
 
     def __enter__(self):
@@ -312,7 +419,8 @@ class _FMUPlant:
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.params!r}, {self.system}, "
-                f"max_step={self.max_step!r}, fmu_path={str(getattr(self, 'fmu_path', ''))!r})")
+                f"max_step={self.max_step!r}, fmu_path={str(getattr(self, 'fmu_path', ''))!r}, "
+                f"fmi_version={self.fmi_version})")
 
 
 class FMUPlantCS(_FMUPlant):
@@ -329,13 +437,19 @@ class FMUPlantCS(_FMUPlant):
     max_step : float, default 1e-3
         The FMU's ``max_step``: largest internal RK4 step (s).
     fmu_path : path-like, optional
-        The FMU to run; default :func:`ptlum.fmu.ensure_fmu` (built on first use).
+        The FMU to run; default :func:`ptlum.fmu.ensure_fmu` of ``fmi_version`` (built on
+        first use).
+    fmi_version : {2, 3}, default 2
+        The FMI version of the FMU. Same model, same arithmetic: FMI 2.0 and FMI 3.0
+        Co-Simulation give equal states, bit for bit.
 
     Raises
     ------
     SimulationError
         When the FMU refuses a call (a bad input, a diverged state); the message
         carries what the FMU logged. ``reset`` makes the plant usable again.
+    UnsupportedFMIVersionError
+        ``fmi_version`` is neither 2 nor 3 (a ValueError and a UsageError).
 
     Examples
     --------
@@ -344,14 +458,18 @@ class FMUPlantCS(_FMUPlant):
     ...     arm.reset((2.8, 1.9))
     ...     arm.step(1e-3, [0.1, 5.0]).shape   # the passive joint's 5.0 is ignored
     (4,)
+    >>> with FMUPlantCS("pendubot", PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267),
+    ...                 fmi_version=3) as arm:
+    ...     arm.fmi_version
+    3
     """
 
     implementation = "fmu-cs"
-    _fmu_class = FMU2Slave
+    _interface = "slave"
 
     def _bind(self, dll) -> None:
         super()._bind(dll)
-        self._do_step = _c_function(dll, "fmi2DoStep", c_void_p, c_double, c_double, c_int)
+        self._api.bind_cs(self, dll, self._component)
 
     def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
         """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state.
@@ -371,26 +489,26 @@ class FMUPlantCS(_FMUPlant):
             State [q1, q2, dq1, dq2] at ``time + h``.
         """
         self._load_inputs(tau, tau_dist)
-        component = self._component
-        status = self._set_real(component, self._vr_inputs, 4, self._inputs)
+        # The statuses are looked at only when bad: the labels cost nothing per step.
+        status = self._write_inputs()
         if status > _FMI_WARNING:
-            self._check("fmi2SetReal(inputs)", status)
-        status = self._do_step(component, self._t, h, 1)
+            self._check(f"{self._api.set_real}(inputs)", status)
+        status = self._advance(self._t, h, 1)
         if status > _FMI_WARNING:
-            self._check("fmi2DoStep", status)
-        status = self._get_real(component, self._vr_states, 4, self._out_pointer)
+            self._check(self._api.do_step, status)
+        status = self._read_states()
         if status > _FMI_WARNING:
-            self._check("fmi2GetReal(states)", status)
+            self._check(f"{self._api.get_real}(states)", status)
         self._t += h
         return self._out.copy()
 
     def close(self) -> None:
         """Free the FMU instance, unload its library and delete its unpacked copy."""
-        self._do_step = _closed
+        self._advance = _closed
         super().close()
 
 
-class _Inputs:
+class NoInputs:
     """The ``input`` object fmpy's CVodeSolver wants; the plant sets inputs itself."""
 
     @staticmethod
@@ -415,6 +533,8 @@ class FMUPlantME(_FMUPlant):
     rtol : float, default 1e-12
         CVODE's relative tolerance; the absolute tolerance is ``rtol`` times the
         states' nominal value (1).
+    fmi_version : {2, 3}, default 2
+        The FMI version of the FMU; the same CVODE set-up either way.
 
     Examples
     --------
@@ -426,34 +546,25 @@ class FMUPlantME(_FMUPlant):
     """
 
     implementation = "fmu-me"
-    _fmu_class = FMU2Model
+    _interface = "model"
 
     def __init__(self, system: System | str | None, params: PlantParams,
                  max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None, *,
-                 rtol: float = 1e-12):
+                 rtol: float = 1e-12, fmi_version: int = 2):
         if not (0.0 < rtol < 1.0):
             raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
         self.rtol = float(rtol)
         self._solver = None
-        super().__init__(system, params, max_step, fmu_path)
+        super().__init__(system, params, max_step, fmu_path, fmi_version=fmi_version)
 
     def _bind(self, dll) -> None:
         super()._bind(dll)
-        self._set_time = _c_function(dll, "fmi2SetTime", c_void_p, c_double)
-        self._set_x = _c_function(dll, "fmi2SetContinuousStates", c_void_p, c_void_p, c_size_t)
-        self._get_x = _c_function(dll, "fmi2GetContinuousStates", c_void_p, c_void_p, c_size_t)
-        self._get_dx = _c_function(dll, "fmi2GetDerivatives", c_void_p, c_void_p, c_size_t)
-        self._get_nominals = _c_function(dll, "fmi2GetNominalsOfContinuousStates", c_void_p,
-                                         c_void_p, c_size_t)
-        self._completed_step = _c_function(dll, "fmi2CompletedIntegratorStep", c_void_p, c_int,
-                                           POINTER(c_int), POINTER(c_int))
-        self._enter_event_mode = (c_int(), c_int())
+        self._api.bind_me(self, dll)
+        flag = self._api.flag_type
+        self._enter_event_mode = (flag(), flag())
 
     def _after_initialization(self, t0: float) -> None:
-        event_info = fmi2EventInfo()
-        event_info.newDiscreteStatesNeeded = 1
-        while event_info.newDiscreteStatesNeeded:
-            self._call("fmi2NewDiscreteStates", self._component, ctypes.byref(event_info))
+        self._api.settle_events(self)
         self._call("enterContinuousTimeMode")
         # One solver per instance: fmi2Reset keeps the component, and the first step
         # after a reset restarts CVODE from the new state (fmpy never frees a solver's
@@ -496,7 +607,7 @@ class FMUPlantME(_FMUPlant):
                 get_dx=checked(get_dx, "fmi2GetDerivatives"),
                 get_z=lambda pointer, n: 0,
                 get_nominals=checked(get_nominals, "fmi2GetNominalsOfContinuousStates"),
-                set_time=lambda t: set_time(component, t), input=_Inputs(), startTime=t0,
+                set_time=lambda t: set_time(component, t), input=NoInputs(), startTime=t0,
                 maxStep=self.max_step, relativeTolerance=self.rtol, maxNumSteps=1_000_000)
         except Exception as exc:
             raise SimulationError(f"{self.implementation} plant: CVODE set-up failed: "
@@ -526,9 +637,8 @@ class FMUPlantME(_FMUPlant):
         if self._solver is None:
             _closed()
         self._load_inputs(tau, tau_dist)
-        component = self._component
-        self._check("fmi2SetReal(inputs)",
-                    self._set_real(component, self._vr_inputs, 4, self._inputs))
+        component, api = self._component, self._api
+        self._check(f"{api.set_real}(inputs)", self._write_inputs())
         held = tuple(self._inputs)
         if held != self._held:
             self._solver.reset(self._t)     # a jump in the inputs: restart at this point
@@ -541,13 +651,12 @@ class FMUPlantME(_FMUPlant):
         if self._rhs_errors:
             self._rhs_errors.clear()
             raise SimulationError(self._failure("CVODE's right-hand side", None))
-        self._check("fmi2SetTime", self._set_time(component, t_end))
+        self._check(api.set_time, self._set_time(component, t_end))
         enter, terminate = self._enter_event_mode
-        self._check("fmi2CompletedIntegratorStep",
+        self._check(api.completed_integrator_step,
                     self._completed_step(component, 1, ctypes.byref(enter),
                                          ctypes.byref(terminate)))
-        self._check("fmi2GetReal(states)",
-                    self._get_real(component, self._vr_states, 4, self._out_pointer))
+        self._check(f"{api.get_real}(states)", self._read_states())
         self._t = t_end
         return self._out.copy()
 
@@ -559,8 +668,9 @@ class FMUPlantME(_FMUPlant):
         super().close()
 
 
-def check_implementation(implementation) -> str:
-    """``implementation`` if it names a plant, else UsageError naming it and the choices.
+def check_implementation(implementation, choices=IMPLEMENTATIONS) -> str:
+    """``implementation`` if it is one of ``choices`` (default ptlum's own plants), else
+    UsageError naming it and the choices.
 
     Examples
     --------
@@ -570,15 +680,15 @@ def check_implementation(implementation) -> str:
     ptlum.errors.UsageError: unknown plant implementation 'fmu-sc'; expected one of \
 'native', 'fmu-cs', 'fmu-me'
     """
-    if implementation not in IMPLEMENTATIONS:
+    if implementation not in choices:
         raise UsageError(f"unknown plant implementation {implementation!r}; expected one of "
-                         f"{', '.join(repr(name) for name in IMPLEMENTATIONS)}")
+                         f"{', '.join(repr(name) for name in choices)}")
     return implementation
 
 
 def make_plant(system: System | str | None, params: PlantParams,
                implementation: str = "native", *, max_step: float = 1e-3,
-               fmu_path: str | os.PathLike | None = None):
+               fmu_path: str | os.PathLike | None = None, fmi_version: int = 2):
     """The plant for a config's ``[plant] implementation``.
 
     Parameters
@@ -591,6 +701,9 @@ def make_plant(system: System | str | None, params: PlantParams,
         Largest internal step (s).
     fmu_path : path-like, optional
         FMU file for the FMU plants (default: :func:`ensure_fmu`); ignored by "native".
+    fmi_version : {2, 3}, default 2
+        FMI version of the FMU plants (``[plant] fmi_version``); checked, then ignored,
+        by "native".
 
     Returns
     -------
@@ -603,6 +716,8 @@ def make_plant(system: System | str | None, params: PlantParams,
         For an unknown implementation name.
     TypeError
         ``system`` or ``params`` of the wrong kind (e.g. given in the other order).
+    UnsupportedFMIVersionError
+        ``fmi_version`` is neither 2 nor 3 (a ValueError and a UsageError).
 
     Examples
     --------
@@ -615,7 +730,8 @@ def make_plant(system: System | str | None, params: PlantParams,
     system = require_system(system, "make_plant", optional=True)
     params = require_params(params, "make_plant")
     check_implementation(implementation)
+    check_fmi_version(fmi_version)   # a typo in a config is an error even for "native"
     if implementation == "native":
         return NativePlant(system, params, max_step)
     plant_class = FMUPlantCS if implementation == "fmu-cs" else FMUPlantME
-    return plant_class(system, params, max_step, fmu_path)
+    return plant_class(system, params, max_step, fmu_path, fmi_version=fmi_version)

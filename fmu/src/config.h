@@ -1,7 +1,8 @@
 /*
  * Configuration of the PlanarTwoLink FMU: identity, value references and
- * default values. modelDescription.xml states the same numbers; a test holds
- * the two equal (fmu/build.py also refuses to build when the GUIDs differ).
+ * default values. modelDescription.xml (FMI 2.0) and modelDescription3.xml
+ * (FMI 3.0) state the same numbers; tests hold them equal (fmu/build.py also
+ * refuses to build when the GUID or the instantiation token differs).
  */
 #ifndef PTLUM_CONFIG_H
 #define PTLUM_CONFIG_H
@@ -9,11 +10,15 @@
 #define MODEL_IDENTIFIER "PlanarTwoLink"
 /* Change whenever the variables of modelDescription.xml change. */
 #define MODEL_GUID "{6d1c2f0e-5a47-4b8e-9a3c-7e2b1d4f9a01}"
+/* FMI 3.0's instantiationToken: its own, as its variables differ (time, VR 0).
+ * Change whenever the variables of modelDescription3.xml change. */
+#define MODEL_INSTANTIATION_TOKEN "{b3e9a7c2-41d8-4f6a-8e15-2c9d0f7a6b32}"
 
 #define N_STATES 4
 #define N_EVENT_INDICATORS 0
 
-/* Value references (one namespace for all types, none reused). */
+/* Value references (one namespace for all types, none reused). They start at 1:
+ * FMI 3.0 gives 0 to the independent variable time. */
 typedef enum {
     VR_Q1 = 1, VR_Q2, VR_DQ1, VR_DQ2,                 /* outputs and states */
     VR_DER_Q1, VR_DER_Q2, VR_DER_DQ1, VR_DER_DQ2,     /* state derivatives  */
