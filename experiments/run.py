@@ -20,7 +20,8 @@ import numpy as np
 
 from ptlum.atomic import assembled_folder, write_text_atomic
 from ptlum.errors import UsageError
-from ptlum.fmu import check_implementation, make_plant
+from ptlum.fmu import make_plant
+from ptlum.fmu.foreign import FOREIGN, ForeignFMUPlant, check_plant_implementation
 from ptlum.planner import Plan, plan_text, save_plan
 from ptlum.plant import PlantParams
 from ptlum.smc import controller_system, reference_from_plan
@@ -34,7 +35,7 @@ if TYPE_CHECKING:  # the logs (foxglove-sdk) load only when a run writes or serv
     from .logs.live import LiveServer
 
 __all__ = ["RunOutcome", "RUN_FILES", "check_plan_matches", "simulate", "run_experiment",
-           "default_run_folder", "open_run_log"]
+           "default_run_folder", "open_run_log", "open_plant", "check_plant"]
 
 #: What a run folder holds; an existing folder holding anything else is not replaced.
 RUN_FILES = ("plan.json", "log.mcap", "run.png", "summary.json")
@@ -135,7 +136,8 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     config : ExperimentConfig
     plan : Plan
     implementation : str, optional
-        "native", "fmu-cs" or "fmu-me"; default the config's ``[plant] implementation``.
+        "native", "fmu-cs", "fmu-me" or "fmu" (the config's foreign FMU); default the
+        config's ``[plant] implementation``.
     plant_params : PlantParams, optional
         The true plant's parameters (default: the config's).
     q0 : array_like, shape (2,), optional
@@ -161,10 +163,9 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     >>> bool(abs(run.state[-1, 1] - config.qd[1]) < 2e-3)
     True
     """
-    implementation = check_implementation(implementation or config.implementation)
+    implementation = check_plant_implementation(implementation or config.implementation)
     controller = controller_system(config.system, config.params, config.gains)
-    with make_plant(config.system, plant_params or config.params, implementation,
-                    max_step=config.max_step, fmu_path=fmu_path) as arm:
+    with open_plant(config, implementation, plant_params, fmu_path) as arm:
         loop = CoSimulation(arm, controller, reference_from_plan(plan),
                             config.q0 if q0 is None else q0, step=config.simulation.step,
                             duration=config.simulation.duration, disturbance=disturbance)
@@ -173,6 +174,50 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
         else:
             drive(loop)
         return loop.result()
+
+
+def open_plant(config: ExperimentConfig, implementation: str | None = None,
+               plant_params: PlantParams | None = None, fmu_path=None):
+    """The plant of a run: ptlum's own (:func:`ptlum.fmu.make_plant`) or the config's
+    foreign FMU (:class:`ptlum.fmu.foreign.ForeignFMUPlant`, implementation "fmu").
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+    implementation : str, optional
+        Default the config's.
+    plant_params : PlantParams, optional
+        The true plant's parameters; a foreign FMU takes its own from
+        ``[plant.parameters]`` and refuses others.
+    fmu_path : path-like, optional
+        The FMU file (default: ptlum's, built on demand; for "fmu", ``[plant] fmu``).
+    """
+    implementation = check_plant_implementation(implementation or config.implementation)
+    if implementation != FOREIGN:
+        return make_plant(config.system, plant_params or config.params, implementation,
+                          max_step=config.max_step, fmu_path=fmu_path,
+                          fmi_version=config.fmi_version)
+    if config.foreign is None:
+        raise UsageError('plant "fmu" needs a foreign FMU in the config: [plant] fmu = '
+                         '"FILE" and a [plant.variables] table')
+    if plant_params is not None and plant_params != config.params:
+        raise UsageError("a foreign FMU's physical parameters are its own ([plant.parameters]);"
+                         " ptlum cannot vary plant.m1..J2 of it")
+    return ForeignFMUPlant(config.foreign, config.system, fmu_path=fmu_path,
+                           max_step=config.max_step)
+
+
+def check_plant(config: ExperimentConfig, implementation: str | None = None, fmu_path=None,
+                q0=None) -> None:
+    """Refuse, before any work, a foreign FMU that the run could not use: the mapping
+    held against its model description, then one initialisation at the config's initial
+    state read back (UsageError naming the variable or signal). Nothing for the other
+    plants.
+    """
+    if check_plant_implementation(implementation or config.implementation) != FOREIGN:
+        return
+    with open_plant(config, FOREIGN, fmu_path=fmu_path) as arm:
+        arm.reset(config.q0 if q0 is None else q0)
 
 
 def _git_revision() -> str:
@@ -189,6 +234,8 @@ def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
     """The content of ``summary.json``, with the continuous yardstick's difference when
     asked (default: for the native plant)."""
     summary = {"name": config.name, "plant": result.plant}
+    if result.plant in ("fmu-cs", "fmu-me"):
+        summary["fmi_version"] = config.fmi_version   # which build of ptlum's FMU ran
     summary.update(summarize(result.time, result.state, result.tau, plan.qd, plan.tf,
                              config.system))
     summary["cosim_wall_s"] = result.wall_s
@@ -314,7 +361,8 @@ def run_experiment(config: ExperimentConfig, implementation: str | None = None,
     -------
     RunOutcome
     """
-    implementation = check_implementation(implementation or config.implementation)
+    implementation = check_plant_implementation(implementation or config.implementation)
+    check_plant(config, implementation, fmu_path)
     if plan is None:
         plan = plan_experiment(config, allow_unconverged=allow_unconverged,
                                callback=planner_callback)

@@ -90,7 +90,11 @@ BAD = [
     ("plant.J2", "heavy", "plant.J2"),
     ("plant.J1", _DELETE, "plant.J1"),
     ("plant.colour", "red", "plant.colour"),
-    ("plant.implementation", "fmu", "plant.implementation"),
+    ("plant.implementation", "fmu", 'plant.implementation = "fmu" needs plant.fmu'),
+    ("plant.variables", {"q1": "x"}, "plant.variables applies to a foreign FMU"),
+    ("plant.mode", "me", "plant.mode applies to a foreign FMU"),
+    ("plant.mode", "fmi", "plant.mode"),
+    ("plant.fmu", "", "plant.fmu"),
     ("plant.max_step", 0.0, "plant.max_step"),
     ("task.q0", [1.0], "task.q0"),
     ("task.qd", [1.0, math.inf], "task.qd"),
@@ -130,6 +134,52 @@ def test_bad_config_names_the_key(path, value, culprit):
     data = copy.deepcopy(_base())
     _set(path, value)(data)
     with pytest.raises(UsageError, match=culprit.replace(".", r"\.")):
+        config_from_dict(data)
+
+
+_FOREIGN = {"implementation": "fmu", "fmu": "arm.fmu",
+            "variables": {"tau1": "u", "q1": {"name": "a", "scale": 2, "offset": 0.5},
+                          "q2": "b", "dq1": "c", "dq2": "d"},
+            "start": {"q1": "a0"}, "parameters": {"k": 3, "on": True, "b1": 0.1}}
+
+
+def test_a_foreign_fmu_is_read_relative_to_the_config_with_its_mapping(tmp_path):
+    data = copy.deepcopy(_base())
+    data["plant"].update(copy.deepcopy(_FOREIGN))
+    config = config_from_dict(data, path=tmp_path / "c.toml")
+    foreign = config.foreign
+    assert config.implementation == "fmu" and foreign.path == tmp_path / "arm.fmu"
+    assert foreign.mode == "cs"
+    q1 = foreign.mapping.channel("q1")
+    assert (q1.variable, q1.scale, q1.offset, q1.from_fmu(1.0)) == ("a", 2.0, 0.5, 2.5)
+    assert [c.variable for c in foreign.mapping.start] == ["a0"]
+    assert foreign.mapping.parameters == (("k", 3), ("on", True), ("b1", 0.1))
+    assert config_from_dict(_base()).foreign is None
+
+
+@pytest.mark.parametrize(("change", "culprit"), [
+    ({"variables": {"tau1": "u", "q1": "a", "q2": "b", "dq1": "c"}},
+     "plant.variables lacks the output dq2"),
+    ({"variables": {**_FOREIGN["variables"], "tau9": "x"}},
+     "unknown signal plant.variables.tau9; did you mean plant.variables.tau"),
+    ({"variables": {**_FOREIGN["variables"], "q2": {"name": "b", "scale": 0}}},
+     "plant.variables.q2.scale must not be 0"),
+    ({"variables": {**_FOREIGN["variables"], "q2": {"name": "b", "scale": "2"}}},
+     "plant.variables.q2.scale must be a finite number, got '2'"),
+    ({"variables": {**_FOREIGN["variables"], "q2": {"name": "b", "gain": 2}}},
+     "unknown key plant.variables.q2.gain"),
+    ({"start": {"tau1": "x"}}, "unknown signal plant.start.tau1"),
+    ({"parameters": {"k": "three"}}, "plant.parameters.k must be a finite number or "
+                                     "true/false, got 'three'"),
+    ({"variables": None}, "plant.variables"),
+])
+def test_a_malformed_mapping_names_its_key(change, culprit):
+    data = copy.deepcopy(_base())
+    data["plant"].update(copy.deepcopy(_FOREIGN))
+    data["plant"].update(change)
+    if change.get("variables", 0) is None:
+        del data["plant"]["variables"]
+    with pytest.raises(UsageError, match=culprit.replace(".", r"\.").replace("?", r"\?")):
         config_from_dict(data)
 
 

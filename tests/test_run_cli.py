@@ -92,6 +92,7 @@ def test_missing_fmu_exits_2(tmp_path, capsys):
 @pytest.mark.parametrize(("old", "new", "culprit"), [
     ('implementation = "native"', 'implementation = "simulink"', "plant.implementation"),
     ("mu = 0.23", "mu = nan", "controller.mu"),
+    ("max_step = 1e-3", "max_step = 1e-3\nfmi_version = 4", "plant.fmi_version"),
 ])
 def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
     config = _config(tmp_path, **{old: new})
@@ -99,6 +100,22 @@ def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
     err = capsys.readouterr().err
     assert status == 2 and culprit in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_fmi_3_runs_the_same_as_fmi_2_from_the_config_or_the_command_line(tmp_path):
+    # One C model behind both FMI layers, the same RK4 steps: the runs agree bit for bit.
+    finals = []
+    for extra, version in ((["--fmi-version", "2"], 2), (["--fmi-version", "3"], 3),
+                           ([], 3)):
+        config = _config(tmp_path, **({"max_step = 1e-3": "max_step = 1e-3\nfmi_version = 3"}
+                                      if not extra else {}))
+        out = tmp_path / f"run-{len(finals)}"
+        assert cli.main(["run", str(config), "--plant", "fmu-cs", "--out", str(out),
+                         "--no-continuous", "--quiet", *extra]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        finals.append((summary["final"], summary["peak_abs_tau"]))
+        assert summary["fmi_version"] == version
+    assert finals[0] == finals[1] == finals[2]
 
 
 def _interrupt_while_logging(monkeypatch):

@@ -1,8 +1,11 @@
-"""``ptlum fmu``: build the plant FMU.
+"""``ptlum fmu``: build the plant FMU, or inspect any FMU.
 
-``ptlum fmu build [--out PATH] [--force]`` compiles ``fmu/src`` against fmpy's FMI 2.0
-headers and writes the FMU (default ``build/PlanarTwoLink.fmu``), unless an FMU built
-from the same sources and compiler is already there.
+``ptlum fmu build [--fmi-version 2|3] [--out PATH] [--force]`` compiles ``fmu/src``
+against fmpy's FMI headers and writes the FMU (default ``build/PlanarTwoLink.fmu``, or
+``build/PlanarTwoLink-fmi3.fmu`` for FMI 3.0), unless an FMU built from the same sources
+and compiler is already there. ``ptlum fmu inspect FMU`` prints an
+FMU's variables and a suggested ``[plant.variables]`` table
+(:func:`ptlum.fmu.mapping.inspect_fmu`).
 """
 
 from __future__ import annotations
@@ -10,7 +13,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ptlum.fmu import DEFAULT_FMU_PATH, build_fmu, fmu_is_current
+from ptlum.fmu import (
+    DEFAULT_FMU3_PATH,
+    DEFAULT_FMU_PATH,
+    FMI_VERSIONS,
+    build_fmu,
+    fmu_is_current,
+)
 
 __all__ = ["configure_parser", "main"]
 
@@ -35,11 +44,19 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     build = actions.add_parser(
         "build", help="compile and zip the plant FMU (only when a source changed)",
         description="Compile fmu/src with the C compiler ($CC, cc, gcc or clang) against "
-                    "the FMI 2.0 headers shipped with fmpy, and zip the FMU.")
-    build.add_argument("--out", type=Path, default=DEFAULT_FMU_PATH, metavar="PATH",
-                       help=f"where to write the FMU (default: {DEFAULT_FMU_PATH})")
+                    "the FMI headers shipped with fmpy, and zip the FMU.")
+    build.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2,
+                       help="FMI 2.0 or 3.0 (default 2)")
+    build.add_argument("--out", type=Path, default=None, metavar="PATH",
+                       help=f"where to write the FMU (default: {DEFAULT_FMU_PATH}, or "
+                            f"{DEFAULT_FMU3_PATH} for FMI 3.0)")
     build.add_argument("--force", action="store_true",
                        help="rebuild even when the FMU is up to date")
+    inspect = actions.add_parser(
+        "inspect", help="list an FMU's variables and suggest a [plant.variables] table",
+        description="Print the variables of any FMU (name, causality, variability, type, "
+                    "unit, start) and a suggested mapping onto ptlum's signals.")
+    inspect.add_argument("fmu", type=Path, metavar="FMU", help="the FMU file")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -59,12 +76,19 @@ def main(args: argparse.Namespace) -> int:
     --------
     >>> import argparse, tempfile, pathlib
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "PlanarTwoLink.fmu"
-    >>> main(argparse.Namespace(fmu_command="build", out=out, force=False))  # doctest: +ELLIPSIS
+    >>> main(argparse.Namespace(fmu_command="build", out=out, force=False, fmi_version=2))
+    ... # doctest: +ELLIPSIS
     built .../PlanarTwoLink.fmu
     0
     """
-    if args.fmu_command == "build":
-        was_current = not args.force and fmu_is_current(args.out)
-        path = build_fmu(args.out, force=args.force)
+    if args.fmu_command == "inspect":
+        from ptlum.fmu.mapping import inspect_fmu
+
+        print(inspect_fmu(args.fmu))
+    elif args.fmu_command == "build":
+        version = getattr(args, "fmi_version", 2)
+        out = args.out or (DEFAULT_FMU3_PATH if version == 3 else DEFAULT_FMU_PATH)
+        was_current = not args.force and fmu_is_current(out, fmi_version=version)
+        path = build_fmu(out, force=args.force, fmi_version=version)
         print(f"{'up to date' if was_current else 'built'} {path}")
     return 0

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ptlum.atomic import check_replaceable, check_writable_folder
-from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.fmu import FMI_VERSIONS, IMPLEMENTATIONS
 
 from ..paper import (
     CaseVerdict,
@@ -24,6 +24,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``ptlum paper``."""
     parser.add_argument("--plant", choices=IMPLEMENTATIONS, default="fmu-cs",
                         help="plant implementation for every case (default fmu-cs)")
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2,
+                        help="the FMI version of ptlum's FMU for fmu-cs / fmu-me (default 2)")
     parser.add_argument("--out", default=None, help="output folder (default runs/paper)")
 
 
@@ -38,7 +40,8 @@ def main(args: argparse.Namespace) -> int:
     folder = Path(args.out) if args.out else default_paper_folder()
     check_writable_folder(folder, "--out")
     check_replaceable(folder, paper_folder_entries(), "--out")
-    verdicts = reproduce_paper(args.plant, folder, report=report)
+    verdicts = reproduce_paper(args.plant, folder, report=report,
+                               fmi_version=args.fmi_version)
     held = sum(v.holds for v in verdicts)
     with reporting():
         print()

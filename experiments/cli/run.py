@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import sys
 from pathlib import Path
 
 from ptlum.atomic import check_replaceable, check_writable_folder
 from ptlum.errors import UsageError
-from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.fmu import FMI_VERSIONS
+from ptlum.fmu.foreign import PLANT_IMPLEMENTATIONS
 from ptlum.planner import load_plan
 
 from ..config import load_config
@@ -38,15 +40,18 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     'fmu-cs'
     """
     parser.add_argument("config", help="experiment config (TOML)")
-    parser.add_argument("--plant", choices=IMPLEMENTATIONS, default=None,
+    parser.add_argument("--plant", choices=PLANT_IMPLEMENTATIONS, default=None,
                         help="plant implementation (default: the config's [plant] "
-                             "implementation)")
+                             "implementation; fmu: the config's foreign FMU)")
     parser.add_argument("--plan", default=None, help="replay this plan file instead of planning")
     parser.add_argument("--out", default=None,
                         help="run folder (default runs/<name>); an existing one is replaced "
                              "only if it holds nothing but a run's files")
     parser.add_argument("--fmu", default=None,
                         help="use this FMU file (default: build ptlum's on demand)")
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=None,
+                        help="the FMI version of ptlum's FMU for fmu-cs / fmu-me (default: "
+                             "the config's [plant] fmi_version, 2)")
     parser.add_argument("--no-continuous", action="store_true",
                         help="skip the continuous reference run (native plant)")
     parser.add_argument("--allow-unconverged", action="store_true", default=None,
@@ -83,6 +88,8 @@ def format_summary(summary: dict) -> str:
 def main(args: argparse.Namespace) -> int:
     """Run ``ptlum run``; return the exit status."""
     config = load_config(args.config)
+    if args.fmi_version is not None:
+        config = dataclasses.replace(config, fmi_version=args.fmi_version)
     plan = load_plan(args.plan) if args.plan else None
     if plan is not None:
         check_plan_matches(config, plan, args.allow_unconverged)  # before any work
@@ -94,8 +101,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError("--port and --speed set the live view: add --live")
     if args.fmu is not None:
         if (args.plant or config.implementation) == "native":
-            raise UsageError("--fmu applies to the fmu-cs and fmu-me plants; this run's "
-                             "plant is native (--plant)")
+            raise UsageError("--fmu applies to the fmu-cs and fmu-me plants and a foreign FMU; "
+                             "this run's plant is native (--plant)")
         if not Path(args.fmu).is_file():
             raise UsageError(f"--fmu {args.fmu}: no such file")
     with contextlib.ExitStack() as stack:

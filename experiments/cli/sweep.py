@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ptlum.atomic import check_writable_folder
 from ptlum.errors import SimulationError
-from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.fmu.foreign import PLANT_IMPLEMENTATIONS
 
 from ..sweeps.config import load_sweep
 from ..sweeps.runner import default_out_dir, run_sweep
@@ -44,7 +44,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                              "on it, so a sweep can be extended with --resume)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the table in DIR: run only the missing samples")
-    parser.add_argument("--plant", choices=IMPLEMENTATIONS, default=None,
+    parser.add_argument("--plant", choices=PLANT_IMPLEMENTATIONS, default=None,
                         help="plant implementation (default: the sweep's, else the base "
                              "config's)")
     parser.add_argument("--logs", action="store_true",

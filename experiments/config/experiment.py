@@ -29,6 +29,8 @@ from pathlib import Path
 from types import MappingProxyType
 
 from ptlum.errors import UsageError
+from ptlum.fmu.foreign import ForeignFMU
+from ptlum.fmu.mapping import parse_mapping
 from ptlum.planner import Family, Task
 from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import PlantParams, System
@@ -97,7 +99,7 @@ class ExperimentConfig:
     system : System
     params : PlantParams
     implementation : str
-        "native", "fmu-cs" or "fmu-me".
+        "native", "fmu-cs", "fmu-me" or "fmu" (a foreign FMU, :attr:`foreign`).
     max_step : float
         Largest internal integration step of the plant (s).
     task : Task
@@ -109,6 +111,11 @@ class ExperimentConfig:
     simulation : SimulationSpec
     paper : PaperSection or None
         The paper's claims, for its six cases.
+    fmi_version : int
+        2 or 3: which build of ptlum's FMU runs as fmu-cs / fmu-me (``[plant] fmi_version``).
+    foreign : ForeignFMU or None
+        The foreign FMU of ``[plant] fmu`` (its path resolved against the config
+        file's folder) and its mapping; None without one.
     source : str
         The TOML text as read (empty when built from a dict).
     path : Path or None
@@ -128,6 +135,8 @@ class ExperimentConfig:
     paper: PaperSection | None = None
     source: str = ""
     path: Path | None = None
+    foreign: ForeignFMU | None = None
+    fmi_version: int = 2
 
     @property
     def q0(self) -> tuple[float, float]:
@@ -176,6 +185,11 @@ def config_from_dict(data: Mapping, source: str = "",
     ...
     ptlum.errors.UsageError: plant.m2 must be > 0, got -0.5
     """
+    plant = data.get("plant") if isinstance(data, Mapping) else None
+    if isinstance(plant, Mapping) and "variables" in plant and "fmu" in plant:
+        # The mapping's tables first: their checks name the signal (msgspec's path
+        # through a table of free keys would not).
+        parse_mapping(plant["variables"], plant.get("start"), plant.get("parameters"))
     spec = convert(dict(data) if isinstance(data, Mapping) else data, ExperimentFile)
     system = System.parse(spec.system)
     plant, task = spec.plant, spec.task
@@ -193,7 +207,23 @@ def config_from_dict(data: Mapping, source: str = "",
                        spec.controller.zeta),
         simulation=SimulationSpec(spec.simulation.duration, spec.simulation.step),
         paper=spec.paper, source=source, path=Path(path) if path is not None else None,
+        foreign=_foreign(plant, path), fmi_version=plant.fmi_version,
     )
+
+
+def _foreign(plant, path) -> ForeignFMU | None:
+    """The ``[plant] fmu`` and its tables, the file relative to the config's folder."""
+    if plant.fmu is None:
+        return None
+    import msgspec
+
+    tables = [msgspec.to_builtins(table) if table is not None else None
+              for table in (plant.variables, plant.start, plant.parameters)]
+    mapping = parse_mapping(*tables)
+    fmu = Path(plant.fmu).expanduser()
+    if not fmu.is_absolute() and path is not None:
+        fmu = Path(path).parent / fmu
+    return ForeignFMU(fmu, mapping, plant.mode)
 
 
 def read_toml(path: str | os.PathLike, what: str) -> tuple[str, dict]:

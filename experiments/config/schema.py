@@ -19,14 +19,14 @@ from typing import Annotated, Literal
 import msgspec
 
 from ptlum.errors import UsageError
-from ptlum.fmu import IMPLEMENTATIONS
+from ptlum.fmu.foreign import MODES, PLANT_IMPLEMENTATIONS
 from ptlum.planner.basis import MIN_RAMP
 from ptlum.planner.optimal import OBJECTIVES
 from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
 from ptlum.planner.reachable import SNAP_TOLERANCE
 
-__all__ = ["ExperimentFile", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT", "VARY_PATHS",
-           "SETTING_NAMES", "PATTERN_RULES", "DEFAULT_THRESHOLD"]
+__all__ = ["ExperimentFile", "MappingEntry", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT",
+           "VARY_PATHS", "SETTING_NAMES", "PATTERN_RULES", "DEFAULT_THRESHOLD"]
 
 #: Largest |angle| accepted in q0 and qd (rad): ~160 turns; beyond it a number is a typo.
 ANGLE_LIMIT = 1e3
@@ -52,6 +52,24 @@ class _Section(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=
     """A table of a config file: unknown keys are refused."""
 
 
+class MappingEntry(_Section):
+    """One signal of a foreign FMU: ptlum value = scale * FMU value + offset."""
+
+    name: Annotated[str, msgspec.Meta(min_length=1, description="the FMU variable's name")]
+    scale: Annotated[float, msgspec.Meta(description=(
+        "ptlum units per FMU unit, not 0 (e.g. 0.017453292519943295 for deg; negative "
+        "flips the sign); held to the FMU's declared unit"))] = 1.0
+    offset: Annotated[float, msgspec.Meta(description=(
+        "added after scaling, in ptlum units (a different zero angle)"))] = 0.0
+    check_unit: Annotated[bool, msgspec.Meta(description=(
+        "hold scale to the unit the FMU declares (false: map a unit ptlum cannot "
+        "interpret)"))] = True
+
+
+Mapped = Annotated[str | MappingEntry, msgspec.Meta(
+    description="an FMU variable's name or { name, scale, offset }")]
+
+
 class PlantSection(_Section):
     m1: _positive("mass of link 1 (kg)")
     m2: _positive("mass of link 2 (kg)")
@@ -59,9 +77,39 @@ class PlantSection(_Section):
     L2: _positive("length of link 2 (m); its centre of mass at L2/2")
     J1: _positive("moment of inertia of link 1 about its centre of mass (kg m^2)")
     J2: _positive("moment of inertia of link 2 about its centre of mass (kg m^2)")
-    implementation: Annotated[Literal[IMPLEMENTATIONS], msgspec.Meta(
-        description="which plant runs: the native RK4 or ptlum's FMU (CS or ME)")] = "native"
+    implementation: Annotated[Literal[PLANT_IMPLEMENTATIONS], msgspec.Meta(
+        description="which plant runs: the native RK4, ptlum's FMU (CS or ME), or a "
+                    "foreign FMU ('fmu': plant.fmu and [plant.variables])")] = "native"
     max_step: _positive("largest internal integration step of the plant (s)") = 1e-3
+    fmi_version: Annotated[Literal[2, 3], msgspec.Meta(description=(
+        "which build of ptlum's own FMU runs as fmu-cs / fmu-me: FMI 2.0 or 3.0"))] = 2
+    fmu: Annotated[str, msgspec.Meta(min_length=1, description=(
+        "a foreign arm FMU (FMI 2.0 or 3.0), relative to the config file"))] | None = None
+    mode: Annotated[Literal[MODES], msgspec.Meta(description=(
+        "the foreign FMU's interface: Co-Simulation or Model Exchange (CVODE)"))] = "cs"
+    variables: Annotated[dict[str, Mapped], msgspec.Meta(description=(
+        "signal -> FMU variable: inputs tau1, tau2 (the passive one may be absent), "
+        "tau1_dist, tau2_dist (optional); outputs q1, q2, dq1, dq2"))] | None = None
+    start: Annotated[dict[str, Mapped], msgspec.Meta(description=(
+        "state (q1, q2, dq1, dq2) -> the FMU variable that sets its initial value; "
+        "default: the mapped outputs' start values"))] | None = None
+    parameters: Annotated[dict[str, int | float | bool], msgspec.Meta(description=(
+        "FMU parameter -> value, in the FMU's own units"))] | None = None
+
+    def check_foreign(self) -> None:
+        """The foreign-FMU keys go together (called by the file's own check)."""
+        if self.fmu is None:
+            if self.implementation == "fmu":
+                raise ValueError('plant.implementation = "fmu" needs plant.fmu, the FMU file')
+            given = [key for key in ("variables", "start", "parameters")
+                     if getattr(self, key) is not None] + (["mode"] if self.mode != "cs" else [])
+            if given:
+                raise ValueError(f"plant.{given[0]} applies to a foreign FMU: set plant.fmu "
+                                 f'(and implementation = "fmu")')
+        elif self.variables is None:
+            raise ValueError("plant.fmu needs a [plant.variables] table mapping ptlum's "
+                             "signals to the FMU's variables (`ptlum fmu inspect` suggests "
+                             "one)")
 
 
 class TaskSection(_Section):
@@ -171,6 +219,7 @@ class ExperimentFile(_Section):
     paper: PaperSection | None = None
 
     def __post_init__(self) -> None:
+        self.plant.check_foreign()
         if self.task.snap_to_reachable and self.system != "acrobot":
             raise ValueError("task.snap_to_reachable applies to the acrobot only")
         duration, step = self.simulation.duration, self.simulation.step
@@ -264,7 +313,7 @@ class SweepFile(_Section):
         "draws depend on (seed, sample index, column) only"))] = 0
     success_threshold: _positive(
         "a sample succeeds when its terminal error h(tf) is at most this") = DEFAULT_THRESHOLD
-    implementation: Literal[IMPLEMENTATIONS] | None = None
+    implementation: Literal[PLANT_IMPLEMENTATIONS] | None = None
     vary: Vary = msgspec.field(default_factory=Vary)
     disturbance: DisturbanceSection = msgspec.field(default_factory=DisturbanceSection)
 

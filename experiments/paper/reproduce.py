@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ptlum.atomic import assembled_folder, write_text_atomic
@@ -107,7 +107,8 @@ def check_case(outcome: RunOutcome) -> CaseVerdict:
 
 def reproduce_paper(implementation: str = "fmu-cs", folder=None,
                     cases: Sequence[str] | None = None,
-                    report: Callable[[CaseVerdict], None] | None = None) -> list[CaseVerdict]:
+                    report: Callable[[CaseVerdict], None] | None = None,
+                    fmi_version: int = 2) -> list[CaseVerdict]:
     """Plan and run each case, writing ``<folder>/<case>/`` and the tables.
 
     Parameters
@@ -121,6 +122,8 @@ def reproduce_paper(implementation: str = "fmu-cs", folder=None,
         Which cases to run (default all six, :func:`case_names`).
     report : callable, optional
         ``report(verdict)`` after each case (progress on long work).
+    fmi_version : {2, 3}, default 2
+        Which build of ptlum's FMU the fmu-cs / fmu-me plants run.
 
     Returns
     -------
@@ -131,8 +134,9 @@ def reproduce_paper(implementation: str = "fmu-cs", folder=None,
     verdicts = []
     with assembled_folder(target, paper_folder_entries(), "paper folder") as tmp:
         for case in cases:
-            outcome = run_experiment(paper_case(case).config, implementation,
-                                     folder=tmp / case, continuous=False)
+            config = replace(paper_case(case).config, fmi_version=fmi_version)
+            outcome = run_experiment(config, implementation, folder=tmp / case,
+                                     continuous=False)
             verdict = check_case(outcome)
             verdicts.append(verdict)
             if report is not None:

@@ -320,7 +320,7 @@ def sweep_from_dict(data: dict, *, source: str = "",
     ...
     ptlum.errors.UsageError: samples must be >= 1, got 0
     """
-    from ptlum.fmu import check_implementation
+    from ptlum.fmu.foreign import check_plant_implementation
 
     spec = convert(data, SweepFile, "sweep")
     path = Path(path) if path is not None else None
@@ -343,7 +343,17 @@ def sweep_from_dict(data: dict, *, source: str = "",
     if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
                                 or samples < 1):
         raise UsageError(f"--samples must be an integer >= 1, got {samples!r}")
-    chosen = check_implementation(implementation or spec.implementation or base.implementation)
+    chosen = check_plant_implementation(implementation or spec.implementation
+                                        or base.implementation)
+    if chosen == "fmu":
+        if base.foreign is None:
+            raise UsageError(f'plant "fmu" needs a foreign FMU in the base config {spec.base} '
+                             f'([plant] fmu and [plant.variables])')
+        varied = [v for v in given if v.startswith("plant.")]
+        if varied:
+            raise UsageError(f'vary."{varied[0]}": a foreign FMU\'s physical parameters are its '
+                             f"own ([plant.parameters]); a sweep on it may vary task.q0 and "
+                             f"the disturbance only")
     return SweepConfig(name=name, base=base, samples=samples or spec.samples, seed=spec.seed,
                        vary=tuple(variations), disturbance=disturbance,
                        success_threshold=spec.success_threshold, implementation=chosen,

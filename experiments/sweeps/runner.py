@@ -245,7 +245,8 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
         Run these samples instead of ``sweep.draw(i)`` for the missing indices (a rerun
         of chosen samples, or a test that forces one to fail).
     fmu_path : path-like, optional
-        The FMU to ship (default :func:`fmu.ensure_fmu`).
+        The FMU to ship (default :func:`fmu.ensure_fmu`, or for a foreign FMU the base
+        config's ``[plant] fmu``).
     on_row : callable, optional
         Called with each new row after it is flushed.
 
@@ -273,6 +274,10 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
     started = time.perf_counter()
     folder = Path(folder) if folder is not None else default_out_dir(sweep)
     header = table_header(sweep)
+    if sweep.implementation == "fmu":  # a foreign FMU: its mapping checked before any work
+        from ..run import check_plant
+
+        check_plant(sweep.base, "fmu", fmu_path)
     rows, plan_ = _prepare_folder(sweep, folder, resume)
     done = {row["sample"] for row in rows}
     if samples is None:
@@ -299,10 +304,13 @@ def run_sweep(sweep: SweepConfig, folder: str | os.PathLike | None = None, *, cl
     outcome = SweepOutcome(sweep, folder, rows)
     if todo:
         fmu_bytes = None
-        if sweep.implementation != "native":
+        if sweep.implementation == "fmu":  # a foreign FMU: its own file travels
+            fmu_bytes = Path(fmu_path or sweep.base.foreign.path).read_bytes()
+        elif sweep.implementation != "native":
             from ptlum.fmu import ensure_fmu
 
-            fmu_bytes = Path(fmu_path or ensure_fmu()).read_bytes()
+            own = fmu_path or ensure_fmu(fmi_version=sweep.base.fmi_version)
+            fmu_bytes = Path(own).read_bytes()
         job = make_job(sweep, plan_, fmu_bytes, write_logs)
         with contextlib.ExitStack() as stack:
             if client is None:
