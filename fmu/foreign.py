@@ -184,9 +184,6 @@ class ForeignFMUPlant:
     # ------------------------------------------------------------ set-up
     def _check_model_exchange(self) -> None:
         r = self.resolved
-        if self._fmi3:
-            raise MappingError("plant.mode = 'me': Model Exchange of an FMI 3.0 FMU is not "
-                               "supported yet; use mode = 'cs'")
         indicators = int(r.description.numberOfEventIndicators or 0)
         if indicators:
             raise MappingError(f"plant.mode = 'me': the FMU has {indicators} event "
@@ -204,7 +201,9 @@ class ForeignFMUPlant:
             fmpy.extract(str(self.fmu_path), release.folder)
         except Exception as exc:  # a zip that lists but does not unpack
             raise MappingError(f"cannot unpack the FMU {self.fmu_path}: {exc}") from None
-        if self._fmi3:
+        if self._fmi3 and self.spec.mode == "me":
+            from fmpy.fmi3 import FMU3Model as kind
+        elif self._fmi3:
             from fmpy.fmi3 import FMU3Slave as kind
         elif self.spec.mode == "me":
             from fmpy.fmi2 import FMU2Model as kind
@@ -331,9 +330,10 @@ class ForeignFMUPlant:
             self._call("setupExperiment", startTime=float(t0))
             self._call("enterInitializationMode")
         self._call("exitInitializationMode")
-        if self._fmi3:
-            self._call("enterStepMode")
-        elif self.spec.mode == "me":
+        # An FMI 3.0 Co-Simulation instance without event mode (fmpy's default) is in Step
+        # Mode once initialised; fmi3EnterStepMode is only for leaving Event Mode, and a
+        # strict FMU (ptlum's own) refuses it there.
+        if self.spec.mode == "me":
             self._enter_continuous_time(float(t0))
         self._initialized = True
         self._t = float(t0)
@@ -402,20 +402,26 @@ class ForeignFMUPlant:
 
     # ----------------------------------------------------- Model Exchange
     def _enter_continuous_time(self, t0: float) -> None:
+        # The event iteration after initialisation: FMI 2.0 and 3.0 name it differently,
+        # and FMI 3.0 leaves initialisation in event mode without being told.
+        update, name = (("updateDiscreteStates", "fmi3UpdateDiscreteStates") if self._fmi3
+                        else ("newDiscreteStates", "fmi2NewDiscreteStates"))
         while True:
-            needed, terminate, *_ = self._call("newDiscreteStates")
+            needed, terminate, *_ = self._call(update)
             if terminate:
-                raise SimulationError(self._failure("fmi2NewDiscreteStates (terminate)"))
+                raise SimulationError(self._failure(f"{name} (terminate)"))
             if not needed:
                 break
         self._call("enterContinuousTimeMode")
         from fmpy.sundials import CVodeSolver
 
         fmu, nx = self._release.fmu, self.resolved.states
+        derivatives = (fmu.getContinuousStateDerivatives if self._fmi3
+                       else fmu.getDerivatives)
         try:
             self._solver = CVodeSolver(
                 nx=nx, nz=0, get_x=fmu.getContinuousStates, set_x=fmu.setContinuousStates,
-                get_dx=fmu.getDerivatives, get_z=lambda pointer, n: 0,
+                get_dx=derivatives, get_z=lambda pointer, n: 0,
                 get_nominals=fmu.getNominalsOfContinuousStates, set_time=fmu.setTime,
                 input=NoInputs(), startTime=t0, maxStep=self.max_step,
                 relativeTolerance=self.rtol, maxNumSteps=1_000_000)
@@ -433,7 +439,8 @@ class ForeignFMUPlant:
         self._call("setTime", self._t + h)
         _enter, terminate = self._call("completedIntegratorStep")
         if terminate:
-            raise SimulationError(self._failure("fmi2CompletedIntegratorStep (terminate)"))
+            name = "fmi3" if self._fmi3 else "fmi2"
+            raise SimulationError(self._failure(f"{name}CompletedIntegratorStep (terminate)"))
 
     # ------------------------------------------------------------ the rest
     @property

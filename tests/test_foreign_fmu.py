@@ -456,37 +456,38 @@ def test_the_readback_refuses_a_wrong_initial_state_from_python(arm_fmu):
         _mapping(dq2=None)
 
 
-@pytest.fixture(scope="module")
-def ptlum_fmu(tmp_path_factory) -> Path:
-    """ptlum's own FMU (Co-Simulation and Model Exchange), built for this file."""
-    from ptlum.fmu import CompilerNotFoundError, build_fmu
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def ptlum_fmu(request, tmp_path_factory) -> tuple[Path, int]:
+    """ptlum's own FMU (Co-Simulation and Model Exchange in one binary), FMI 2.0 and 3.0,
+    built for this file."""
+    from ptlum.fmu import build_fmu
 
-    try:
-        return build_fmu(tmp_path_factory.mktemp("own") / "PlanarTwoLink.fmu")
-    except CompilerNotFoundError as exc:
-        pytest.skip(f"no C compiler for ptlum's FMU: {exc}")
+    folder = tmp_path_factory.mktemp(f"own{request.param}")
+    return build_fmu(folder / "PlanarTwoLink.fmu", fmi_version=request.param), request.param
 
 
 @pytest.mark.parametrize("mode", ["cs", "me"])
 def test_an_fmu_with_model_exchange_runs_through_the_mapping(ptlum_fmu, mode):
     """ptlum's own FMU as a foreign one (identity names, no [plant.start]: the outputs'
-    start values set the state): CS bit for bit with FMUPlantCS, ME (fmpy's CVODE, rtol
-    1e-12) bit for bit with FMUPlantME, after 0.5 s."""
+    start values set the state), in FMI 2.0 and 3.0: CS bit for bit with FMUPlantCS, ME
+    (fmpy's CVODE, rtol 1e-12) bit for bit with FMUPlantME, after 0.5 s."""
     from ptlum.fmu import FMUPlantCS, FMUPlantME
     from ptlum.plant import PlantParams
 
+    path, version = ptlum_fmu
     params = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
     names = ("tau1", "tau2", "tau1_dist", "tau2_dist", "q1", "q2", "dq1", "dq2")
     mapping = parse_mapping({n: n for n in names},
                             parameters={**params.as_dict(), "passive_joint": 2})
-    with ForeignFMUPlant(ForeignFMU(ptlum_fmu, mapping, mode), "pendubot") as arm, \
-            (FMUPlantCS if mode == "cs" else FMUPlantME)("pendubot", params,
-                                                          fmu_path=ptlum_fmu) as own:
+    own_kind = FMUPlantCS if mode == "cs" else FMUPlantME
+    with ForeignFMUPlant(ForeignFMU(path, mapping, mode), "pendubot") as arm, \
+            own_kind("pendubot", params, fmu_path=path, fmi_version=version) as own:
         for plant in (arm, own):
             plant.reset((2.8, 1.9), (0.1, -0.2))
             for i in range(500):
                 plant.step(1e-3, [0.2 * math.sin(i / 50), 0.0], tau_dist=[0.0, 0.01])
         assert arm.state.tolist() == own.state.tolist()
+        assert abs(arm.state[2]) > 0.05          # it moved
 
 
 def test_model_exchange_of_a_co_simulation_only_fmu_is_refused(arm_fmu):
