@@ -9,6 +9,7 @@ that fails or is interrupted leaves the previous folder, or none, never a mix.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import subprocess
 from collections.abc import Callable
@@ -25,6 +26,7 @@ from ptlum.fmu.foreign import FOREIGN, ForeignFMUPlant, check_plant_implementati
 from ptlum.planner import Plan, plan_text, save_plan
 from ptlum.plant import PlantParams
 from ptlum.smc import controller_system, reference_from_plan
+from ptlum.smc.replan import supervisor_system
 
 from .config import ExperimentConfig
 from .cosim import CosimResult, CoSimulation, continuous_response, summarize
@@ -86,8 +88,9 @@ def check_plan_matches(config: ExperimentConfig, plan: Plan,
         Accept a plan with ``converged = False``; default the config's
         ``[planner] allow_unconverged``.
     """
+    # A plan is made with the model (``[model]``, by default the plant's parameters).
     expected = {"system": config.system.value, "q0": list(config.q0),
-                "plant": config.params.as_dict()}
+                "plant": config.model.as_dict()}
     for key, value in expected.items():
         if getattr(plan, key) != value:
             raise UsageError(f"plan was made for {key} = {getattr(plan, key)!r}, "
@@ -164,16 +167,34 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     True
     """
     implementation = check_plant_implementation(implementation or config.implementation)
-    controller = controller_system(config.system, config.params, config.gains)
+    events: list = []
+    supervisor = None
+    if config.replan is None:
+        controller = controller_system(config.system, config.model, config.gains)
+    else:
+        # The controller's model follows the supervisor's estimate.
+        controller = controller_system(config.system, config.model, config.gains,
+                                       model_inputs=True)
+        first = dataclasses.replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd),
+                                    tf=plan.tf)
+        supervisor = supervisor_system(first, plan.p, config.replan,
+                                       config.simulation.step, events=events)
     with open_plant(config, implementation, plant_params, fmu_path) as arm:
         loop = CoSimulation(arm, controller, reference_from_plan(plan),
                             config.q0 if q0 is None else q0, step=config.simulation.step,
-                            duration=config.simulation.duration, disturbance=disturbance)
+                            duration=config.simulation.duration, disturbance=disturbance,
+                            supervisor=supervisor)
         if drive is None:
             loop.advance(len(loop.time))
         else:
             drive(loop)
-        return loop.result()
+        result = loop.result()
+        if supervisor is not None:
+            outputs = loop.supervisor_outputs()
+            result.replans = [event.as_dict() for event in events]
+            result.estimate = {"theta": outputs[5:8].tolist(),
+                               "identified": bool(outputs[8])}
+        return result
 
 
 def open_plant(config: ExperimentConfig, implementation: str | None = None,
@@ -236,19 +257,30 @@ def _run_summary(config: ExperimentConfig, plan: Plan, result: CosimResult,
     summary = {"name": config.name, "plant": result.plant}
     if result.plant in ("fmu-cs", "fmu-me"):
         summary["fmi_version"] = config.fmi_version   # which build of ptlum's FMU ran
-    summary.update(summarize(result.time, result.state, result.tau, plan.qd, plan.tf,
+    target = plan.qd
+    accepted = [event for event in result.replans or () if event["accepted"]]
+    if accepted:
+        # The Acrobot's last re-plan aims at the q1 the identified arm can reach.
+        target = accepted[-1]["target"]
+    summary.update(summarize(result.time, result.state, result.tau, target, plan.tf,
                              config.system))
     summary["cosim_wall_s"] = result.wall_s
     summary["step"] = config.simulation.step
     summary["duration"] = config.simulation.duration
     summary["plan_fitness"] = plan.fitness
     summary["plan_converged"] = plan.converged
+    summary["passive"] = "open-loop" if config.replan is None else "replan"
+    if result.replans is not None:
+        summary["replans"] = result.replans
+        summary["estimate"] = result.estimate
     if continuous is None:
         continuous = result.plant == "native"
-    if continuous:
+    if continuous and config.replan is None:
+        # The yardstick integrates the same loop continuously: a re-planning loop is
+        # discrete by nature, and has none.
         states = continuous_response(
             config.system, config.params,
-            controller_system(config.system, config.params, config.gains),
+            controller_system(config.system, config.model, config.gains),
             reference_from_plan(plan), config.q0, result.time)
         summary["continuous_reference_max_abs_diff"] = np.max(
             np.abs(states - result.state), axis=0).tolist()

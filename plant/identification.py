@@ -89,11 +89,19 @@ def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
 
 
 def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
-    """An arm with the base parameters ``theta`` and the nominal m1, L1 and L2.
+    """An arm with the base parameters ``theta``: the nominal one adjusted where possible.
 
     The dynamics depend on the six parameters only through theta, so this arm moves
     exactly like any other with the same theta: it is what a model that takes
     :class:`PlantParams` (the planner, the controller) is given.
+
+    First choice: the nominal m1, L1 and L2, with m2 = b / (L1 l2), J2 = d - m2 l2^2 and
+    J1 = a - J2 - m1 l1^2 - m2 (L1^2 + l2^2). Those inertias are small differences of
+    large terms and go negative for a plausible theta (a 10 % longer link 1), so failing
+    that, an arm built from theta alone: J2 = gamma d, m2 l2^2 = (1 - gamma) d with the
+    nominal l2, L1 from b, and the rest of a split evenly between J1 and m1 l1^2. It
+    exists whenever the inertia matrix is positive definite (a d - d^2 - b^2 > 0), with
+    gamma = (1 - b^2 / (d (a - d))) / 2.
 
     Parameters
     ----------
@@ -104,12 +112,12 @@ def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
     Returns
     -------
     PlantParams
-        m2 = b / (L1 l2), J2 = d - m2 l2^2, J1 = a - J2 - m1 l1^2 - m2 (L1^2 + l2^2).
 
     Raises
     ------
     ValueError
-        No arm with positive J1, J2 has this theta and the nominal m1, L1, L2.
+        theta is not the inertia of any arm (its inertia matrix is not positive definite
+        for every q2).
 
     Examples
     --------
@@ -117,19 +125,28 @@ def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
     >>> same = equivalent_params(arm, inertia_coefficients(arm))
     >>> round(same.m2, 12), round(same.J1, 12), round(same.J2, 12)
     (0.5, 0.0042, 0.0267)
+    >>> longer = PlantParams(0.2, 0.5, 0.55, 0.8, 0.0042, 0.0267)   # J1 would be < 0
+    >>> theta = inertia_coefficients(longer)
+    >>> np.allclose(inertia_coefficients(equivalent_params(arm, theta)), theta)
+    True
     """
     nominal = require_params(nominal, "equivalent_params", "nominal")
     a, b, d = (float(v) for v in theta)
     l1, l2 = nominal.l1, nominal.l2
+    if not (a > 0 and b > 0 and d > 0 and a * d - d * d - b * b > 0):
+        raise ValueError(f"theta = ({a:.6g}, {b:.6g}, {d:.6g}) is not the inertia of an arm: "
+                         f"it needs a, b, d > 0 and a d - d^2 - b^2 > 0")
     m2 = b / (nominal.L1 * l2)
     J2 = d - m2 * l2 ** 2
     J1 = a - J2 - nominal.m1 * l1 ** 2 - m2 * (nominal.L1 ** 2 + l2 ** 2)
-    try:
+    if J1 > 0 and J2 > 0:
         return replace(nominal, m2=m2, J1=J1, J2=J2)
-    except ValueError:
-        raise ValueError(f"no arm with m1 = {nominal.m1:g}, L1 = {nominal.L1:g}, "
-                         f"L2 = {nominal.L2:g} has theta = ({a:.6g}, {b:.6g}, {d:.6g}): "
-                         f"it would need m2 = {m2:.6g}, J1 = {J1:.6g}, J2 = {J2:.6g}") from None
+    gamma = 0.5 * (1.0 - b * b / (d * (a - d)))
+    m2 = (1.0 - gamma) * d / l2 ** 2
+    L1 = b / (m2 * l2)
+    rest = a - d - m2 * L1 ** 2
+    return replace(nominal, m1=0.5 * rest / (0.5 * L1) ** 2, m2=m2, L1=L1, J1=0.5 * rest,
+                   J2=gamma * d)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from ptlum.plant.dynamics import inertia_coefficients
 from .law import SMCGains, sliding_mode_terms
 
 __all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
-           "GAIN_NAMES"]
+           "GAIN_NAMES", "MODEL_INPUT_NAMES"]
 
 #: The reference inputs: the active joint's planned angle, velocity and acceleration.
 REFERENCE_NAMES = ("q_a_ref", "dq_a_ref", "ddq_a_ref")
@@ -29,10 +29,14 @@ MEASUREMENT_NAMES = STATE_NAMES
 #: The outputs: the torques the plant takes, then S, e, de for logging.
 OUTPUT_NAMES = TORQUE_NAMES + ("S", "e", "de")
 GAIN_NAMES = ("mu", "phi", "eps", "zeta")
+#: The model inputs of a controller whose model follows an estimate: the base parameters
+#: (a, b, d) of :func:`ptlum.plant.dynamics.inertia_coefficients` (kg m^2).
+MODEL_INPUT_NAMES = ("theta_a", "theta_b", "theta_d")
 
 
 def controller_system(system: System | str, model: PlantParams, gains: SMCGains, *,
-                      name: str = "smc", prefix: str = "smc_") -> control.NonlinearIOSystem:
+                      name: str = "smc", prefix: str = "smc_",
+                      model_inputs: bool = False) -> control.NonlinearIOSystem:
     """Build the controller as a static ``control.nlsys`` (no states).
 
     Inputs ``q_a_ref, dq_a_ref, ddq_a_ref, q1, q2, dq1, dq2``; outputs
@@ -50,6 +54,10 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     gains : SMCGains
     name : str, default "smc"
     prefix : str, default "smc_"
+    model_inputs : bool, default False
+        Take the model as inputs ``theta_a, theta_b, theta_d`` after the measurements
+        (an online estimate, :func:`ptlum.smc.identifier_system`), instead of from
+        ``model``, which then only names the parameters.
 
     Returns
     -------
@@ -92,6 +100,8 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
 
     def outfcn(t, x, u, p):
         coefficients, mu, phi, eps, zeta = constants(p)
+        if model_inputs:
+            coefficients = (float(u[7]), float(u[8]), float(u[9]))
         tau_a, s, e, de = sliding_mode_terms(
             coefficients, active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
             float(u[0]), float(u[1]), float(u[2]), mu, phi, eps, zeta,
@@ -103,6 +113,6 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
     params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
                                                         strict=True)})
-    return control.nlsys(
-        None, outfcn, name=name, inputs=list(REFERENCE_NAMES + MEASUREMENT_NAMES),
-        outputs=list(OUTPUT_NAMES), params=params)
+    inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ())
+    return control.nlsys(None, outfcn, name=name, inputs=list(inputs),
+                         outputs=list(OUTPUT_NAMES), params=params)

@@ -128,10 +128,24 @@ def test_a_short_motion_is_not_yet_enough():
     assert estimate.theta.tolist() == list(inertia_coefficients(NOMINAL))
 
 
-def test_an_impossible_theta_names_what_it_would_need():
+def test_an_impossible_theta_is_refused():
     a, b, d = inertia_coefficients(NOMINAL)
-    with pytest.raises(ValueError, match="would need m2"):
+    with pytest.raises(ValueError, match="not the inertia of an arm"):
         equivalent_params(NOMINAL, (0.1 * a, b, d))
+
+
+@pytest.mark.parametrize("spread", [0.1, 0.2, 0.25])
+def test_every_plausible_theta_has_an_equivalent_arm(spread):
+    # A longer or heavier link changes a by more than the small J1 the nominal m1, L1, L2
+    # leave room for: then the arm is built from theta alone, and still has that theta.
+    rng = np.random.default_rng(int(spread * 100))
+    nominal = np.array([NOMINAL.m1, NOMINAL.m2, NOMINAL.L1, NOMINAL.L2, NOMINAL.J1,
+                        NOMINAL.J2])
+    for _ in range(100):
+        theta = inertia_coefficients(PlantParams(*nominal * rng.uniform(1 - spread,
+                                                                         1 + spread, 6)))
+        arm = equivalent_params(NOMINAL, theta)
+        assert np.allclose(inertia_coefficients(arm), theta, rtol=1e-12)
 
 
 @pytest.mark.parametrize(("kwargs", "culprit"), [

@@ -35,6 +35,7 @@ from ptlum.planner import Family, Task
 from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import PlantParams, System
 from ptlum.smc import SMCGains
+from ptlum.smc.replan import ReplanSettings
 
 from .schema import ExperimentFile, PaperSection
 from .validation import convert
@@ -111,6 +112,11 @@ class ExperimentConfig:
     simulation : SimulationSpec
     paper : PaperSection or None
         The paper's claims, for its six cases.
+    model : PlantParams
+        What the planner and the controller believe (``[model]``, default ``params``).
+    replan : ReplanSettings or None
+        ``[controller] passive = "replan"``: how the supervisor re-plans; None for the
+        paper's open loop.
     fmi_version : int
         2 or 3: which build of ptlum's FMU runs as fmu-cs / fmu-me (``[plant] fmi_version``).
     foreign : ForeignFMU or None
@@ -137,6 +143,12 @@ class ExperimentConfig:
     path: Path | None = None
     foreign: ForeignFMU | None = None
     fmi_version: int = 2
+    model: PlantParams | None = None
+    replan: ReplanSettings | None = None
+
+    def __post_init__(self) -> None:
+        if self.model is None:
+            object.__setattr__(self, "model", self.params)
 
     @property
     def q0(self) -> tuple[float, float]:
@@ -194,10 +206,13 @@ def config_from_dict(data: Mapping, source: str = "",
     system = System.parse(spec.system)
     plant, task = spec.plant, spec.task
     params = PlantParams(plant.m1, plant.m2, plant.L1, plant.L2, plant.J1, plant.J2)
+    belief = spec.model
+    model = params if belief is None else PlantParams(belief.m1, belief.m2, belief.L1,
+                                                      belief.L2, belief.J1, belief.J2)
     planner = spec.planner
     return ExperimentConfig(
         name=spec.name, system=system, params=params, implementation=plant.implementation,
-        max_step=plant.max_step, task=Task(system, params, task.q0, task.qd, task.tf),
+        max_step=plant.max_step, task=Task(system, model, task.q0, task.qd, task.tf),
         snap_to_reachable=task.snap_to_reachable, snap_tolerance=task.snap_tolerance,
         planner=PlannerSpec(planner.method, planner.seed,
                             MappingProxyType(planner.settings()), planner.tau_max,
@@ -207,8 +222,20 @@ def config_from_dict(data: Mapping, source: str = "",
                        spec.controller.zeta),
         simulation=SimulationSpec(spec.simulation.duration, spec.simulation.step),
         paper=spec.paper, source=source, path=Path(path) if path is not None else None,
-        foreign=_foreign(plant, path), fmi_version=plant.fmi_version,
+        foreign=_foreign(plant, path), fmi_version=plant.fmi_version, model=model,
+        replan=_replan_settings(spec, planner.tau_max, planner.dq_max),
     )
+
+
+def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
+    """``[controller] passive = "replan"`` as the supervisor's settings."""
+    controller, tf = spec.controller, spec.task.tf
+    if controller.passive != "replan":
+        return None
+    times = controller.replan_times or [tf * f for f in (1 / 6, 1 / 3, 1 / 2, 2 / 3)]
+    return ReplanSettings(times=tuple(times), tau_max=tau_max, dq_max=dq_max,
+                          friction=controller.identify_friction,
+                          max_relative_error=controller.estimator_error)
 
 
 def _foreign(plant, path) -> ForeignFMU | None:

@@ -187,6 +187,46 @@ class ControllerSection(_Section):
     phi: _positive("proportional term of the reaching law (1/s)")
     eps: Annotated[float, msgspec.Meta(ge=0, description="switching term (rad/s^2)")]
     zeta: _positive("boundary-layer width of the switching term (rad/s)")
+    passive: Annotated[Literal["open-loop", "replan"], msgspec.Meta(description=(
+        "the passive joint: open-loop (the paper's: the plan once, from the model) or "
+        "replan (identify the arm online and re-plan from the measured state)"))] = \
+        "open-loop"
+    replan_times: Annotated[list[float], msgspec.Meta(description=(
+        "replan: when to re-plan (s), increasing, inside (0, task.tf); default tf x (1/6, "
+        "1/3, 1/2, 2/3)"))] | None = None
+    identify_friction: Annotated[bool, msgspec.Meta(description=(
+        "replan: identify joint friction (b1, b2, cf1, cf2) with the inertia"))] = False
+    estimator_error: Annotated[float, msgspec.Meta(gt=0, lt=1, description=(
+        "replan: the largest relative standard error of an estimate the controller "
+        "takes; until then it keeps the model"))] = 0.01
+
+    def check_replan(self, tf: float) -> None:
+        """The re-plan keys go with passive = "replan" and fit the motion."""
+        if self.passive == "open-loop":
+            given = [k for k, default in (("replan_times", None), ("identify_friction", False),
+                                          ("estimator_error", 0.01))
+                     if getattr(self, k) != default]
+            if given:
+                raise ValueError(f'controller.{given[0]} applies to controller.passive = '
+                                 f'"replan"')
+            return
+        times = self.replan_times
+        if times is not None and (not times or any(not 0 < t < tf for t in times)
+                                  or any(b <= a for a, b in zip(times, times[1:],
+                                                                 strict=False))):
+            raise ValueError(f"controller.replan_times must be increasing and inside (0, "
+                             f"task.tf = {tf:g}) s, got {times}")
+
+
+class ModelSection(_Section):
+    """What the planner and the controller believe the arm is (default: [plant]'s)."""
+
+    m1: _positive("the model's mass of link 1 (kg)")
+    m2: _positive("the model's mass of link 2 (kg)")
+    L1: _positive("the model's length of link 1 (m)")
+    L2: _positive("the model's length of link 2 (m)")
+    J1: _positive("the model's inertia of link 1 about its centre of mass (kg m^2)")
+    J2: _positive("the model's inertia of link 2 about its centre of mass (kg m^2)")
 
 
 class SimulationSection(_Section):
@@ -214,12 +254,14 @@ class ExperimentFile(_Section):
     plant: PlantSection
     task: TaskSection
     controller: ControllerSection
+    model: ModelSection | None = None
     planner: PlannerSection = msgspec.field(default_factory=PlannerSection)
     simulation: SimulationSection = msgspec.field(default_factory=SimulationSection)
     paper: PaperSection | None = None
 
     def __post_init__(self) -> None:
         self.plant.check_foreign()
+        self.controller.check_replan(self.task.tf)
         if self.task.snap_to_reachable and self.system != "acrobot":
             raise ValueError("task.snap_to_reachable applies to the acrobot only")
         duration, step = self.simulation.duration, self.simulation.step

@@ -48,6 +48,11 @@ class CosimResult:
         Seconds spent in the closed loop alone.
     plant : str
         The plant's implementation name.
+    replans : list of dict, optional
+        With a supervisor: each re-plan (time, accepted, reason, compute time, predicted
+        peak torque, ...).
+    estimate : dict, optional
+        With a supervisor: its model at the end (theta, identified).
     """
 
     time: np.ndarray
@@ -57,6 +62,8 @@ class CosimResult:
     disturbance: np.ndarray
     wall_s: float
     plant: str = "native"
+    replans: list | None = None
+    estimate: dict | None = None
 
     @property
     def tau(self) -> np.ndarray:
@@ -133,10 +140,17 @@ class CoSimulation:
 
     def __init__(self, plant, controller: control.NonlinearIOSystem, reference: Reference,
                  q0, step: float = 1e-3, duration: float = 5.0, dq0=(0.0, 0.0),
-                 disturbance: np.ndarray | None = None):
+                 disturbance: np.ndarray | None = None,
+                 supervisor: control.NonlinearIOSystem | None = None):
         self.time = time = communication_points(step, duration)
         self.step = step
-        signals = (*reference.active(time), *reference.passive(time))
+        self._supervisor = supervisor
+        if supervisor is None:
+            signals = (*reference.active(time), *reference.passive(time))
+        else:
+            # The reference is the supervisor's, known only as the loop runs.
+            signals = tuple(np.full(len(time), np.nan) for _ in REFERENCE_SIGNALS)
+            self._supervisor_state = np.array(supervisor.initial_state, dtype=float)
         self._reference = dict(zip(REFERENCE_SIGNALS, signals, strict=True))
         self._references = np.column_stack(signals[:3])
         if disturbance is None:
@@ -173,6 +187,8 @@ class CoSimulation:
         if self._stopped is not None:
             raise SimulationError(f"the co-simulation stopped at step {self.done}: "
                                   f"{self._stopped}")
+        if self._supervisor is not None:
+            return self._advance_supervised(until)
         time, states, outputs = self.time, self._states, self._outputs
         references, disturbance = self._references, self._disturbance
         has_disturbance = bool(np.any(disturbance))
@@ -209,6 +225,58 @@ class CoSimulation:
             self._x, self.done = x, done
         return self.done
 
+    def supervisor_outputs(self) -> np.ndarray:
+        """The supervisor's outputs from its current state (its model, its reference)."""
+        return np.asarray(self._supervisor.output(self.time[self.done - 1],
+                                                  self._supervisor_state, np.zeros(6)))
+
+    def _advance_supervised(self, until: int) -> int:
+        """:meth:`advance` with a supervisor (:func:`ptlum.smc.replan.supervisor_system`):
+        at each point its outputs give the controller its reference and its model, then
+        its state takes the measurement and the torque applied from that point on."""
+        time, states, outputs = self.time, self._states, self._outputs
+        disturbance, has_disturbance = self._disturbance, bool(np.any(self._disturbance))
+        plant, output, step = self._plant, self._controller.output, self.step
+        supervisor, reference = self._supervisor, self._reference
+        last = len(time) - 1
+        first, stop = self.done, min(until, last + 1)
+        x, done, xs = self._x, first, self._supervisor_state
+        measured = np.empty(10)
+        fed = np.empty(6)
+        signals = [reference[name] for name in REFERENCE_SIGNALS]
+        started = wallclock.perf_counter()
+        try:
+            with np.errstate(invalid="ignore", over="ignore"):
+                for k in range(first, stop):
+                    t = time[k]
+                    if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
+                        _raise_non_finite(x, "plant state", k, t)
+                    ys = supervisor.output(t, xs, fed)
+                    for i, values in enumerate(signals):
+                        values[k] = ys[i]
+                    measured[:3] = ys[:3]
+                    measured[3:7] = x
+                    measured[7:] = ys[5:8]
+                    y = output(t, (), measured)
+                    if not math.isfinite(y[0] + y[1]):
+                        _raise_non_finite(y[:2], "torque", k, t)
+                    states[k] = x
+                    outputs[k] = y
+                    done = k + 1
+                    fed[:4] = x
+                    fed[4:] = y[:2]
+                    xs = supervisor.dynamics(t, xs, fed)
+                    if k < last:
+                        x = plant.step(step, y[:2],
+                                       disturbance[k] if has_disturbance else None)
+        except BaseException as exc:
+            self._stopped = str(exc) or type(exc).__name__
+            raise
+        finally:
+            self.wall_s += wallclock.perf_counter() - started
+            self._x, self.done, self._supervisor_state = x, done, xs
+        return self.done
+
     def result(self, first: int = 0) -> CosimResult:
         """The signals of the points evaluated so far, from index ``first`` on."""
         n = self.done
@@ -223,7 +291,8 @@ class CoSimulation:
 
 def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Reference, q0,
                step: float = 1e-3, duration: float = 5.0, dq0=(0.0, 0.0),
-               disturbance: np.ndarray | None = None) -> CosimResult:
+               disturbance: np.ndarray | None = None,
+               supervisor: control.NonlinearIOSystem | None = None) -> CosimResult:
     """Run the closed loop with a fixed communication step.
 
     Parameters
@@ -243,6 +312,11 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
     dq0 : array_like, shape (2,), default (0, 0)
     disturbance : ndarray, shape (T, 2), optional
         External torque held over each interval (one row per communication point).
+    supervisor : control.NonlinearIOSystem, optional
+        A discrete-time system that re-plans as the loop runs
+        (:func:`ptlum.smc.replan.supervisor_system`): its outputs are then the
+        reference and the controller's model (a controller built with
+        ``model_inputs=True``), and ``reference`` is not used.
 
     Returns
     -------
@@ -267,6 +341,7 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
     >>> run.state.shape
     (11, 4)
     """
-    loop = CoSimulation(plant, controller, reference, q0, step, duration, dq0, disturbance)
+    loop = CoSimulation(plant, controller, reference, q0, step, duration, dq0, disturbance,
+                        supervisor)
     loop.advance(len(loop.time))
     return loop.result()

@@ -1,0 +1,286 @@
+"""Closing the loop on the passive joint: identify the arm online and re-plan the rest of
+the motion from the measured, moving state (``docs/replanning.md``).
+
+The paper's method is open loop on the passive joint: the plan is computed once from the
+model, and the passive joint goes wherever the true dynamics take it. The supervisor here
+is one discrete-time python-control system whose state holds everything the closed loop
+learns: the identifier's memory (:mod:`ptlum.plant.identification`) and the motion being
+tracked (its parameter vector, start time and start state). At each configured time it
+re-plans from the measured state with the identified model
+(:func:`ptlum.planner.plan_task` on a moving :class:`~ptlum.planner.Task`), torque-aware:
+the plan must keep ``tau_max`` as predicted by the identified model, or the current motion
+is kept. Its outputs are the active joint's reference, the planned passive motion (for
+logs) and the model the controller is to use (the estimate once identified).
+"""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from dataclasses import dataclass, field, replace
+
+import control
+import numpy as np
+
+from ptlum.errors import UsageError
+from ptlum.planner import Family, PlanningError, Task, kernel, plan_task
+from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
+from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
+from ptlum.plant.identification import MomentumIdentifier
+
+from .iosys import MODEL_INPUT_NAMES, REFERENCE_NAMES
+from .reference import PLANNED_PASSIVE_NAMES
+
+__all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
+           "REPLAN_FAMILY"]
+
+#: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
+#: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
+REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
+#: The supervisor's outputs: the active reference, the planned passive motion, the model.
+SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + (
+    "identified",)
+
+
+@dataclass(frozen=True)
+class ReplanSettings:
+    """How the supervisor re-plans.
+
+    Parameters
+    ----------
+    times : tuple of float
+        When to re-plan (s), increasing, each inside the first motion (0, tf).
+    tau_max, dq_max : float, optional
+        Bounds every re-plan must keep, as predicted with the identified model.
+    family : Family, default REPLAN_FAMILY
+        The re-plans' basis family.
+    friction : bool, default False
+        Identify joint friction too.
+    max_relative_error : float, default 0.01
+        The identifier's threshold (:class:`MomentumIdentifier`).
+    """
+
+    times: tuple[float, ...]
+    tau_max: float | None = None
+    dq_max: float | None = None
+    family: Family = REPLAN_FAMILY
+    friction: bool = False
+    max_relative_error: float = 0.01
+
+    def __post_init__(self) -> None:
+        times = tuple(float(t) for t in self.times)
+        if not times or not all(math.isfinite(t) and t > 0 for t in times) or \
+                any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ValueError(f"re-plan times must be finite, > 0 and increasing, got "
+                             f"{list(self.times)}")
+        object.__setattr__(self, "times", times)
+
+
+@dataclass
+class ReplanEvent:
+    """One re-plan: when, whether its motion was taken and why, what it cost."""
+
+    t: float
+    accepted: bool
+    reason: str
+    compute_s: float
+    predicted_peak: float | None = None
+    h: float | None = None
+    identified: bool = False
+    theta: list = field(default_factory=list)
+    target: list | None = None
+
+    def as_dict(self) -> dict:
+        return dict(vars(self))
+
+
+def _segment_layout(n_max: int) -> dict[str, slice]:
+    names = [("start", 1), ("q_a0", 1), ("dq_a0", 1), ("decay", 1), ("tf", 1), ("n", 1),
+             ("p", n_max)]
+    layout, offset = {}, 0
+    for name, size in names:
+        layout[name] = slice(offset, offset + size)
+        offset += size
+    return layout
+
+
+def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
+                      events: list | None = None,
+                      name: str = "supervisor") -> control.NonlinearIOSystem:
+    """Build the supervisor as a discrete-time ``control.nlsys`` of sample time ``dt``.
+
+    At step k it takes the measured state at t_k and the torque applied from t_k on
+    (inputs ``q1, q2, dq1, dq2, tau1, tau2``). Its outputs at step k, from its state alone:
+    ``q_a_ref, dq_a_ref, ddq_a_ref`` of the motion being tracked, the planned ``q_p, dq_p``
+    of that motion, the model ``theta_a, theta_b, theta_d`` for the controller (the
+    nominal one until identified) and ``identified``.
+
+    Parameters
+    ----------
+    task : Task
+        The motion as first planned (from rest at t = 0), with the nominal model.
+    p : array_like
+        Its parameter vector.
+    settings : ReplanSettings
+    dt : float
+        The control step (s).
+    events : list, optional
+        Each re-plan's :class:`ReplanEvent` is appended to it (a record, not state).
+    name : str, default "supervisor"
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> sup = supervisor_system(task, table3, ReplanSettings(times=(1.0,)), 1e-3)
+    >>> y = sup.output(0.0, sup.initial_state, np.zeros(6))
+    >>> float(y[0]), float(y[1])            # the first motion starts at rest at q_a0
+    (2.8, 0.0)
+    """
+    if task.moving:
+        raise UsageError("the supervisor starts from a plan from rest")
+    if max(settings.times) >= task.tf:
+        raise UsageError(f"re-plan times must lie inside the motion (0, tf = {task.tf:g}) "
+                         f"s, got {list(settings.times)}")
+    p = np.asarray(p, dtype=float)
+    identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
+                                    max_relative_error=settings.max_relative_error)
+    n_max = max(p.size, settings.family.n_params)
+    segment = _segment_layout(n_max)
+    memory = slice(0, identifier.state_size)
+    torque = slice(memory.stop, memory.stop + 2)
+    primed = torque.stop
+    next_replan = primed + 1
+    base = next_replan + 1
+    size = base + segment["p"].stop
+    system, target, t_end = task.system, task.qd, task.tf
+    active = system.active
+
+    def seg(x, key):
+        return x[base + segment[key].start: base + segment[key].stop]
+
+    initial = np.zeros(size)
+    initial[base + segment["q_a0"].start] = task.q_a0
+    initial[base + segment["decay"].start] = task.start_decay
+    initial[base + segment["tf"].start] = task.tf
+    initial[base + segment["n"].start] = p.size
+    initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
+    cache: dict = {}
+    nominal_theta = np.array(inertia_coefficients(task.params))
+
+    def motion(x):
+        """The tracked motion's Task (its model: the one it was planned with) and vector."""
+        key = x[base:].tobytes()
+        if key not in cache:
+            n = int(seg(x, "n")[0])
+            vector = seg(x, "p")[:n].copy()
+            q0 = list(task.q0)
+            q0[active] = float(seg(x, "q_a0")[0])
+            dq0 = [0.0, 0.0]
+            dq0[active] = float(seg(x, "dq_a0")[0])
+            moving = Task(system, task.params, tuple(q0), target, float(seg(x, "tf")[0]),
+                          dq0=tuple(dq0), decay=float(seg(x, "decay")[0]))
+            cache.clear()
+            cache[key] = (moving, vector, {})
+        return cache[key]
+
+    def outfcn(t, x, u, params):
+        moving, vector, planned = motion(x)
+        local = min(max(t - float(seg(x, "start")[0]), 0.0), moving.tf)
+        q_a, dq_a, ddq_a = (float(v[0]) for v in moving.active_motion(vector, [local],
+                                                                      checked=True))
+        if local >= moving.tf:
+            dq_a = ddq_a = 0.0
+        q_p, dq_p = planned.get(round(local / dt), (math.nan, math.nan))
+        estimate = identifier.estimate_of(np.asarray(x[memory]))
+        theta = estimate.theta if estimate.identified else nominal_theta
+        return [q_a, dq_a, ddq_a, q_p, dq_p, *theta, float(estimate.identified)]
+
+    def updfcn(t, x, u, params):
+        x = np.array(x, dtype=float)
+        if x[primed]:
+            x[memory] = identifier.advanced(x[memory], dt, u[0:2], u[2:4], x[torque])
+        x[torque] = u[4:6]
+        x[primed] = 1.0
+        k = int(x[next_replan])
+        if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
+            x[next_replan] = k + 1
+            event = _replan(x, t, u[:4])
+            if events is not None:
+                events.append(event)
+        return x
+
+    def _replan(x, t, measured) -> ReplanEvent:
+        started = wallclock.perf_counter()
+        estimate = identifier.estimate_of(x[memory])
+        theta = [float(v) for v in estimate.theta]
+
+        def refused(reason: str) -> ReplanEvent:
+            return ReplanEvent(t, False, reason, wallclock.perf_counter() - started,
+                               identified=estimate.identified, theta=theta)
+
+        remaining = t_end - t
+        if remaining < settings.family.min_tf:
+            return refused(f"{remaining:.3f} s left, shorter than the family's shortest "
+                           f"motion ({settings.family.min_tf:.3f} s)")
+        try:
+            model = estimate.params(task.params)
+        except ValueError as exc:
+            return refused(f"no arm has the estimate: {exc}")
+        q, dq = (float(measured[0]), float(measured[1])), [float(measured[2]),
+                                                             float(measured[3])]
+        if system is System.ACROBOT:
+            # p1 = 0 from rest (tau1 = 0): a measured state that breaks it by noise or
+            # model error is put back on it, else no motion could stop.
+            m = mass_matrix(model, q)
+            dq[0] = -m[0, 1] / m[0, 0] * dq[1]
+        try:
+            moving = Task(system, model, q, target, remaining, dq0=tuple(dq))
+            # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
+            # whatever the motion (docs/constraint.md): plan for that q1d, however far
+            # the true arm's curve lies from the model's.
+            plan = plan_task(moving, tau_max=settings.tau_max, dq_max=settings.dq_max,
+                             family=settings.family,
+                             snap_to_reachable=system is System.ACROBOT,
+                             snap_tolerance=math.inf)
+        except (PlanningError, UsageError, ValueError) as exc:
+            return refused(str(exc).splitlines()[0])
+        moving = replace(moving, qd=tuple(plan.qd))
+        n = plan.p.size
+        seg(x, "start")[0] = t
+        seg(x, "q_a0")[0] = moving.q_a0
+        seg(x, "dq_a0")[0] = moving.dq_a0
+        seg(x, "decay")[0] = moving.start_decay
+        seg(x, "tf")[0] = moving.tf
+        seg(x, "n")[0] = n
+        seg(x, "p")[:] = 0.0
+        seg(x, "p")[:n] = plan.p
+        _plan_passive(x, moving, plan.p)
+        return ReplanEvent(t, True, "planned", wallclock.perf_counter() - started,
+                           predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
+                           identified=estimate.identified, theta=theta,
+                           target=[float(v) for v in plan.qd])
+
+    def _plan_passive(x, moving, vector) -> None:
+        """The planned passive motion on the control grid, for the logs."""
+        _, _, planned = motion(x)
+        steps = np.arange(int(math.floor(moving.tf / dt + 1e-9)) + 1)
+        trajectory = kernel.passive_trajectory(moving, vector, steps * dt)
+        passive = system.passive
+        planned.update(zip(steps.tolist(), zip(trajectory.q[:, passive].tolist(),
+                                               trajectory.dq[:, passive].tolist(),
+                                               strict=True), strict=True))
+
+    # The first motion's planned passive joint.
+    _plan_passive(initial, task, p)
+    sup = control.nlsys(updfcn, outfcn, name=name, dt=dt, states=size,
+                        inputs=list(STATE_NAMES + TORQUE_NAMES),
+                        outputs=list(SUPERVISOR_OUTPUTS))
+    sup.initial_state = initial
+    return sup

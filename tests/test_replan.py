@@ -1,0 +1,132 @@
+"""Closed-loop reaching: a supervisor identifies the arm online and re-plans from the
+measured state, so that a plant unlike the model still lands where the open loop misses."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ptlum.experiments import cli
+from ptlum.experiments.paper import paper_case, paper_config
+from ptlum.experiments.planning import plan_experiment
+from ptlum.experiments.run import simulate
+from ptlum.planner import acrobot_passive_at_rest
+from ptlum.plant import PlantParams
+from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.smc.replan import SUPERVISOR_OUTPUTS, ReplanSettings, supervisor_system
+
+# sim1_pp's arm with every parameter 4-8 % off the model.
+TRUE_ARM = {"m1": 0.215, "m2": 0.46, "L1": 0.53, "L2": 0.77, "J1": 0.0045, "J2": 0.0250}
+
+
+def _config(tmp_path, passive: str, extra: str = "") -> str:
+    text = paper_config("sim1_pp").read_text()
+    model = "\n".join(f"{key} = {value}" for key, value in
+                      paper_case("sim1_pp").params.as_dict().items())
+    for key, value in TRUE_ARM.items():
+        text = text.replace(f"\n{key} = ", f"\n{key} = {value} #", 1)
+    text = text.replace("[task]", f"[model]\n{model}\n\n[task]", 1)
+    text = text.replace("zeta = 0.01", f'zeta = 0.01\npassive = "{passive}"\n{extra}', 1)
+    path = tmp_path / f"{passive}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def _run(tmp_path, passive: str, extra: str = "") -> dict:
+    out = tmp_path / f"run-{passive}"
+    assert cli.main(["run", _config(tmp_path, passive, extra), "--out", str(out),
+                     "--quiet"]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def _off(summary: dict) -> tuple[float, float]:
+    final, target = summary["final"], summary["target"]
+    return (max(abs(final["q1"] - target[0]), abs(final["q2"] - target[1])),
+            max(abs(final["dq1"]), abs(final["dq2"])))
+
+
+def test_a_perturbed_arm_is_reached_by_replan_and_missed_open_loop(tmp_path, capsys):
+    open_loop, replanned = _run(tmp_path, "open-loop"), _run(tmp_path, "replan")
+    # Open loop the passive joint ends 0.4 rad off; re-planning lands it (the issue's
+    # success: each joint within 1e-2 rad, each velocity within 1e-2 rad/s, at 5 s;
+    # measured 8e-4 rad and 3e-4 rad/s).
+    assert _off(open_loop)[0] > 0.1
+    angle, speed = _off(replanned)
+    assert angle < 1e-2 and speed < 1e-2
+    assert replanned["peak_abs_tau"][0] <= 3.0 + 1e-9          # the plan's tau_max
+    assert replanned["passive"] == "replan" and open_loop["passive"] == "open-loop"
+    events = replanned["replans"]
+    assert [event["t"] for event in events] == pytest.approx([0.5, 1.0, 1.5, 2.0])
+    assert all(event["accepted"] and event["predicted_peak"] <= 3.0 for event in events)
+    assert all(0.0 < event["compute_s"] < 5.0 for event in events)
+    # The controller ends with the true arm's base parameters.
+    true = inertia_coefficients(PlantParams(**TRUE_ARM))
+    assert replanned["estimate"]["identified"]
+    assert replanned["estimate"]["theta"] == pytest.approx(true, rel=1e-3)
+
+
+def test_the_acrobot_lands_q2_and_the_q1_the_true_arm_can_reach():
+    case = paper_case("sim1_pa")
+    config, arm = case.config, case.params
+    true = replace(arm, m2=0.9 * arm.m2, L1=1.08 * arm.L1, J2=1.1 * arm.J2)
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=case.tau_bound)
+    run = simulate(replace(config, replan=settings), plan, "native", plant_params=true)
+    reachable = acrobot_passive_at_rest(true, config.q0, plan.qd[1])
+    assert abs(reachable - plan.qd[0]) > 0.05          # the model's q1d is out of reach
+    final = run.state[-1]
+    assert abs(final[1] - plan.qd[1]) < 1e-3 and abs(final[0] - reachable) < 1e-3
+    assert all(event["accepted"] for event in run.replans)
+    assert run.replans[-1]["target"][0] == pytest.approx(reachable, abs=1e-6)
+
+
+def test_a_replan_too_late_for_the_family_is_refused_and_the_run_goes_on():
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    run = simulate(replace(config, replan=ReplanSettings(times=(2.6,), tau_max=3.0)), plan,
+                   "native")
+    (event,) = run.replans
+    assert not event["accepted"] and "shorter than the family's shortest" in event["reason"]
+    # The first motion is kept: on the model itself it lands as the open loop does.
+    assert np.abs(run.state[-1, :2] - np.array(plan.qd)).max() < 2e-3
+
+
+def test_the_supervisor_is_a_discrete_time_python_control_system():
+    case = paper_case("sim1_pp")
+    plan = plan_experiment(case.config)
+    supervisor = supervisor_system(case.task, plan.p, ReplanSettings(times=(1.0,)), 1e-3)
+    assert supervisor.isdtime() and supervisor.dt == 1e-3
+    assert [supervisor.output_labels[i] for i in range(supervisor.noutputs)] == \
+        list(SUPERVISOR_OUTPUTS)
+    y = supervisor.output(0.0, supervisor.initial_state, np.zeros(6))
+    assert y[0] == case.q0[0] and y[1] == 0.0 and y[-1] == 0.0   # at rest, not identified
+
+
+@pytest.mark.parametrize(("extra", "culprit"), [
+    ('replan_times = [2.0, 1.0]', "controller.replan_times must be increasing"),
+    ('replan_times = [3.5]', "inside (0, task.tf = 3)"),
+    ('estimator_error = 0.0', "controller.estimator_error"),
+])
+def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
+    status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
+                       str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 2 and culprit in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("edit", "culprit"), [
+    (lambda text: text.replace('passive = "open-loop"', 'passive = "closed"'),
+     "controller.passive"),
+    (lambda text: text.replace('passive = "open-loop"',
+                               'passive = "open-loop"\nreplan_times = [1.0]'),
+     'controller.replan_times applies to controller.passive = "replan"'),
+    (lambda text: text.replace("[model]\n", "[model]\nm3 = 1.0\n"), "model.m3"),
+])
+def test_bad_passive_and_model_keys_exit_2_naming_them(tmp_path, capsys, edit, culprit):
+    path = tmp_path / "c.toml"
+    path.write_text(edit(open(_config(tmp_path, "open-loop")).read()))
+    status = cli.main(["run", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 2 and culprit in err and "Traceback" not in err
