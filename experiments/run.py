@@ -25,6 +25,7 @@ from ptlum.fmu import make_plant
 from ptlum.fmu.foreign import FOREIGN, ForeignFMUPlant, check_plant_implementation
 from ptlum.planner import Plan, plan_text, save_plan
 from ptlum.plant import PlantParams
+from ptlum.plant.imperfect import ImperfectPlant
 from ptlum.smc import controller_system, reference_from_plan
 from ptlum.smc.replan import supervisor_system
 
@@ -180,6 +181,9 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
         supervisor = supervisor_system(first, plan.p, config.replan,
                                        config.simulation.step, events=events)
     with open_plant(config, implementation, plant_params, fmu_path) as arm:
+        if config.imperfections is not None and not config.imperfections.perfect:
+            arm = ImperfectPlant(arm, config.imperfections,
+                                 communication_step=config.simulation.step)
         loop = CoSimulation(arm, controller, reference_from_plan(plan),
                             config.q0 if q0 is None else q0, step=config.simulation.step,
                             duration=config.simulation.duration, disturbance=disturbance,

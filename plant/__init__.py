@@ -16,6 +16,7 @@ Examples
 """
 
 from . import dynamics
+from .imperfect import Imperfections, ImperfectPlant, Pulse, random_pulses
 from .iosys import plant_system
 from .params import PlantParams, require_params
 from .signals import (
@@ -32,4 +33,5 @@ __all__ = [
     "PlantParams", "System", "dynamics", "NativePlant", "rk4_step", "substeps",
     "actuated_torque", "plant_system", "require_system", "require_params", "STATE_NAMES",
     "TORQUE_NAMES", "DISTURBANCE_NAMES", "PARAMETER_NAMES", "PARAMETER_UNITS",
+    "Imperfections", "ImperfectPlant", "Pulse", "random_pulses",
 ]

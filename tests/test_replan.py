@@ -130,3 +130,30 @@ def test_bad_passive_and_model_keys_exit_2_naming_them(tmp_path, capsys, edit, c
     status = cli.main(["run", str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert status == 2 and culprit in err and "Traceback" not in err
+
+
+def test_imperfections_reach_the_controller_and_the_record_keeps_the_truth(tmp_path):
+    # 1 mrad of angle noise: the controller sees it (the torque differs from a clean
+    # run's), the record does not (its angles stay smooth: a second difference of a
+    # 1 ms sampled motion is ~1e-6 rad, noise would make it ~1e-3).
+    clean = _run(tmp_path, "open-loop")
+    out = tmp_path / "noisy"
+    path = _config(tmp_path, "open-loop")
+    with open(path, "a") as config:
+        config.write("\n[imperfections]\nq_noise = 1e-3\nseed = 1\n")
+    assert cli.main(["run", path, "--out", str(out), "--quiet", "--no-continuous"]) == 0
+    from ptlum.experiments.logs import read_run_log
+
+    log = read_run_log(out / "log.mcap")
+    assert np.abs(np.diff(log.state[:, :2], 2, axis=0)).max() < 1e-4
+    noisy = json.loads((out / "summary.json").read_text())
+    assert noisy["peak_abs_tau"][0] != clean["peak_abs_tau"][0]
+
+
+def test_a_bad_imperfection_exits_2_naming_it(tmp_path, capsys):
+    path = _config(tmp_path, "open-loop")
+    with open(path, "a") as config:
+        config.write("\n[imperfections]\npulses = [[3, 1.0, 0.05, 0.2]]\n")
+    assert cli.main(["run", path, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "imperfections.pulses[0]: joint must be 1 or 2" in err and "Traceback" not in err

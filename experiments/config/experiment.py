@@ -34,6 +34,7 @@ from ptlum.fmu.mapping import parse_mapping
 from ptlum.planner import Family, Task
 from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import PlantParams, System
+from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
 from ptlum.smc.replan import ReplanSettings
 
@@ -114,6 +115,8 @@ class ExperimentConfig:
         The paper's claims, for its six cases.
     model : PlantParams
         What the planner and the controller believe (``[model]``, default ``params``).
+    imperfections : Imperfections or None
+        ``[imperfections]``: sensor and actuator imperfections of the plant, or None.
     replan : ReplanSettings or None
         ``[controller] passive = "replan"``: how the supervisor re-plans; None for the
         paper's open loop.
@@ -145,6 +148,7 @@ class ExperimentConfig:
     fmi_version: int = 2
     model: PlantParams | None = None
     replan: ReplanSettings | None = None
+    imperfections: Imperfections | None = None
 
     def __post_init__(self) -> None:
         if self.model is None:
@@ -224,7 +228,20 @@ def config_from_dict(data: Mapping, source: str = "",
         paper=spec.paper, source=source, path=Path(path) if path is not None else None,
         foreign=_foreign(plant, path), fmi_version=plant.fmi_version, model=model,
         replan=_replan_settings(spec, planner.tau_max, planner.dq_max),
+        imperfections=_imperfections(spec.imperfections),
     )
+
+
+def _imperfections(section) -> Imperfections | None:
+    """``[imperfections]`` (its own checks name the key: pulse joints, delay steps)."""
+    if section is None:
+        return None
+    try:
+        return Imperfections(section.q_noise, section.dq_noise, section.delay,
+                             section.torque_noise, section.torque_response,
+                             tuple(Pulse(*pulse) for pulse in section.pulses), section.seed)
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("Imperfections.", "imperfections.")) from None
 
 
 def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:

@@ -218,6 +218,26 @@ class ControllerSection(_Section):
                              f"task.tf = {tf:g}) s, got {times}")
 
 
+class ImperfectionsSection(_Section):
+    """What a real arm adds: sensor noise and delay, actuator noise and lag, torque pulses
+    (``ptlum.plant.ImperfectPlant``, docs/imperfections.md)."""
+
+    q_noise: Annotated[float, msgspec.Meta(ge=0, description=(
+        "Gaussian noise on the measured angles, standard deviation (rad)"))] = 0.0
+    dq_noise: Annotated[float, msgspec.Meta(ge=0, description=(
+        "Gaussian noise on the measured velocities, standard deviation (rad/s)"))] = 0.0
+    delay: Annotated[float, msgspec.Meta(ge=0, description=(
+        "how late the measurement reaches the controller (s), whole steps"))] = 0.0
+    torque_noise: Annotated[float, msgspec.Meta(ge=0, description=(
+        "Gaussian noise on the applied active torque, standard deviation (N m)"))] = 0.0
+    torque_response: Annotated[float, msgspec.Meta(gt=0, le=2, description=(
+        "actuator: tau_k = tau_k-1 + k (tau_cmd - tau_k-1) each step; 1 is ideal"))] = 1.0
+    pulses: Annotated[list[tuple[int, float, float, float]], msgspec.Meta(description=(
+        "torque pulses [joint, centre (s), sigma (s), amplitude (N m)], Gaussian in "
+        "time"))] = msgspec.field(default_factory=list)
+    seed: Annotated[int, msgspec.Meta(ge=0, description="seed of the noise")] = 0
+
+
 class ModelSection(_Section):
     """What the planner and the controller believe the arm is (default: [plant]'s)."""
 
@@ -255,6 +275,7 @@ class ExperimentFile(_Section):
     task: TaskSection
     controller: ControllerSection
     model: ModelSection | None = None
+    imperfections: ImperfectionsSection | None = None
     planner: PlannerSection = msgspec.field(default_factory=PlannerSection)
     simulation: SimulationSection = msgspec.field(default_factory=SimulationSection)
     paper: PaperSection | None = None

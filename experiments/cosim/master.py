@@ -168,6 +168,9 @@ class CoSimulation:
         self._stopped: str | None = None
         plant.reset(q0, dq0, 0.0)
         self._x = plant.state
+        # Behind an imperfect plant (ptlum.plant.ImperfectPlant) the controller sees what
+        # the sensors measure; the record, and so the summary, keeps the true state.
+        self._truth = plant if hasattr(type(plant), "true_state") else None
 
     @property
     def finished(self) -> bool:
@@ -193,6 +196,7 @@ class CoSimulation:
         references, disturbance = self._references, self._disturbance
         has_disturbance = bool(np.any(disturbance))
         plant, output, step = self._plant, self._controller.output, self.step
+        truth = self._truth
         last = len(time) - 1
         first, stop = self.done, min(until, last + 1)
         x, done = self._x, first
@@ -211,7 +215,7 @@ class CoSimulation:
                     y = output(t, (), measured)
                     if not math.isfinite(y[0] + y[1]):
                         _raise_non_finite(y[:2], "torque", k, t)
-                    states[k] = x
+                    states[k] = x if truth is None else truth.true_state
                     outputs[k] = y
                     done = k + 1
                     if k < last:
@@ -238,6 +242,7 @@ class CoSimulation:
         disturbance, has_disturbance = self._disturbance, bool(np.any(self._disturbance))
         plant, output, step = self._plant, self._controller.output, self.step
         supervisor, reference = self._supervisor, self._reference
+        truth = self._truth
         last = len(time) - 1
         first, stop = self.done, min(until, last + 1)
         x, done, xs = self._x, first, self._supervisor_state
@@ -260,7 +265,7 @@ class CoSimulation:
                     y = output(t, (), measured)
                     if not math.isfinite(y[0] + y[1]):
                         _raise_non_finite(y[:2], "torque", k, t)
-                    states[k] = x
+                    states[k] = x if truth is None else truth.true_state
                     outputs[k] = y
                     done = k + 1
                     fed[:4] = x
