@@ -91,6 +91,17 @@ mu = {g.mu!r}                      # surface slope (1/s): errors decay like exp(
 phi = {g.phi!r}                     # reaching law, proportional (1/s)
 eps = {g.eps!r}                     # reaching law, switching (rad/s^2)
 zeta = {g.zeta!r}                    # boundary layer (rad/s)
+# passive = "open-loop"        # open-loop (the paper's) | replan (docs/replanning.md)
+# replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
+
+# [model]                      # what the planner and controller believe; default [plant]
+# m1 = 0.2 ...                 # m1, m2, L1, L2, J1, J2, as in [plant]
+
+# [imperfections]              # a real arm's (docs/imperfections.md); default none
+# q_noise = 1e-3               # sensor noise on q (rad) and dq_noise on dq (rad/s)
+# delay = 0.0                  # measurement delay (s, whole steps)
+# torque_noise = 0.0           # actuator noise (N m); torque_response = 1.0 (first order)
+# pulses = [[1, 2.0, 0.05, 0.5]]  # [joint, centre s, sigma s, amplitude N m]
 
 [simulation]
 duration = 5.0                 # simulated time (s), >= tf
