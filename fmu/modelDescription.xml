@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="PlanarTwoLink"
-  guid="{6d1c2f0e-5a47-4b8e-9a3c-7e2b1d4f9a01}"
+  guid="{6d1c96be-5df8-42be-a422-8aa508710ce4}"
   description="Planar (horizontal) two-link arm, Pendubot / Acrobot / fully actuated (Zeng et al., Actuators 2025; ptlum NOTES section 1)"
   author="ptlum"
   version="0.1.0"
@@ -47,6 +47,7 @@
     <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>
     <Unit name="rad/s2"><BaseUnit rad="1" s="-2"/></Unit>
     <Unit name="N.m"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+    <Unit name="N.m.s/rad"><BaseUnit kg="1" m="2" s="-1" rad="-1"/></Unit>
     <Unit name="kg"><BaseUnit kg="1"/></Unit>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="kg.m2"><BaseUnit kg="1" m="2"/></Unit>
@@ -120,6 +121,18 @@
     </ScalarVariable>
     <!-- 20 --> <ScalarVariable name="passive_joint" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="Passive joint: 1 Acrobot, 2 Pendubot, 0 fully actuated; its commanded torque is ignored">
       <Integer min="0" max="2" start="2"/>
+    </ScalarVariable>
+    <!-- 21 --> <ScalarVariable name="b1" valueReference="21" causality="parameter" variability="fixed" initial="exact" description="Viscous friction of joint 1: torque -b1 dq1">
+      <Real unit="N.m.s/rad" min="0" start="0"/>
+    </ScalarVariable>
+    <!-- 22 --> <ScalarVariable name="b2" valueReference="22" causality="parameter" variability="fixed" initial="exact" description="Viscous friction of joint 2: torque -b2 dq2">
+      <Real unit="N.m.s/rad" min="0" start="0"/>
+    </ScalarVariable>
+    <!-- 23 --> <ScalarVariable name="cf1" valueReference="23" causality="parameter" variability="fixed" initial="exact" description="Coulomb friction of joint 1: torque -cf1 tanh(dq1 / 0.01 rad/s)">
+      <Real unit="N.m" min="0" start="0"/>
+    </ScalarVariable>
+    <!-- 24 --> <ScalarVariable name="cf2" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="Coulomb friction of joint 2: torque -cf2 tanh(dq2 / 0.01 rad/s)">
+      <Real unit="N.m" min="0" start="0"/>
     </ScalarVariable>
   </ModelVariables>
 

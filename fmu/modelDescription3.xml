@@ -5,7 +5,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="PlanarTwoLink"
-  instantiationToken="{b3e9a7c2-41d8-4f6a-8e15-2c9d0f7a6b32}"
+  instantiationToken="{2fab323d-ce7d-4c61-9596-a196dad38778}"
   description="Planar (horizontal) two-link arm, Pendubot / Acrobot / fully actuated (Zeng et al., Actuators 2025; ptlum NOTES section 1)"
   author="ptlum"
   version="0.1.0"
@@ -37,6 +37,7 @@
     <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>
     <Unit name="rad/s2"><BaseUnit rad="1" s="-2"/></Unit>
     <Unit name="N.m"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+    <Unit name="N.m.s/rad"><BaseUnit kg="1" m="2" s="-1" rad="-1"/></Unit>
     <Unit name="kg"><BaseUnit kg="1"/></Unit>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="kg.m2"><BaseUnit kg="1" m="2"/></Unit>
@@ -109,6 +110,18 @@
     <Int32 name="passive_joint" valueReference="20" causality="parameter" variability="fixed"
       initial="exact" min="0" max="2" start="2"
       description="Passive joint: 1 Acrobot, 2 Pendubot, 0 fully actuated; its commanded torque is ignored"/>
+    <Float64 name="b1" valueReference="21" causality="parameter" variability="fixed"
+      initial="exact" unit="N.m.s/rad" min="0" start="0"
+      description="Viscous friction of joint 1: torque -b1 dq1"/>
+    <Float64 name="b2" valueReference="22" causality="parameter" variability="fixed"
+      initial="exact" unit="N.m.s/rad" min="0" start="0"
+      description="Viscous friction of joint 2: torque -b2 dq2"/>
+    <Float64 name="cf1" valueReference="23" causality="parameter" variability="fixed"
+      initial="exact" unit="N.m" min="0" start="0"
+      description="Coulomb friction of joint 1: torque -cf1 tanh(dq1 / 0.01 rad/s)"/>
+    <Float64 name="cf2" valueReference="24" causality="parameter" variability="fixed"
+      initial="exact" unit="N.m" min="0" start="0"
+      description="Coulomb friction of joint 2: torque -cf2 tanh(dq2 / 0.01 rad/s)"/>
   </ModelVariables>
 
   <ModelStructure>

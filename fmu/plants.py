@@ -2,7 +2,8 @@
 
 :class:`FMUPlantCS` runs the FMU as Co-Simulation (its own RK4, the native
 stepper's twin); :class:`FMUPlantME` runs it as Model Exchange, integrated by
-fmpy's CVODE. Both take ``(system, params, max_step, fmu_path)`` and offer
+fmpy's CVODE. Both take ``(system, params, max_step, fmu_path)`` (and the joints'
+``friction=``, the FMU's parameters ``b1, b2, cf1, cf2``) and offer
 ``reset``, ``step``, ``state``, ``time``, ``close`` and the context-manager
 protocol, so a co-simulation swaps plants by a config value
 (``[plant] implementation = "native" | "fmu-cs" | "fmu-me"``, see :func:`make_plant`).
@@ -52,6 +53,7 @@ from fmpy.fmi2 import (
 )
 
 from ptlum.errors import SimulationError, UsageError
+from ptlum.plant.friction import FRICTION_NAMES, Friction, require_friction
 from ptlum.plant.params import PlantParams, require_params
 from ptlum.plant.signals import DISTURBANCE_NAMES, PARAMETER_NAMES, STATE_NAMES, TORQUE_NAMES
 from ptlum.plant.stepper import NativePlant
@@ -66,7 +68,8 @@ IMPLEMENTATIONS = ("native", "fmu-cs", "fmu-me")
 
 _STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _INPUT_NAMES = TORQUE_NAMES + DISTURBANCE_NAMES
-_PARAMETER_NAMES = PARAMETER_NAMES + ("max_step",)
+# The Real parameters, in the order reset() writes them.
+_PARAMETER_NAMES = PARAMETER_NAMES + ("max_step",) + FRICTION_NAMES
 _FMI_WARNING = 1
 _N_STATES = 4
 
@@ -248,9 +251,11 @@ class _FMUPlant:
 
     def __init__(self, system: System | str | None, params: PlantParams,
                  max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None, *,
-                 fmi_version: int = 2):
+                 fmi_version: int = 2, friction: Friction | None = None):
         self.system = require_system(system, type(self).__name__, optional=True)
         self.params = require_params(params, type(self).__name__)
+        #: The joints' friction, the FMU's b1, b2, cf1, cf2 (``NO_FRICTION`` when not given).
+        self.friction = require_friction(friction, type(self).__name__)
         if not (max_step > 0.0 and math.isfinite(max_step)):
             raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
         self.max_step = float(max_step)
@@ -320,7 +325,8 @@ class _FMUPlant:
         vr = self._vr
         self._vr_inputs = (c_uint * 4)(*(vr[n] for n in _INPUT_NAMES))
         self._vr_states = (c_uint * 4)(*(vr[n] for n in STATE_NAMES))
-        self._vr_parameters = (c_uint * 7)(*(vr[n] for n in _PARAMETER_NAMES))
+        self._vr_parameters = (c_uint * len(_PARAMETER_NAMES))(*(vr[n] for n in
+                                                                  _PARAMETER_NAMES))
         self._vr_passive = (c_uint * 1)(vr["passive_joint"])
         self._inputs = (c_double * 4)()
         self._out = np.zeros(_N_STATES)
@@ -365,9 +371,11 @@ class _FMUPlant:
         if self._fmu_initialized:
             self._call("reset")
             self._fmu_initialized = False
-        p, api = self.params, self._api
-        values = (c_double * 7)(p.m1, p.m2, p.L1, p.L2, p.J1, p.J2, self.max_step)
-        self._check(f"{api.set_real}(parameters)", self._write_reals(self._vr_parameters, 7,
+        p, f, api = self.params, self.friction, self._api
+        n = len(_PARAMETER_NAMES)
+        values = (c_double * n)(p.m1, p.m2, p.L1, p.L2, p.J1, p.J2, self.max_step,
+                                f.b1, f.b2, f.cf1, f.cf2)
+        self._check(f"{api.set_real}(parameters)", self._write_reals(self._vr_parameters, n,
                                                                      values))
         passive = (c_int * 1)(0 if self.system is None else self.system.passive_joint)
         self._check(f"{api.set_integer}(passive_joint)",
@@ -420,7 +428,7 @@ class _FMUPlant:
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.params!r}, {self.system}, "
                 f"max_step={self.max_step!r}, fmu_path={str(getattr(self, 'fmu_path', ''))!r}, "
-                f"fmi_version={self.fmi_version})")
+                f"fmi_version={self.fmi_version}, friction={self.friction!r})")
 
 
 class FMUPlantCS(_FMUPlant):
@@ -442,6 +450,10 @@ class FMUPlantCS(_FMUPlant):
     fmi_version : {2, 3}, default 2
         The FMI version of the FMU. Same model, same arithmetic: FMI 2.0 and FMI 3.0
         Co-Simulation give equal states, bit for bit.
+    friction : Friction, optional
+        Viscous and Coulomb friction of the joints, set as the FMU's parameters
+        ``b1, b2, cf1, cf2`` (default: none). With or without it the states equal
+        :class:`~ptlum.plant.NativePlant`'s with the same friction, bit for bit.
 
     Raises
     ------
@@ -535,6 +547,9 @@ class FMUPlantME(_FMUPlant):
         states' nominal value (1).
     fmi_version : {2, 3}, default 2
         The FMI version of the FMU; the same CVODE set-up either way.
+    friction : Friction, optional
+        Viscous and Coulomb friction of the joints (default: none), as for
+        :class:`FMUPlantCS`.
 
     Examples
     --------
@@ -550,12 +565,13 @@ class FMUPlantME(_FMUPlant):
 
     def __init__(self, system: System | str | None, params: PlantParams,
                  max_step: float = 1e-3, fmu_path: str | os.PathLike | None = None, *,
-                 rtol: float = 1e-12, fmi_version: int = 2):
+                 rtol: float = 1e-12, fmi_version: int = 2, friction: Friction | None = None):
         if not (0.0 < rtol < 1.0):
             raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
         self.rtol = float(rtol)
         self._solver = None
-        super().__init__(system, params, max_step, fmu_path, fmi_version=fmi_version)
+        super().__init__(system, params, max_step, fmu_path, fmi_version=fmi_version,
+                         friction=friction)
 
     def _bind(self, dll) -> None:
         super()._bind(dll)
@@ -688,7 +704,8 @@ def check_implementation(implementation, choices=IMPLEMENTATIONS) -> str:
 
 def make_plant(system: System | str | None, params: PlantParams,
                implementation: str = "native", *, max_step: float = 1e-3,
-               fmu_path: str | os.PathLike | None = None, fmi_version: int = 2):
+               fmu_path: str | os.PathLike | None = None, fmi_version: int = 2,
+               friction: Friction | None = None):
     """The plant for a config's ``[plant] implementation``.
 
     Parameters
@@ -704,6 +721,9 @@ def make_plant(system: System | str | None, params: PlantParams,
     fmi_version : {2, 3}, default 2
         FMI version of the FMU plants (``[plant] fmi_version``); checked, then ignored,
         by "native".
+    friction : Friction, optional
+        Viscous and Coulomb friction of the joints (default: none), the same law in
+        all three plants.
 
     Returns
     -------
@@ -715,23 +735,28 @@ def make_plant(system: System | str | None, params: PlantParams,
     UsageError
         For an unknown implementation name.
     TypeError
-        ``system`` or ``params`` of the wrong kind (e.g. given in the other order).
+        ``system`` or ``params`` of the wrong kind (e.g. given in the other order), or
+        ``friction`` neither a Friction nor None.
     UnsupportedFMIVersionError
         ``fmi_version`` is neither 2 nor 3 (a ValueError and a UsageError).
 
     Examples
     --------
-    >>> from ptlum.plant import PlantParams
+    >>> from ptlum.plant import Friction, PlantParams
     >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
     >>> with make_plant("pendubot", arm, "fmu-cs") as plant:
     ...     plant.implementation
     'fmu-cs'
+    >>> make_plant("pendubot", arm, friction=Friction(b1=0.02, cf2=0.005)).friction.b
+    (0.02, 0.0)
     """
     system = require_system(system, "make_plant", optional=True)
     params = require_params(params, "make_plant")
+    friction = require_friction(friction, "make_plant")
     check_implementation(implementation)
     check_fmi_version(fmi_version)   # a typo in a config is an error even for "native"
     if implementation == "native":
-        return NativePlant(system, params, max_step)
+        return NativePlant(system, params, max_step, friction)
     plant_class = FMUPlantCS if implementation == "fmu-cs" else FMUPlantME
-    return plant_class(system, params, max_step, fmu_path, fmi_version=fmi_version)
+    return plant_class(system, params, max_step, fmu_path, fmi_version=fmi_version,
+                       friction=friction)

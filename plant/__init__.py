@@ -2,7 +2,8 @@
 
 The rigid-body model of ``docs/model.md`` (:mod:`ptlum.plant.dynamics`), its
 parameters (:class:`PlantParams`), the underactuated structure (:class:`System`),
-the names of its signals (:mod:`ptlum.plant.signals`), a fixed-step RK4 stepper
+the names of its signals (:mod:`ptlum.plant.signals`), joint friction
+(:class:`Friction`, :mod:`ptlum.plant.friction`), a fixed-step RK4 stepper
 (:class:`NativePlant`) that the FMU twins, and the model as a python-control
 system (:func:`plant_system`). Factories take ``(system, params, ...)``.
 
@@ -16,6 +17,7 @@ Examples
 """
 
 from . import dynamics
+from .friction import NO_FRICTION, Friction, friction_torque
 from .imperfect import Imperfections, ImperfectPlant, Pulse, random_pulses
 from .iosys import plant_system
 from .params import PlantParams, require_params
@@ -33,5 +35,6 @@ __all__ = [
     "PlantParams", "System", "dynamics", "NativePlant", "rk4_step", "substeps",
     "actuated_torque", "plant_system", "require_system", "require_params", "STATE_NAMES",
     "TORQUE_NAMES", "DISTURBANCE_NAMES", "PARAMETER_NAMES", "PARAMETER_UNITS",
+    "Friction", "NO_FRICTION", "friction_torque",
     "Imperfections", "ImperfectPlant", "Pulse", "random_pulses",
 ]

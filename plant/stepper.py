@@ -4,6 +4,11 @@ Over one communication interval ``h`` the commanded torque is held constant and
 the interval is split into ``n = ceil(h / max_step)`` equal substeps, so every
 communication point is landed exactly. The FMU (``fmu/src``) implements the
 same arithmetic, so the two agree to rounding; a test holds them equal.
+
+Joint friction (:class:`~ptlum.plant.friction.Friction`, the law of
+:mod:`ptlum.plant.friction`) is added to the torque the joints feel inside the
+dynamics, at every RK4 stage and on both joints. Without it (``None`` or all
+coefficients 0) not one operation is added: the arithmetic is the frictionless one.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import math
 import numpy as np
 
 from .dynamics import forward_dynamics, inertia_coefficients, model_entries
+from .friction import Friction, joint_friction, require_friction
 from .params import PlantParams, require_params
 from .system import System, require_system
 
@@ -72,7 +78,8 @@ def actuated_torque(system: System | None, tau, tau_dist=None) -> np.ndarray:
     return applied
 
 
-def state_derivative(params: PlantParams, x, tau) -> np.ndarray:
+def state_derivative(params: PlantParams, x, tau, friction: Friction | None = None
+                     ) -> np.ndarray:
     """d/dt [q1, q2, dq1, dq2] for the torque ``tau`` that the joints feel.
 
     Parameters
@@ -81,6 +88,8 @@ def state_derivative(params: PlantParams, x, tau) -> np.ndarray:
     x : array_like, shape (..., 4)
         State [q1, q2, dq1, dq2].
     tau : array_like, shape (..., 2)
+    friction : Friction, optional
+        Joint friction, added to ``tau`` at the state's velocities (default none).
 
     Returns
     -------
@@ -88,11 +97,13 @@ def state_derivative(params: PlantParams, x, tau) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     q, dq = x[..., :2], x[..., 2:]
+    if friction is not None and not friction.is_zero:
+        tau = np.asarray(tau, dtype=float) + friction.torque(dq)
     return np.concatenate([dq, forward_dynamics(params, q, dq, tau)], axis=-1)
 
 
 def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
-             max_step: float, tau_dist=None) -> np.ndarray:
+             max_step: float, tau_dist=None, friction: Friction | None = None) -> np.ndarray:
     """Advance the state by one communication interval with the torque held.
 
     Parameters
@@ -110,6 +121,8 @@ def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
         Largest internal step (s).
     tau_dist : array_like, shape (..., 2), optional
         External disturbance torque, held over the interval.
+    friction : Friction, optional
+        Joint friction, felt at every RK4 stage on both joints (default none).
 
     Returns
     -------
@@ -120,39 +133,48 @@ def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
         raise ValueError(f"communication interval h must be finite and > 0, got {h!r}")
     if not (max_step > 0.0 and math.isfinite(max_step)):
         raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    if friction is not None and require_friction(friction, "rk4_step").is_zero:
+        friction = None     # the frictionless arithmetic, not a friction of +-0
     applied = actuated_torque(system, tau, tau_dist)
     n = substeps(h, max_step)
     dt = h / n
     x = np.array(x, dtype=float, copy=True)
     if x.shape == (4,) and applied.shape == (2,):
         return np.array(_rk4_single(inertia_coefficients(params), x.tolist(),
-                                    applied.tolist(), dt, n))
+                                    applied.tolist(), dt, n, friction))
     for _ in range(n):
-        k1 = state_derivative(params, x, applied)
-        k2 = state_derivative(params, x + 0.5 * dt * k1, applied)
-        k3 = state_derivative(params, x + 0.5 * dt * k2, applied)
-        k4 = state_derivative(params, x + dt * k3, applied)
+        k1 = state_derivative(params, x, applied, friction)
+        k2 = state_derivative(params, x + 0.5 * dt * k1, applied, friction)
+        k3 = state_derivative(params, x + 0.5 * dt * k2, applied, friction)
+        k4 = state_derivative(params, x + dt * k3, applied, friction)
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
 
 
-def _derivative_single(coefficients, x, tau):
-    """state_derivative for one state on Python floats (numpy costs ~20x more per sample)."""
+def _derivative_single(coefficients, x, tau, friction=None):
+    """state_derivative for one state on Python floats (numpy costs ~20x more per sample).
+
+    With friction, in model.c's order: r_i = (tau_i + friction_i) - h_i.
+    """
     m11, m12, m22, h1, h2 = model_entries(coefficients, x[1], x[2], x[3], math.cos, math.sin)
+    if friction is not None:
+        tau = (tau[0] + joint_friction(x[2], friction.b1, friction.cf1),
+               tau[1] + joint_friction(x[3], friction.b2, friction.cf2))
     r1, r2 = tau[0] - h1, tau[1] - h2
     det = m11 * m22 - m12 * m12
     return (x[2], x[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
 
 
-def _rk4_single(coefficients, x, tau, dt, n):
+def _rk4_single(coefficients, x, tau, dt, n, friction=None):
     """The RK4 substeps of :func:`rk4_step` for one state, in the FMU's arithmetic order."""
     half = 0.5 * dt
     sixth = dt / 6.0
+    f = friction
     for _ in range(n):
-        k1 = _derivative_single(coefficients, x, tau)
-        k2 = _derivative_single(coefficients, [x[i] + half * k1[i] for i in range(4)], tau)
-        k3 = _derivative_single(coefficients, [x[i] + half * k2[i] for i in range(4)], tau)
-        k4 = _derivative_single(coefficients, [x[i] + dt * k3[i] for i in range(4)], tau)
+        k1 = _derivative_single(coefficients, x, tau, f)
+        k2 = _derivative_single(coefficients, [x[i] + half * k1[i] for i in range(4)], tau, f)
+        k3 = _derivative_single(coefficients, [x[i] + half * k2[i] for i in range(4)], tau, f)
+        k4 = _derivative_single(coefficients, [x[i] + dt * k3[i] for i in range(4)], tau, f)
         x = [x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
     return x
 
@@ -171,11 +193,15 @@ class NativePlant:
     params : PlantParams
     max_step : float, default 1e-3
         Largest internal RK4 step (s).
+    friction : Friction, optional
+        Viscous and Coulomb friction of the joints (default: none,
+        :data:`~ptlum.plant.friction.NO_FRICTION`).
 
     Raises
     ------
     TypeError
-        ``system`` or ``params`` of the wrong kind (e.g. given in the other order).
+        ``system`` or ``params`` of the wrong kind (e.g. given in the other order),
+        or ``friction`` neither a Friction nor None.
 
     Examples
     --------
@@ -189,9 +215,11 @@ class NativePlant:
     implementation = "native"
 
     def __init__(self, system: System | str | None, params: PlantParams,
-                 max_step: float = 1e-3):
+                 max_step: float = 1e-3, friction: Friction | None = None):
         self.system = require_system(system, "NativePlant", optional=True)
         self.params = require_params(params, "NativePlant")
+        #: The joints' friction (:data:`~ptlum.plant.friction.NO_FRICTION` when not given).
+        self.friction = require_friction(friction, "NativePlant")
         if not (max_step > 0.0 and math.isfinite(max_step)):
             raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
         self.max_step = float(max_step)
@@ -208,7 +236,8 @@ class NativePlant:
 
     def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
         """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state."""
-        self._x = rk4_step(self.system, self.params, self._x, tau, h, self.max_step, tau_dist)
+        self._x = rk4_step(self.system, self.params, self._x, tau, h, self.max_step, tau_dist,
+                           self.friction)
         self._t += h
         return self._x.copy()
 

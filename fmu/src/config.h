@@ -9,27 +9,28 @@
 
 #define MODEL_IDENTIFIER "PlanarTwoLink"
 /* Change whenever the variables of modelDescription.xml change. */
-#define MODEL_GUID "{6d1c2f0e-5a47-4b8e-9a3c-7e2b1d4f9a01}"
+#define MODEL_GUID "{6d1c96be-5df8-42be-a422-8aa508710ce4}"
 /* FMI 3.0's instantiationToken: its own, as its variables differ (time, VR 0).
  * Change whenever the variables of modelDescription3.xml change. */
-#define MODEL_INSTANTIATION_TOKEN "{b3e9a7c2-41d8-4f6a-8e15-2c9d0f7a6b32}"
+#define MODEL_INSTANTIATION_TOKEN "{2fab323d-ce7d-4c61-9596-a196dad38778}"
 
 #define N_STATES 4
 #define N_EVENT_INDICATORS 0
 
 /* Value references (one namespace for all types, none reused). They start at 1:
- * FMI 3.0 gives 0 to the independent variable time. */
+ * FMI 3.0 gives 0 to the independent variable time. New variables are appended;
+ * none is ever renumbered. */
 typedef enum {
     VR_Q1 = 1, VR_Q2, VR_DQ1, VR_DQ2,                 /* outputs and states */
     VR_DER_Q1, VR_DER_Q2, VR_DER_DQ1, VR_DER_DQ2,     /* state derivatives  */
     VR_TAU1, VR_TAU2, VR_TAU1_DIST, VR_TAU2_DIST,     /* inputs             */
     VR_M1, VR_M2, VR_L1, VR_L2, VR_J1, VR_J2,         /* parameters         */
     VR_MAX_STEP,
-    VR_PASSIVE_JOINT                                   /* Integer parameter  */
+    VR_PASSIVE_JOINT,                                  /* Integer parameter  */
+    VR_B1, VR_B2, VR_CF1, VR_CF2                       /* friction parameters */
 } ValueReference;
 
-#define VR_REAL_FIRST VR_Q1
-#define VR_REAL_LAST  VR_MAX_STEP
+#define VR_LAST VR_CF2
 
 /* Defaults: Simulation I, Pendubot (paper Table 1-2, NOTES section 6). */
 #define DEFAULT_M1 0.2
@@ -42,6 +43,9 @@ typedef enum {
 #define DEFAULT_PASSIVE_JOINT 2
 #define DEFAULT_Q1 2.8
 #define DEFAULT_Q2 1.9
+/* No joint friction (b1, b2 in N.m.s/rad; cf1, cf2 in N.m). */
+#define DEFAULT_B 0.0
+#define DEFAULT_CF 0.0
 
 /* The whole-number tolerance of the substep count (plant/stepper.py). */
 #define SUBSTEP_WHOLE_TOLERANCE 1e-9

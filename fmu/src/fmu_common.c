@@ -170,6 +170,10 @@ static double *real_slot(ModelData *m, unsigned int vr) {
     case VR_J1: return &m->J1;
     case VR_J2: return &m->J2;
     case VR_MAX_STEP: return &m->max_step;
+    case VR_B1: return &m->b[0];
+    case VR_B2: return &m->b[1];
+    case VR_CF1: return &m->cf[0];
+    case VR_CF2: return &m->cf[1];
     default: return NULL;
     }
 }
@@ -178,9 +182,12 @@ static const char *real_name(unsigned int vr) {
     static const char *const names[] = {
         "time", "q1", "q2", "dq1", "dq2", "der(q1)", "der(q2)", "der(dq1)", "der(dq2)",
         "tau1", "tau2", "tau1_dist", "tau2_dist", "m1", "m2", "L1", "L2", "J1", "J2",
-        "max_step"};
-    return vr <= VR_REAL_LAST ? names[vr] : "?";
+        "max_step", "passive_joint", "b1", "b2", "cf1", "cf2"};
+    return vr <= VR_LAST ? names[vr] : "?";
 }
+
+/* Friction coefficients may be 0; the other Real parameters must be > 0. */
+static int is_friction(unsigned int vr) { return vr >= VR_B1 && vr <= VR_CF2; }
 
 static void current_derivatives(const ModelData *m, double dx[N_STATES]) {
     double applied[2];
@@ -224,7 +231,7 @@ int fmu_set_real(FmuInstance *inst, const char *function, const unsigned int vr[
     for (i = 0; i < nvr; i++) {
         const unsigned int r = vr[i];
         const int is_input = r >= VR_TAU1 && r <= VR_TAU2_DIST;
-        const int is_parameter = r >= VR_M1 && r <= VR_MAX_STEP;
+        const int is_positive_parameter = r >= VR_M1 && r <= VR_MAX_STEP;
         if (!real_slot(&inst->s.model, r)) {
             FMU_LOG_ERROR(inst, "%s: value reference %u is not a settable Real variable",
                           function, r);
@@ -239,9 +246,14 @@ int fmu_set_real(FmuInstance *inst, const char *function, const unsigned int vr[
             FMU_LOG_ERROR(inst, "%s: %s = %g is not finite", function, real_name(r), value[i]);
             return FMU_ERROR;
         }
-        if (is_parameter && !(value[i] > 0.0)) {
+        if (is_positive_parameter && !(value[i] > 0.0)) {
             FMU_LOG_ERROR(inst, "%s: parameter %s must be > 0, got %g", function, real_name(r),
                           value[i]);
+            return FMU_ERROR;
+        }
+        if (is_friction(r) && !(value[i] >= 0.0)) {
+            FMU_LOG_ERROR(inst, "%s: parameter %s must be >= 0, got %g", function,
+                          real_name(r), value[i]);
             return FMU_ERROR;
         }
     }
@@ -313,6 +325,7 @@ enum {
     SER_M1, SER_M2, SER_L1, SER_L2, SER_J1, SER_J2, SER_MAX_STEP, SER_PASSIVE_JOINT,
     SER_TAU1, SER_TAU2, SER_TAU1_DIST, SER_TAU2_DIST,
     SER_Q1, SER_Q2, SER_DQ1, SER_DQ2, SER_TIME, SER_FSM,
+    SER_B1, SER_B2, SER_CF1, SER_CF2,
     SER_COUNT
 };
 #define SERIALIZED_SIZE (sizeof(unsigned long long) + SER_COUNT * sizeof(double))
@@ -431,6 +444,10 @@ int fmu_serialize(FmuInstance *inst, const char *function, void *state, void *by
     values[SER_DQ2] = m->x[3];
     values[SER_TIME] = m->time;
     values[SER_FSM] = (double)s->s.fsm;
+    values[SER_B1] = m->b[0];
+    values[SER_B2] = m->b[1];
+    values[SER_CF1] = m->cf[0];
+    values[SER_CF2] = m->cf[1];
     memcpy(bytes, &tag, sizeof tag);
     memcpy((unsigned char *)bytes + sizeof tag, values, sizeof values);
     return FMU_OK;
@@ -447,14 +464,18 @@ int fmu_deserialize(FmuInstance *inst, const char *function, const void *bytes, 
     FMU_CHECK_STATE(inst, function, ST_ANY);
     FMU_CHECK_ARRAY(inst, function, bytes, 1);
     FMU_CHECK_ARRAY(inst, function, state, 1);
+    /* The tag first, so that bytes that are no state of this model are told so
+     * whatever their size; then the size. */
+    if (size >= sizeof tag) {
+        memcpy(&tag, bytes, sizeof tag);
+        if (tag != SNAPSHOT_TAG) {
+            FMU_LOG_ERROR(inst, "%s: the bytes are not a state of this model", function);
+            return FMU_ERROR;
+        }
+    }
     if (size != SERIALIZED_SIZE) {
         FMU_LOG_ERROR(inst, "%s: %lu bytes, a serialized state has %lu", function,
                       (unsigned long)size, (unsigned long)SERIALIZED_SIZE);
-        return FMU_ERROR;
-    }
-    memcpy(&tag, bytes, sizeof tag);
-    if (tag != SNAPSHOT_TAG) {
-        FMU_LOG_ERROR(inst, "%s: the bytes are not a state of this model", function);
         return FMU_ERROR;
     }
     memcpy(values, (const unsigned char *)bytes + sizeof tag, sizeof values);
@@ -477,6 +498,10 @@ int fmu_deserialize(FmuInstance *inst, const char *function, const void *bytes, 
     m->x[2] = values[SER_DQ1];
     m->x[3] = values[SER_DQ2];
     m->time = values[SER_TIME];
+    m->b[0] = values[SER_B1];
+    m->b[1] = values[SER_B2];
+    m->cf[0] = values[SER_CF1];
+    m->cf[1] = values[SER_CF2];
     snap.fsm = values[SER_FSM] >= 0.0 && values[SER_FSM] <= (double)ST_ERROR
         ? (int)values[SER_FSM] : 0;
     problem = snapshot_problem(inst, &snap);

@@ -6,11 +6,23 @@
  *   m11 = a + 2 b cos q2,  m12 = d + b cos q2,  m22 = d
  *   a = J1 + J2 + m1 l1^2 + m2 (L1^2 + l2^2),  b = m2 L1 l2,  d = J2 + m2 l2^2
  *   h1 = -b sin q2 (dq2^2 + 2 dq1 dq2),  h2 = b sin q2 dq1^2
- *   ddq = M^-1 (tau - h)
+ *   ddq = M^-1 ((tau + tau_f) - h)
+ *
+ * with the joint friction of plant/friction.py (the one law ptlum uses),
+ *
+ *   tau_f,i = -b_i dq_i - cf_i tanh(dq_i / COULOMB_VELOCITY),  COULOMB_VELOCITY = 0.01 rad/s,
+ *
+ * added only when some coefficient is nonzero, so that an arm without friction
+ * computes exactly what it did before friction existed.
  */
 #include <math.h>
 
 #include "model.h"
+
+/* The velocity scale of the smooth Coulomb law, 0.01 rad/s: equal to
+ * plant/friction.COULOMB_VELOCITY (a test reads both). The tanh is math.h's, the
+ * function Python's math.tanh calls, so the native stepper computes the same bits. */
+#define COULOMB_VELOCITY 1e-2
 
 void model_set_defaults(ModelData *m) {
     m->m1 = DEFAULT_M1;
@@ -21,6 +33,8 @@ void model_set_defaults(ModelData *m) {
     m->J2 = DEFAULT_J2;
     m->max_step = DEFAULT_MAX_STEP;
     m->passive_joint = DEFAULT_PASSIVE_JOINT;
+    m->b[0] = m->b[1] = DEFAULT_B;
+    m->cf[0] = m->cf[1] = DEFAULT_CF;
     m->tau[0] = m->tau[1] = 0.0;
     m->tau_dist[0] = m->tau_dist[1] = 0.0;
     m->x[0] = DEFAULT_Q1;
@@ -30,6 +44,7 @@ void model_set_defaults(ModelData *m) {
 }
 
 static int positive_finite(double v) { return isfinite(v) && v > 0.0; }
+static int nonnegative_finite(double v) { return isfinite(v) && v >= 0.0; }
 
 const char *model_check_parameters(const ModelData *m) {
     if (!positive_finite(m->m1)) return "m1";
@@ -40,6 +55,10 @@ const char *model_check_parameters(const ModelData *m) {
     if (!positive_finite(m->J2)) return "J2";
     if (!positive_finite(m->max_step)) return "max_step";
     if (m->passive_joint < 0 || m->passive_joint > 2) return "passive_joint";
+    if (!nonnegative_finite(m->b[0])) return "b1";
+    if (!nonnegative_finite(m->b[1])) return "b2";
+    if (!nonnegative_finite(m->cf[0])) return "cf1";
+    if (!nonnegative_finite(m->cf[1])) return "cf2";
     return 0;
 }
 
@@ -49,6 +68,15 @@ void model_applied_torque(const ModelData *m, double applied[2]) {
     if (m->passive_joint == 1 || m->passive_joint == 2) applied[m->passive_joint - 1] = 0.0;
     applied[0] = applied[0] + m->tau_dist[0];
     applied[1] = applied[1] + m->tau_dist[1];
+}
+
+static int has_friction(const ModelData *m) {
+    return m->b[0] != 0.0 || m->b[1] != 0.0 || m->cf[0] != 0.0 || m->cf[1] != 0.0;
+}
+
+/* plant.friction.joint_friction, in its order. */
+static double joint_friction(double dq, double b, double cf) {
+    return -b * dq - cf * tanh(dq / COULOMB_VELOCITY);
 }
 
 void model_derivatives(const ModelData *m, const double x[N_STATES],
@@ -63,8 +91,15 @@ void model_derivatives(const ModelData *m, const double x[N_STATES],
     const double dq1 = x[2], dq2 = x[3];
     const double h1 = -bs * (dq2 * dq2 + 2.0 * dq1 * dq2);
     const double h2 = bs * dq1 * dq1;
-    const double r1 = applied[0] - h1, r2 = applied[1] - h2;
     const double det = m11 * m22 - m12 * m12;
+    double tau1 = applied[0], tau2 = applied[1];
+    double r1, r2;
+    if (has_friction(m)) {
+        tau1 = tau1 + joint_friction(dq1, m->b[0], m->cf[0]);
+        tau2 = tau2 + joint_friction(dq2, m->b[1], m->cf[1]);
+    }
+    r1 = tau1 - h1;
+    r2 = tau2 - h2;
     dx[0] = dq1;
     dx[1] = dq2;
     dx[2] = (m22 * r1 - m12 * r2) / det;

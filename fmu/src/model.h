@@ -12,6 +12,8 @@ typedef struct {
     double m1, m2, L1, L2, J1, J2;
     double max_step;
     int passive_joint;              /* 0 fully actuated, 1 Acrobot, 2 Pendubot */
+    double b[2];                    /* viscous friction of joints 1, 2 (N.m.s/rad) */
+    double cf[2];                   /* Coulomb friction of joints 1, 2 (N.m) */
     /* inputs, held over a communication step */
     double tau[2];                  /* commanded torque */
     double tau_dist[2];             /* external disturbance, acts on any joint */
@@ -30,7 +32,7 @@ const char *model_check_parameters(const ModelData *m);
  * plus the disturbance (plant.stepper.actuated_torque). */
 void model_applied_torque(const ModelData *m, double applied[2]);
 
-/* dx = f(x) for the applied torque. */
+/* dx = f(x) for the applied torque; the joints' friction at x is added to it. */
 void model_derivatives(const ModelData *m, const double x[N_STATES],
                        const double applied[2], double dx[N_STATES]);
 
