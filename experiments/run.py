@@ -221,7 +221,7 @@ def open_plant(config: ExperimentConfig, implementation: str | None = None,
     if implementation != FOREIGN:
         return make_plant(config.system, plant_params or config.params, implementation,
                           max_step=config.max_step, fmu_path=fmu_path,
-                          fmi_version=config.fmi_version)
+                          fmi_version=config.fmi_version, friction=config.friction)
     if config.foreign is None:
         raise UsageError('plant "fmu" needs a foreign FMU in the config: [plant] fmu = '
                          '"FILE" and a [plant.variables] table')

@@ -93,6 +93,7 @@ def test_missing_fmu_exits_2(tmp_path, capsys):
     ('implementation = "native"', 'implementation = "simulink"', "plant.implementation"),
     ("mu = 0.23", "mu = nan", "controller.mu"),
     ("max_step = 1e-3", "max_step = 1e-3\nfmi_version = 4", "plant.fmi_version"),
+    ("max_step = 1e-3", "max_step = 1e-3\nb2 = -0.1", "plant.b2"),
 ])
 def test_bad_config_exits_2_naming_the_key(tmp_path, capsys, old, new, culprit):
     config = _config(tmp_path, **{old: new})
@@ -116,6 +117,22 @@ def test_fmi_3_runs_the_same_as_fmi_2_from_the_config_or_the_command_line(tmp_pa
         finals.append((summary["final"], summary["peak_abs_tau"]))
         assert summary["fmi_version"] == version
     assert finals[0] == finals[1] == finals[2]
+
+
+def test_friction_from_the_config_acts_the_same_in_native_and_fmu_cs(tmp_path):
+    finals = {}
+    for plant in ("native", "fmu-cs"):
+        config = _config(tmp_path, **{"max_step = 1e-3":
+                                      "max_step = 1e-3\nb1 = 0.02\nb2 = 0.01\ncf1 = 0.01"})
+        out = tmp_path / plant
+        assert cli.main(["run", str(config), "--plant", plant, "--out", str(out),
+                         "--no-continuous", "--quiet"]) == 0
+        finals[plant] = json.loads((out / "summary.json").read_text())["final"]
+    clean = tmp_path / "clean"
+    assert cli.main(["run", str(_config(tmp_path)), "--out", str(clean), "--no-continuous",
+                     "--quiet"]) == 0
+    assert finals["native"] == finals["fmu-cs"]                 # bit for bit
+    assert finals["native"] != json.loads((clean / "summary.json").read_text())["final"]
 
 
 def _interrupt_while_logging(monkeypatch):

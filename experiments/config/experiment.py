@@ -33,7 +33,7 @@ from ptlum.fmu.foreign import ForeignFMU
 from ptlum.fmu.mapping import parse_mapping
 from ptlum.planner import Family, Task
 from ptlum.planner.basis import MIN_RAMP
-from ptlum.plant import PlantParams, System
+from ptlum.plant import NO_FRICTION, Friction, PlantParams, System
 from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
 from ptlum.smc.replan import ReplanSettings
@@ -115,6 +115,8 @@ class ExperimentConfig:
         The paper's claims, for its six cases.
     model : PlantParams
         What the planner and the controller believe (``[model]``, default ``params``).
+    friction : Friction
+        ``[plant] b1, b2, cf1, cf2``: the true plant's joint friction (the model has none).
     imperfections : Imperfections or None
         ``[imperfections]``: sensor and actuator imperfections of the plant, or None.
     replan : ReplanSettings or None
@@ -149,6 +151,7 @@ class ExperimentConfig:
     model: PlantParams | None = None
     replan: ReplanSettings | None = None
     imperfections: Imperfections | None = None
+    friction: Friction = NO_FRICTION
 
     def __post_init__(self) -> None:
         if self.model is None:
@@ -229,6 +232,7 @@ def config_from_dict(data: Mapping, source: str = "",
         foreign=_foreign(plant, path), fmi_version=plant.fmi_version, model=model,
         replan=_replan_settings(spec, planner.tau_max, planner.dq_max),
         imperfections=_imperfections(spec.imperfections),
+        friction=Friction(plant.b1, plant.b2, plant.cf1, plant.cf2),
     )
 
 

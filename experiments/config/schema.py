@@ -81,6 +81,14 @@ class PlantSection(_Section):
         description="which plant runs: the native RK4, ptlum's FMU (CS or ME), or a "
                     "foreign FMU ('fmu': plant.fmu and [plant.variables])")] = "native"
     max_step: _positive("largest internal integration step of the plant (s)") = 1e-3
+    b1: Annotated[float, msgspec.Meta(ge=0, description=(
+        "viscous friction of joint 1 (N m s/rad)"))] = 0.0
+    b2: Annotated[float, msgspec.Meta(ge=0, description=(
+        "viscous friction of joint 2 (N m s/rad)"))] = 0.0
+    cf1: Annotated[float, msgspec.Meta(ge=0, description=(
+        "Coulomb friction of joint 1 (N m), smooth: cf1 tanh(dq1 / 0.01 rad/s)"))] = 0.0
+    cf2: Annotated[float, msgspec.Meta(ge=0, description=(
+        "Coulomb friction of joint 2 (N m), smooth: cf2 tanh(dq2 / 0.01 rad/s)"))] = 0.0
     fmi_version: Annotated[Literal[2, 3], msgspec.Meta(description=(
         "which build of ptlum's own FMU runs as fmu-cs / fmu-me: FMI 2.0 or 3.0"))] = 2
     fmu: Annotated[str, msgspec.Meta(min_length=1, description=(
@@ -106,6 +114,10 @@ class PlantSection(_Section):
             if given:
                 raise ValueError(f"plant.{given[0]} applies to a foreign FMU: set plant.fmu "
                                  f'(and implementation = "fmu")')
+        elif any(getattr(self, key) for key in ("b1", "b2", "cf1", "cf2")):
+            key = next(k for k in ("b1", "b2", "cf1", "cf2") if getattr(self, k))
+            raise ValueError(f"plant.{key} is the friction of ptlum's own plants; a foreign "
+                             f"FMU's is its own ([plant.parameters])")
         elif self.variables is None:
             raise ValueError("plant.fmu needs a [plant.variables] table mapping ptlum's "
                              "signals to the FMU's variables (`ptlum fmu inspect` suggests "
