@@ -180,6 +180,10 @@ class CoSimulation:
     def advance(self, until: int) -> int:
         """Evaluate the points up to index ``until`` (excluded); return how many are done.
 
+        With a supervisor, at each point its outputs give the controller its reference
+        and its model, then its state takes the measurement and the torque applied from
+        that point on.
+
         Raises
         ------
         SimulationError
@@ -190,17 +194,20 @@ class CoSimulation:
         if self._stopped is not None:
             raise SimulationError(f"the co-simulation stopped at step {self.done}: "
                                   f"{self._stopped}")
-        if self._supervisor is not None:
-            return self._advance_supervised(until)
         time, states, outputs = self.time, self._states, self._outputs
         references, disturbance = self._references, self._disturbance
         has_disturbance = bool(np.any(disturbance))
         plant, output, step = self._plant, self._controller.output, self.step
-        truth = self._truth
+        truth, supervisor = self._truth, self._supervisor
         last = len(time) - 1
         first, stop = self.done, min(until, last + 1)
         x, done = self._x, first
-        measured = np.empty(7)
+        # The controller's inputs: the reference, the measurement and, with a supervisor,
+        # the model it hands on.
+        measured = np.empty(7 if supervisor is None else 10)
+        if supervisor is not None:
+            xs, fed = self._supervisor_state, np.empty(6)
+            signals = [self._reference[name] for name in REFERENCE_SIGNALS]
         started = wallclock.perf_counter()
         try:
             # A sum is finite only if every term is: one test per step instead of four;
@@ -210,14 +217,25 @@ class CoSimulation:
                     t = time[k]
                     if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
                         _raise_non_finite(x, "plant state", k, t)
-                    measured[:3] = references[k]
-                    measured[3:] = x
+                    if supervisor is None:
+                        measured[:3] = references[k]
+                    else:
+                        ys = supervisor.output(t, xs, fed)
+                        for i, values in enumerate(signals):
+                            values[k] = ys[i]
+                        measured[:3] = ys[:3]
+                        measured[7:] = ys[5:8]
+                    measured[3:7] = x
                     y = output(t, (), measured)
                     if not math.isfinite(y[0] + y[1]):
                         _raise_non_finite(y[:2], "torque", k, t)
                     states[k] = x if truth is None else truth.true_state
                     outputs[k] = y
                     done = k + 1
+                    if supervisor is not None:
+                        fed[:4] = x
+                        fed[4:] = y[:2]
+                        xs = supervisor.dynamics(t, xs, fed)
                     if k < last:
                         x = plant.step(step, y[:2],
                                        disturbance[k] if has_disturbance else None)
@@ -227,60 +245,14 @@ class CoSimulation:
         finally:
             self.wall_s += wallclock.perf_counter() - started
             self._x, self.done = x, done
+            if supervisor is not None:
+                self._supervisor_state = xs
         return self.done
 
     def supervisor_outputs(self) -> np.ndarray:
         """The supervisor's outputs from its current state (its model, its reference)."""
         return np.asarray(self._supervisor.output(self.time[self.done - 1],
                                                   self._supervisor_state, np.zeros(6)))
-
-    def _advance_supervised(self, until: int) -> int:
-        """:meth:`advance` with a supervisor (:func:`ptlum.smc.replan.supervisor_system`):
-        at each point its outputs give the controller its reference and its model, then
-        its state takes the measurement and the torque applied from that point on."""
-        time, states, outputs = self.time, self._states, self._outputs
-        disturbance, has_disturbance = self._disturbance, bool(np.any(self._disturbance))
-        plant, output, step = self._plant, self._controller.output, self.step
-        supervisor, reference = self._supervisor, self._reference
-        truth = self._truth
-        last = len(time) - 1
-        first, stop = self.done, min(until, last + 1)
-        x, done, xs = self._x, first, self._supervisor_state
-        measured = np.empty(10)
-        fed = np.empty(6)
-        signals = [reference[name] for name in REFERENCE_SIGNALS]
-        started = wallclock.perf_counter()
-        try:
-            with np.errstate(invalid="ignore", over="ignore"):
-                for k in range(first, stop):
-                    t = time[k]
-                    if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
-                        _raise_non_finite(x, "plant state", k, t)
-                    ys = supervisor.output(t, xs, fed)
-                    for i, values in enumerate(signals):
-                        values[k] = ys[i]
-                    measured[:3] = ys[:3]
-                    measured[3:7] = x
-                    measured[7:] = ys[5:8]
-                    y = output(t, (), measured)
-                    if not math.isfinite(y[0] + y[1]):
-                        _raise_non_finite(y[:2], "torque", k, t)
-                    states[k] = x if truth is None else truth.true_state
-                    outputs[k] = y
-                    done = k + 1
-                    fed[:4] = x
-                    fed[4:] = y[:2]
-                    xs = supervisor.dynamics(t, xs, fed)
-                    if k < last:
-                        x = plant.step(step, y[:2],
-                                       disturbance[k] if has_disturbance else None)
-        except BaseException as exc:
-            self._stopped = str(exc) or type(exc).__name__
-            raise
-        finally:
-            self.wall_s += wallclock.perf_counter() - started
-            self._x, self.done, self._supervisor_state = x, done, xs
-        return self.done
 
     def result(self, first: int = 0) -> CosimResult:
         """The signals of the points evaluated so far, from index ``first`` on."""
