@@ -58,6 +58,11 @@ class ReplanSettings:
         Identify joint friction too.
     max_relative_error : float, default 0.01
         The identifier's threshold (:class:`MomentumIdentifier`).
+    torque_margin : float, default 0.85
+        A re-plan's predicted peak torque is held to ``torque_margin x tau_max``: the
+        controller needs the rest to reject the error the plan does not know about
+        (measured on sim1_pp at +-10 %: with no margin 8 % of runs exceed tau_max in
+        closed loop).
     """
 
     times: tuple[float, ...]
@@ -66,8 +71,11 @@ class ReplanSettings:
     family: Family = REPLAN_FAMILY
     friction: bool = False
     max_relative_error: float = 0.01
+    torque_margin: float = 0.85
 
     def __post_init__(self) -> None:
+        if not 0 < self.torque_margin <= 1:
+            raise ValueError(f"torque_margin must be in (0, 1], got {self.torque_margin!r}")
         times = tuple(float(t) for t in self.times)
         if not times or not all(math.isfinite(t) and t > 0 for t in times) or \
                 any(b <= a for a, b in zip(times, times[1:], strict=False)):
@@ -245,7 +253,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
-            plan = plan_task(moving, tau_max=settings.tau_max, dq_max=settings.dq_max,
+            bound = None if settings.tau_max is None else settings.torque_margin * \
+                settings.tau_max
+            plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family,
                              snap_to_reachable=system is System.ACROBOT,
                              snap_tolerance=math.inf)

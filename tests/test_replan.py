@@ -58,7 +58,9 @@ def test_a_perturbed_arm_is_reached_by_replan_and_missed_open_loop(tmp_path, cap
     assert replanned["passive"] == "replan" and open_loop["passive"] == "open-loop"
     events = replanned["replans"]
     assert [event["t"] for event in events] == pytest.approx([0.5, 1.0, 1.5, 2.0])
-    assert all(event["accepted"] and event["predicted_peak"] <= 3.0 for event in events)
+    # Re-plans keep 15 % of tau_max for the controller (ReplanSettings.torque_margin).
+    assert all(event["accepted"] and event["predicted_peak"] <= 0.85 * 3.0 + 1e-9
+               for event in events)
     assert all(0.0 < event["compute_s"] < 5.0 for event in events)
     # The controller ends with the true arm's base parameters.
     true = inertia_coefficients(PlantParams(**TRUE_ARM))
