@@ -349,9 +349,26 @@ def _simulate_and_log(config: ExperimentConfig, plan: Plan, implementation: str,
         drive = None if live is None else (lambda loop: live.drive(loop, channels))
         result = simulate(config, plan, implementation, fmu_path=fmu_path, drive=drive)
         if writer is not None and live is None:
-            writer.channels.log_steps(result.time, result.state, result.control,
-                                      result.reference, final=True)
+            _log_run(writer.channels, result)
         return result
+
+
+def _log_run(channels, result: CosimResult) -> None:
+    """The steps in time order, each re-plan between the blocks of steps around it."""
+    start = 0
+    for event in result.replans or ():
+        # The re-plan at t was made once the step at t was taken: the steps up to it first.
+        stop = int(np.searchsorted(result.time, event["t"], side="right"))
+        if stop > start:
+            channels.log_steps(result.time[start:stop], result.state[start:stop],
+                               {k: v[start:stop] for k, v in result.control.items()},
+                               {k: v[start:stop] for k, v in result.reference.items()},
+                               final=False)
+        channels.log_replan(event)
+        start = stop
+    channels.log_steps(result.time[start:], result.state[start:],
+                       {k: v[start:] for k, v in result.control.items()},
+                       {k: v[start:] for k, v in result.reference.items()}, final=True)
 
 
 def run_experiment(config: ExperimentConfig, implementation: str | None = None,

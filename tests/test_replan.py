@@ -37,7 +37,9 @@ def _run(tmp_path, passive: str, extra: str = "") -> dict:
     out = tmp_path / f"run-{passive}"
     assert cli.main(["run", _config(tmp_path, passive, extra), "--out", str(out),
                      "--quiet"]) == 0
-    return json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    summary["log"] = out / "log.mcap"
+    return summary
 
 
 def _off(summary: dict) -> tuple[float, float]:
@@ -62,6 +64,14 @@ def test_a_perturbed_arm_is_reached_by_replan_and_missed_open_loop(tmp_path, cap
     assert all(event["accepted"] and event["predicted_peak"] <= 0.85 * 3.0 + 1e-9
                for event in events)
     assert all(0.0 < event["compute_s"] < 5.0 for event in events)
+    # The log holds the same re-plans, on /ptlum/replan, in time order with the steps.
+    from ptlum.experiments.logs import read_run_log
+
+    logged = read_run_log(replanned["log"]).replans
+    assert [(r["t"], r["accepted"], r["reason"]) for r in logged] == \
+        [(e["t"], e["accepted"], e["reason"]) for e in events]
+    assert [r["theta_a"] for r in logged] == [e["theta"][0] for e in events]
+    assert read_run_log(open_loop["log"]).replans == []
     # The controller ends with the true arm's base parameters.
     true = inertia_coefficients(PlantParams(**TRUE_ARM))
     assert replanned["estimate"]["identified"]

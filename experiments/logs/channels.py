@@ -56,6 +56,7 @@ from .topics import (
     TOPIC_JOINT_STATES,
     TOPIC_PLANNER,
     TOPIC_REFERENCE,
+    TOPIC_REPLAN,
     TOPIC_STATE,
     TOPIC_TF,
     schema_for_topic,
@@ -282,6 +283,27 @@ class RunChannels:
             if math.isfinite(best_h):
                 message[PLANNER_FIELDS[1]] = float(best_h)
             channel.log(orjson.dumps(message), log_time=0)
+
+    def log_replan(self, event: Mapping[str, Any]) -> None:
+        """One re-plan (a :class:`ptlum.smc.replan.ReplanEvent` as a dict), at its time;
+        call it between the step blocks it falls between, to keep time order."""
+        theta = event.get("theta") or [math.nan] * 3
+        target = event.get("target") or [math.nan, math.nan]
+        values = {"t": event["t"], "accepted": bool(event["accepted"]),
+                  "reason": str(event["reason"]), "compute_s": event["compute_s"],
+                  "predicted_peak": event.get("predicted_peak"), "h": event.get("h"),
+                  "identified": bool(event["identified"]), "theta_a": theta[0],
+                  "theta_b": theta[1], "theta_d": theta[2], "target_q1": target[0],
+                  "target_q2": target[1]}
+        message = {key: (float(value) if not isinstance(value, bool | str) else value)
+                   for key, value in values.items()
+                   if value is not None and (isinstance(value, bool | str)
+                                             or math.isfinite(value))}
+        log_ns = int(round(float(event["t"]) * _NS))
+        if log_ns < self._last_ns:
+            raise ValueError("a re-plan must be logged in time order with the steps")
+        self._last_ns = log_ns
+        self._json[TOPIC_REPLAN].log(orjson.dumps(message), log_time=log_ns)
 
     def log_steps(self, time, state, control: Mapping[str, Any], reference: Mapping[str, Any],
                   *, final: bool = True) -> None:

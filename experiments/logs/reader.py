@@ -29,10 +29,12 @@ from .topics import (
     CONTROL_FIELDS,
     METADATA_NAME,
     REFERENCE_FIELDS,
+    REPLAN_FIELDS,
     STATE_FIELDS,
     TOPIC_CONTROL,
     TOPIC_PLANNER,
     TOPIC_REFERENCE,
+    TOPIC_REPLAN,
     TOPIC_STATE,
 )
 
@@ -149,6 +151,29 @@ class RunLog:
             return []
         return list(zip(topic["iteration"].tolist(), topic["best_h"].tolist(),
                         topic["evaluations"].tolist(), strict=True))
+
+    @property
+    def replans(self) -> list[dict]:
+        """The re-plans of a ``replan`` run, each a dict of :data:`REPLAN_FIELDS` (absent
+        fields: refused re-plans have no plan); empty for an open-loop run."""
+        if TOPIC_REPLAN in self.messages:
+            return [dict(message) for message in self.messages[TOPIC_REPLAN]]
+        topic = self.topics.get(TOPIC_REPLAN)
+        if not topic:
+            return []
+        names = [name for name in REPLAN_FIELDS if name in topic]
+        rows = []
+        for i in range(len(topic["t"])):
+            row = {}
+            for name in names:
+                value = topic[name][i]
+                value = value.item() if hasattr(value, "item") else value
+                if name in ("accepted", "identified"):
+                    value = bool(value)        # tabulated as numbers
+                if not (isinstance(value, float) and value != value):   # NaN: absent
+                    row[name] = value
+            rows.append(row)
+        return rows
 
     @property
     def target(self) -> tuple[float, float]:

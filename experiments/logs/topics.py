@@ -9,6 +9,7 @@ topic                     schema                       content
 ``/ptlum/control``        ``ptlum.Control`` (JSON)     tau1, tau2, S, e, de at every step
 ``/ptlum/reference``      ``ptlum.Reference`` (JSON)   q_a_ref, dq_a_ref, ddq_a_ref, q_p, dq_p
 ``/ptlum/planner``        ``ptlum.PlannerProgress``    iteration, best_h, evaluations (t = 0)
+``/ptlum/replan``         ``ptlum.Replan`` (JSON)      each re-plan of a ``replan`` run, at its t
 ``/joint_states``         ``foxglove.JointStates``     both joints, at ``visual_rate_hz``
 ``/tf``                   ``foxglove.FrameTransforms`` world -> link1 -> link2 -> tip
 ``/arm``                  ``foxglove.SceneUpdate``     a bar per link, the target's ghost
@@ -30,7 +31,8 @@ from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS
 __all__ = [
     "LOG_FORMAT", "METADATA_NAME", "METADATA_KEYS", "STATE_FIELDS", "CONTROL_FIELDS",
     "REFERENCE_FIELDS", "PLANNER_FIELDS", "TOPIC_STATE", "TOPIC_CONTROL", "TOPIC_REFERENCE",
-    "TOPIC_PLANNER", "TOPIC_JOINT_STATES", "TOPIC_TF", "TOPIC_ARM", "FRAMES", "JSON_TOPICS",
+    "TOPIC_PLANNER", "TOPIC_REPLAN", "REPLAN_FIELDS", "TOPIC_JOINT_STATES", "TOPIC_TF",
+    "TOPIC_ARM", "FRAMES", "JSON_TOPICS",
     "schema_for_topic",
 ]
 
@@ -44,6 +46,7 @@ TOPIC_STATE = "/ptlum/state"
 TOPIC_CONTROL = "/ptlum/control"
 TOPIC_REFERENCE = "/ptlum/reference"
 TOPIC_PLANNER = "/ptlum/planner"
+TOPIC_REPLAN = "/ptlum/replan"
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_TF = "/tf"
 TOPIC_ARM = "/arm"
@@ -52,6 +55,8 @@ STATE_FIELDS = ("t",) + STATE_NAMES
 CONTROL_FIELDS = OUTPUT_NAMES
 REFERENCE_FIELDS = REFERENCE_SIGNALS
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
+REPLAN_FIELDS = ("t", "accepted", "reason", "compute_s", "predicted_peak", "h", "identified",
+                 "theta_a", "theta_b", "theta_d", "target_q1", "target_q2")
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.
 FRAMES = ("world", "link1", "link2", "tip")
@@ -133,11 +138,29 @@ JSON_SCHEMAS: dict[str, dict] = {
          "best_h": ("number", "best fitness h so far." + _MISSING_NOTE),
          "evaluations": ("integer", "fitness evaluations so far")},
         required=["iteration", "evaluations"]),
+    TOPIC_REPLAN: _flat_schema(
+        "ptlum.Replan", "One re-plan of a closed-loop (replan) run, at its time: whether its "
+        "motion was taken, and the estimate it was made with.",
+        {"t": ("number", "simulation time of the re-plan (s)"),
+         "accepted": ("boolean", "its motion replaced the one being tracked"),
+         "reason": ("string", "'planned', or why not"),
+         "compute_s": ("number", "seconds the re-plan took"),
+         "predicted_peak": ("number", "peak abs tau_a the identified model predicts (N m)."
+                            " Left out when refused."),
+         "h": ("number", "the new plan's h. Left out when refused."),
+         "identified": ("boolean", "the estimate was identified (else the nominal model)"),
+         "theta_a": ("number", "estimated base parameter a (kg m^2)"),
+         "theta_b": ("number", "estimated base parameter b (kg m^2)"),
+         "theta_d": ("number", "estimated base parameter d (kg m^2)"),
+         "target_q1": ("number", "the new plan's target q1 (rad). Left out when refused."),
+         "target_q2": ("number", "the new plan's target q2 (rad). Left out when refused.")},
+        required=["t", "accepted", "reason", "compute_s", "identified"]),
 }
 #: The JSON topics and their fields, for writer and reader.
 JSON_TOPICS: dict[str, tuple[str, ...]] = {
     TOPIC_STATE: STATE_FIELDS, TOPIC_CONTROL: CONTROL_FIELDS,
     TOPIC_REFERENCE: REFERENCE_FIELDS, TOPIC_PLANNER: PLANNER_FIELDS,
+    TOPIC_REPLAN: REPLAN_FIELDS,
 }
 _SCHEMA_TEXTS = {topic: json.dumps(schema) for topic, schema in JSON_SCHEMAS.items()}
 
