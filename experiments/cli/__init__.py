@@ -32,6 +32,7 @@ COMMANDS: dict[str, str] = {
     "inspect": "print a run's summary recomputed from its log",
     "paper": "reproduce the paper's six cases and check its claims",
     "sweep": "Monte Carlo robustness sweep on Dask",
+    "robustness": "the robustness benchmark of a config: six categories, a score each",
     "config": "a config's JSON Schema, a starter config, or a check",
     "fmu": "build the plant FMU",
 }
