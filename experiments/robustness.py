@@ -169,6 +169,12 @@ def _scores(rows: list[dict]) -> dict[str, float]:
     return scores
 
 
+_AXES = {"model": "level: x0.75 (friction 0) .. x1.25 (friction max)",
+         "measurement_noise": "fraction of (5 mrad, 0.05 rad/s)",
+         "torque_noise": "sigma (N m)", "torque_response": "k", "delay": "delay (s)",
+         "perturbations": "pulse profile"}
+
+
 def _figure(path: Path, rows: list[dict], title: str) -> None:
     import matplotlib
 
@@ -185,8 +191,11 @@ def _figure(path: Path, rows: list[dict], title: str) -> None:
                 r["success"])
         for label, by_level in groups.items():
             xs = sorted(by_level)
-            ax.plot(xs, [np.mean(by_level[x]) for x in xs], "o-", ms=3, label=label)
+            # The model's parameters share one axis: each from its first level to its last.
+            position = np.linspace(0.0, 1.0, len(xs)) if category == "model" else xs
+            ax.plot(position, [np.mean(by_level[x]) for x in xs], "o-", ms=3, label=label)
         ax.set_title(category)
+        ax.set_xlabel(_AXES[category])
         ax.set_ylim(-0.05, 1.05)
         ax.set_ylabel("success")
         if len(groups) > 1:
