@@ -75,6 +75,15 @@ def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
     s = np.asarray(s, dtype=float)
+    if q.ndim == 1 and dq.ndim == 1 and s.ndim == 0:
+        # One sample, as the recursive identifier feeds it at every control step: the same
+        # rows built from floats, at a tenth of the cost of the stacking below.
+        c2, (dq1, dq2), s = math.cos(float(q[1])), (float(dq[0]), float(dq[1])), float(s)
+        rows = [[dq1, c2 * (2.0 * dq1 + dq2), dq2], [0.0, c2 * dq1 + s, dq1 + dq2]]
+        if coulomb is not None:
+            rows[0] += [float(q[0]) - float(q0[0]), 0.0, float(coulomb[0]), 0.0]
+            rows[1] += [0.0, float(q[1]) - float(q0[1]), 0.0, float(coulomb[1])]
+        return np.array(rows)
     c2 = np.cos(q[..., 1])
     dq1, dq2 = dq[..., 0], dq[..., 1]
     zero = np.zeros_like(dq1)

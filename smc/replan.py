@@ -37,6 +37,8 @@ __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUT
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
 REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
+#: Steps between refreshes of the model the controller is given (10 ms at 1 ms steps).
+_MODEL_EVERY = 10
 #: The supervisor's outputs: the active reference, the planned passive motion, the model.
 SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + (
     "identified",)
@@ -165,7 +167,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     torque = slice(memory.stop, memory.stop + 2)
     primed = torque.stop
     next_replan = primed + 1
-    base = next_replan + 1
+    # The controller's model: (a, b, d) and whether identified, refreshed every
+    # _MODEL_EVERY steps (solving the estimate at every step would double the loop's cost).
+    model = slice(next_replan + 1, next_replan + 5)
+    base = model.stop
     size = base + segment["p"].stop
     system, target, t_end = task.system, task.qd, task.tf
     active = system.active
@@ -181,6 +186,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
     cache: dict = {}
     nominal_theta = np.array(inertia_coefficients(task.params))
+    initial[model] = [*nominal_theta, 0.0]
 
     def motion(x):
         """The tracked motion's Task (its model: the one it was planned with) and vector."""
@@ -194,21 +200,20 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             dq0[active] = float(seg(x, "dq_a0")[0])
             moving = Task(system, task.params, tuple(q0), target, float(seg(x, "tf")[0]),
                           dq0=tuple(dq0), decay=float(seg(x, "decay")[0]))
+            # The reference on the control grid, once per motion: a lookup per step.
+            steps = int(math.floor(moving.tf / dt + 1e-9))
+            grid = np.minimum(np.arange(steps + 1) * dt, moving.tf)
+            active_motion = np.column_stack(moving.active_motion(vector, grid, checked=True))
+            active_motion[-1, 1:] = 0.0          # at rest from tf on
             cache.clear()
-            cache[key] = (moving, vector, {})
+            cache[key] = (moving, vector, {}, active_motion)
         return cache[key]
 
     def outfcn(t, x, u, params):
-        moving, vector, planned = motion(x)
-        local = min(max(t - float(seg(x, "start")[0]), 0.0), moving.tf)
-        q_a, dq_a, ddq_a = (float(v[0]) for v in moving.active_motion(vector, [local],
-                                                                      checked=True))
-        if local >= moving.tf:
-            dq_a = ddq_a = 0.0
-        q_p, dq_p = planned.get(round(local / dt), (math.nan, math.nan))
-        estimate = identifier.estimate_of(np.asarray(x[memory]))
-        theta = estimate.theta if estimate.identified else nominal_theta
-        return [q_a, dq_a, ddq_a, q_p, dq_p, *theta, float(estimate.identified)]
+        _, _, planned, active_motion = motion(x)
+        k = min(max(round((t - float(seg(x, "start")[0])) / dt), 0), len(active_motion) - 1)
+        q_p, dq_p = planned.get(k, (math.nan, math.nan))
+        return [*active_motion[k], q_p, dq_p, *x[model]]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
@@ -216,6 +221,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             x[memory] = identifier.advanced(x[memory], dt, u[0:2], u[2:4], x[torque])
         x[torque] = u[4:6]
         x[primed] = 1.0
+        if round(t / dt) % _MODEL_EVERY == 0:
+            estimate = identifier.estimate_of(x[memory])
+            theta = estimate.theta if estimate.identified else nominal_theta
+            x[model] = [*theta, float(estimate.identified)]
         k = int(x[next_replan])
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
@@ -279,9 +288,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def _plan_passive(x, moving, vector) -> None:
         """The planned passive motion on the control grid, for the logs."""
-        _, _, planned = motion(x)
+        _, _, planned, _ = motion(x)
         steps = np.arange(int(math.floor(moving.tf / dt + 1e-9)) + 1)
-        trajectory = kernel.passive_trajectory(moving, vector, steps * dt)
+        trajectory = kernel.passive_trajectory(moving, vector,
+                                               np.minimum(steps * dt, moving.tf))
         passive = system.passive
         planned.update(zip(steps.tolist(), zip(trajectory.q[:, passive].tolist(),
                                                trajectory.dq[:, passive].tolist(),
