@@ -355,20 +355,22 @@ def _simulate_and_log(config: ExperimentConfig, plan: Plan, implementation: str,
 
 def _log_run(channels, result: CosimResult) -> None:
     """The steps in time order, each re-plan between the blocks of steps around it."""
+
+    def steps(start: int, stop: int | None, final: bool) -> None:
+        block = slice(start, stop)
+        channels.log_steps(result.time[block], result.state[block],
+                           {k: v[block] for k, v in result.control.items()},
+                           {k: v[block] for k, v in result.reference.items()}, final=final)
+
     start = 0
     for event in result.replans or ():
         # The re-plan at t was made once the step at t was taken: the steps up to it first.
         stop = int(np.searchsorted(result.time, event["t"], side="right"))
         if stop > start:
-            channels.log_steps(result.time[start:stop], result.state[start:stop],
-                               {k: v[start:stop] for k, v in result.control.items()},
-                               {k: v[start:stop] for k, v in result.reference.items()},
-                               final=False)
+            steps(start, stop, final=False)
         channels.log_replan(event)
         start = stop
-    channels.log_steps(result.time[start:], result.state[start:],
-                       {k: v[start:] for k, v in result.control.items()},
-                       {k: v[start:] for k, v in result.reference.items()}, final=True)
+    steps(start, None, final=True)
 
 
 def run_experiment(config: ExperimentConfig, implementation: str | None = None,

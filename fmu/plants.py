@@ -20,9 +20,10 @@ works on its own extracted copy of the FMU, freed (instance, library, folder)
 by :meth:`close`, by the context manager, or at garbage collection, whichever
 comes first, and also when construction fails half-way.
 
-Why the module is long (about 700 lines): it is one concept, the FMU as a plant,
+Why the module is long (about 760 lines): it is one concept, the FMU as a plant,
 and the Co-Simulation and Model Exchange adapters share their loading, error
-reporting and resource release, which would otherwise be written twice.
+reporting, resource release and friction, which would otherwise be written twice
+(the FMI 3.0 binding they switch to is apart, in :mod:`ptlum.fmu.plants3`).
 """
 
 from __future__ import annotations

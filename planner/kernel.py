@@ -21,9 +21,10 @@ Along the way the kernel also records the peak |tau_a| (inverse dynamics at ever
 grid node) and the peak |dq| of both joints, so that the search can price the
 torque and speed limits at no extra integration cost.
 
-Why the module is long (about 600 lines): the compiled functions must sit in one
-module for numba's on-disk cache and inlining, and the Python front (swarm
-evaluation, trajectories, warm-up) belongs with them.
+Why the module is long (about 1000 lines): the compiled functions must sit in one
+module for numba's on-disk cache and inlining; the forward sensitivities are integrated
+by the same steps and share their stage bookkeeping; and the Python front (swarm
+evaluation, sensitivities, trajectories, warm-up) belongs with them.
 """
 
 from __future__ import annotations

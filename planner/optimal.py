@@ -27,6 +27,11 @@ The least time uses no search of its own over tf: without gravity, running a mot
 (``docs/optimal.md``), so a motion planned at the config's tf, sped up by the largest
 ``w`` its torque, ramps, betas and velocities allow, is the fastest of its shape. SLSQP
 then searches the shape and ``w`` together.
+
+Why the module is long (about 600 lines): it is one concept, the search for an optimum.
+The three objectives share one SLSQP problem (:class:`_Local`: the unit box, the landing
+equalities, the sampled torque and speed bounds, each with its Jacobian from the
+sensitivities) and one multistart and finish, which split would each be written thrice.
 """
 
 from __future__ import annotations

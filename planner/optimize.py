@@ -24,6 +24,11 @@ Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative
 (the kernel measures the peaks along its grid at no extra cost), and the polish sees the
 same excess as extra residuals. Every method is deterministic for a given seed: its
 randomness comes from one ``numpy.random.Generator`` seeded by the seed.
+
+Why the module is long (about 650 lines): every method searches the same problem through
+one interface (bounds, limits, the kernel's swarm evaluation, the polish that lands,
+progress and the result), and the landed starts of the optimal objectives are that
+polish too; apart, each method would carry its own copy.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .dynamics import inertia_coefficients
-from .friction import coulomb_shape
+from .friction import FRICTION_NAMES, coulomb_shape
 from .params import PlantParams, require_params
 
 __all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
@@ -42,7 +42,7 @@ __all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
 #: The base parameters (kg m^2), in the order of ``Estimate.theta``.
 BASE_PARAMETER_NAMES = ("a", "b", "d")
 #: The friction parameters identified with ``friction=True``: N m s/rad, N m.
-FRICTION_PARAMETER_NAMES = ("b1", "b2", "cf1", "cf2")
+FRICTION_PARAMETER_NAMES = FRICTION_NAMES
 #: What counts as a large friction parameter, for scaling and relative errors only.
 _FRICTION_SCALES = (1e-2, 1e-2, 1e-2, 1e-2)
 
@@ -75,25 +75,25 @@ def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
     s = np.asarray(s, dtype=float)
-    if q.ndim == 1 and dq.ndim == 1 and s.ndim == 0:
-        # One sample, as the recursive identifier feeds it at every control step: the same
-        # rows built from floats, at a tenth of the cost of the stacking below.
-        c2, (dq1, dq2), s = math.cos(float(q[1])), (float(dq[0]), float(dq[1])), float(s)
-        rows = [[dq1, c2 * (2.0 * dq1 + dq2), dq2], [0.0, c2 * dq1 + s, dq1 + dq2]]
-        if coulomb is not None:
-            rows[0] += [float(q[0]) - float(q0[0]), 0.0, float(coulomb[0]), 0.0]
-            rows[1] += [0.0, float(q[1]) - float(q0[1]), 0.0, float(coulomb[1])]
-        return np.array(rows)
-    c2 = np.cos(q[..., 1])
-    dq1, dq2 = dq[..., 0], dq[..., 1]
-    zero = np.zeros_like(dq1)
+    # One sample, as the recursive identifier feeds it at every control step, is built
+    # from floats: the same formulas at a tenth of the cost of stacking arrays.
+    scalar = q.ndim == 1 and dq.ndim == 1 and s.ndim == 0
+    if scalar:
+        (q1, q2), (dq1, dq2), s = q.tolist(), dq.tolist(), float(s)
+        cos, zero = math.cos, 0.0
+    else:
+        q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
+        cos, zero = np.cos, np.zeros_like(dq[..., 0])
+    c2 = cos(q2)
     rows = [[dq1, c2 * (2.0 * dq1 + dq2), dq2],
             [zero, c2 * dq1 + s, dq1 + dq2]]
     if coulomb is not None:
         coulomb = np.asarray(coulomb, dtype=float)
-        moved = q - np.asarray(q0, dtype=float)
-        rows[0] += [moved[..., 0], zero, coulomb[..., 0], zero]
-        rows[1] += [zero, moved[..., 1], zero, coulomb[..., 1]]
+        c_1, c_2 = (coulomb.tolist() if scalar else (coulomb[..., 0], coulomb[..., 1]))
+        rows[0] += [q1 - float(q0[0]), zero, c_1, zero]
+        rows[1] += [zero, q2 - float(q0[1]), zero, c_2]
+    if scalar:
+        return np.array(rows)
     return np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in rows], -2)
 
 

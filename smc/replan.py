@@ -189,7 +189,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     initial[model] = [*nominal_theta, 0.0]
 
     def motion(x):
-        """The tracked motion's Task (its model: the one it was planned with) and vector."""
+        """The tracked motion on the control grid: its planned passive joint (filled in by
+        _plan_passive, for the logs) and its active reference (q_a, dq_a, ddq_a) rows."""
         key = x[base:].tobytes()
         if key not in cache:
             n = int(seg(x, "n")[0])
@@ -206,11 +207,11 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             active_motion = np.column_stack(moving.active_motion(vector, grid, checked=True))
             active_motion[-1, 1:] = 0.0          # at rest from tf on
             cache.clear()
-            cache[key] = (moving, vector, {}, active_motion)
+            cache[key] = ({}, active_motion)
         return cache[key]
 
     def outfcn(t, x, u, params):
-        _, _, planned, active_motion = motion(x)
+        planned, active_motion = motion(x)
         k = min(max(round((t - float(seg(x, "start")[0])) / dt), 0), len(active_motion) - 1)
         q_p, dq_p = planned.get(k, (math.nan, math.nan))
         return [*active_motion[k], q_p, dq_p, *x[model]]
@@ -288,7 +289,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def _plan_passive(x, moving, vector) -> None:
         """The planned passive motion on the control grid, for the logs."""
-        _, _, planned, _ = motion(x)
+        planned, _ = motion(x)
         steps = np.arange(int(math.floor(moving.tf / dt + 1e-9)) + 1)
         trajectory = kernel.passive_trajectory(moving, vector,
                                                np.minimum(steps * dt, moving.tf))

@@ -34,6 +34,17 @@ def nonnegative_int(text: str) -> int:
     return _integer(text, 0)
 
 
+def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers N | --scheduler ADDRESS``: where a command's Dask work runs
+    (:func:`ptlum.experiments.sweeps.runner.sweep_client`)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                       help="worker processes of a local Dask cluster (default: the core "
+                            "count)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on an existing Dask scheduler, e.g. tcp://host:8786")
+
+
 def port_number(text: str) -> int:
     """An argparse type: a TCP port, 0 (any free one) to 65535."""
     value = _integer(text, 0)

@@ -12,7 +12,7 @@ from ptlum.fmu.foreign import PLANT_IMPLEMENTATIONS
 
 from ..config import load_config
 from ..robustness import ROBUSTNESS_FILES, format_scores, run_robustness
-from .arguments import positive_int, reporting
+from .arguments import add_cluster_arguments, reporting
 
 __all__ = ["configure_parser", "main"]
 
@@ -29,12 +29,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     2
     """
     parser.add_argument("config", help="experiment config (TOML)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                       help="worker processes of a local Dask cluster (default: the core "
-                            "count)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="run on an existing Dask scheduler, e.g. tcp://host:8786")
+    add_cluster_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="results folder (default runs/<name>-robustness)")
     parser.add_argument("--quick", action="store_true",

@@ -14,7 +14,7 @@ from ptlum.fmu.foreign import PLANT_IMPLEMENTATIONS
 from ..sweeps.config import load_sweep
 from ..sweeps.runner import default_out_dir, run_sweep
 from ..sweeps.table import read_results, table_header
-from .arguments import positive_int
+from .arguments import add_cluster_arguments, positive_int
 
 __all__ = ["configure_parser", "main"]
 
@@ -31,12 +31,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     2
     """
     parser.add_argument("sweep", help="sweep config (TOML), e.g. experiments/sweeps/*.toml")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                       help="worker processes of a local Dask cluster (default: the core "
-                            "count)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="run on an existing Dask scheduler, e.g. tcp://host:8786")
+    add_cluster_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="results folder (default runs/sweeps/<name>)")
     parser.add_argument("--samples", type=positive_int, default=None, metavar="N",

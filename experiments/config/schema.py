@@ -24,6 +24,7 @@ from ptlum.planner.basis import MIN_RAMP
 from ptlum.planner.optimal import OBJECTIVES
 from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
 from ptlum.planner.reachable import SNAP_TOLERANCE
+from ptlum.plant.friction import FRICTION_NAMES
 
 __all__ = ["ExperimentFile", "MappingEntry", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT",
            "VARY_PATHS", "SETTING_NAMES", "PATTERN_RULES", "DEFAULT_THRESHOLD"]
@@ -36,6 +37,10 @@ SUBSTEP_LIMIT = 100_000
 
 def _positive(description: str, **extra) -> object:
     return Annotated[float, msgspec.Meta(gt=0, description=description, **extra)]
+
+
+def _non_negative(description: str, **extra) -> object:
+    return Annotated[float, msgspec.Meta(ge=0, description=description, **extra)]
 
 
 Angle = Annotated[float, msgspec.Meta(ge=-ANGLE_LIMIT, le=ANGLE_LIMIT)]
@@ -81,14 +86,12 @@ class PlantSection(_Section):
         description="which plant runs: the native RK4, ptlum's FMU (CS or ME), or a "
                     "foreign FMU ('fmu': plant.fmu and [plant.variables])")] = "native"
     max_step: _positive("largest internal integration step of the plant (s)") = 1e-3
-    b1: Annotated[float, msgspec.Meta(ge=0, description=(
-        "viscous friction of joint 1 (N m s/rad)"))] = 0.0
-    b2: Annotated[float, msgspec.Meta(ge=0, description=(
-        "viscous friction of joint 2 (N m s/rad)"))] = 0.0
-    cf1: Annotated[float, msgspec.Meta(ge=0, description=(
-        "Coulomb friction of joint 1 (N m), smooth: cf1 tanh(dq1 / 0.01 rad/s)"))] = 0.0
-    cf2: Annotated[float, msgspec.Meta(ge=0, description=(
-        "Coulomb friction of joint 2 (N m), smooth: cf2 tanh(dq2 / 0.01 rad/s)"))] = 0.0
+    b1: _non_negative("viscous friction of joint 1 (N m s/rad)") = 0.0
+    b2: _non_negative("viscous friction of joint 2 (N m s/rad)") = 0.0
+    cf1: _non_negative(
+        "Coulomb friction of joint 1 (N m), smooth: cf1 tanh(dq1 / 0.01 rad/s)") = 0.0
+    cf2: _non_negative(
+        "Coulomb friction of joint 2 (N m), smooth: cf2 tanh(dq2 / 0.01 rad/s)") = 0.0
     fmi_version: Annotated[Literal[2, 3], msgspec.Meta(description=(
         "which build of ptlum's own FMU runs as fmu-cs / fmu-me: FMI 2.0 or 3.0"))] = 2
     fmu: Annotated[str, msgspec.Meta(min_length=1, description=(
@@ -114,8 +117,8 @@ class PlantSection(_Section):
             if given:
                 raise ValueError(f"plant.{given[0]} applies to a foreign FMU: set plant.fmu "
                                  f'(and implementation = "fmu")')
-        elif any(getattr(self, key) for key in ("b1", "b2", "cf1", "cf2")):
-            key = next(k for k in ("b1", "b2", "cf1", "cf2") if getattr(self, k))
+        elif any(getattr(self, key) for key in FRICTION_NAMES):
+            key = next(k for k in FRICTION_NAMES if getattr(self, k))
             raise ValueError(f"plant.{key} is the friction of ptlum's own plants; a foreign "
                              f"FMU's is its own ([plant.parameters])")
         elif self.variables is None:
@@ -234,14 +237,14 @@ class ImperfectionsSection(_Section):
     """What a real arm adds: sensor noise and delay, actuator noise and lag, torque pulses
     (``ptlum.plant.ImperfectPlant``, docs/imperfections.md)."""
 
-    q_noise: Annotated[float, msgspec.Meta(ge=0, description=(
-        "Gaussian noise on the measured angles, standard deviation (rad)"))] = 0.0
-    dq_noise: Annotated[float, msgspec.Meta(ge=0, description=(
-        "Gaussian noise on the measured velocities, standard deviation (rad/s)"))] = 0.0
-    delay: Annotated[float, msgspec.Meta(ge=0, description=(
-        "how late the measurement reaches the controller (s), whole steps"))] = 0.0
-    torque_noise: Annotated[float, msgspec.Meta(ge=0, description=(
-        "Gaussian noise on the applied active torque, standard deviation (N m)"))] = 0.0
+    q_noise: _non_negative(
+        "Gaussian noise on the measured angles, standard deviation (rad)") = 0.0
+    dq_noise: _non_negative(
+        "Gaussian noise on the measured velocities, standard deviation (rad/s)") = 0.0
+    delay: _non_negative(
+        "how late the measurement reaches the controller (s), whole steps") = 0.0
+    torque_noise: _non_negative(
+        "Gaussian noise on the applied active torque, standard deviation (N m)") = 0.0
     torque_response: Annotated[float, msgspec.Meta(gt=0, le=2, description=(
         "actuator: tau_k = tau_k-1 + k (tau_cmd - tau_k-1) each step; 1 is ideal"))] = 1.0
     pulses: Annotated[list[tuple[int, float, float, float]], msgspec.Meta(description=(
