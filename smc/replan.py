@@ -27,21 +27,37 @@ from ptlum.planner import Family, PlanningError, Task, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 from ptlum.plant.identification import MomentumIdentifier
+from ptlum.plant.observer import KalmanObserver
 
 from .iosys import MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .reference import PLANNED_PASSIVE_NAMES
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
-           "REPLAN_FAMILY"]
+           "REPLAN_FAMILY", "ESTIMATE_NAMES"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
 REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
+#: Checks over which the passive joint's drift at rest is measured.
+_WINDOW = 6
+#: During a motion, a recovery needs a deviation this many times the tolerance: small
+#: ones are left to the check at rest, where a recovery motion is short and gentle.
+_MOVING_FACTOR = 10.0
+#: After a recovery, no new check for this long (s): a push may still be pushing.
+_HOLD_OFF = 0.3
+#: After a refused one, this long: the same state would be refused again, and a search
+#: that finds nothing costs about 0.6 s.
+_HOLD_OFF_REFUSED = 1.0
+#: Standard deviations of the estimate a deviation must exceed to count.
+_SIGNIFICANCE = 4.0
 #: Steps between refreshes of the model the controller is given (10 ms at 1 ms steps).
 _MODEL_EVERY = 10
-#: The supervisor's outputs: the active reference, the planned passive motion, the model.
+#: The observer's estimate of the state, as the supervisor's outputs.
+ESTIMATE_NAMES = tuple(f"{name}_est" for name in STATE_NAMES)
+#: The supervisor's outputs: the active reference, the planned passive motion, the model,
+#: the estimated state (NaN without an observer).
 SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + (
-    "identified",)
+    "identified",) + ESTIMATE_NAMES
 
 
 @dataclass(frozen=True)
@@ -65,6 +81,25 @@ class ReplanSettings:
         controller needs the rest to reject the error the plan does not know about
         (measured on sim1_pp at +-10 %: with no margin 8 % of runs exceed tau_max in
         closed loop).
+    observer : bool, default False
+        Estimate the state with :class:`ptlum.plant.observer.KalmanObserver`: the
+        controller, the identifier and the re-plans then use the estimate, not the raw
+        measurement.
+    recovery : bool, default False
+        Re-plan also when the passive joint strays from its planned motion (after the last
+        scheduled time, or after the motion's end from the target): checked every
+        ``check_every`` s, a re-plan is triggered when the estimated passive angle or
+        velocity is off by more than ``tolerance`` (rad, rad/s). It plans to reach the
+        target within ``max(time left, recovery_time)``: a push late in the motion, or a
+        landing the true arm missed, gets a new motion from the moving state.
+    check_every, recovery_time : float, default 0.1, 1.5
+        In seconds.
+    tolerance : (float, float), default (2e-3, 2e-3)
+        (rad, rad/s).
+    max_recoveries : int, default 3
+        At most this many recoveries per run, taken or refused: each costs a search
+        (about 60 ms, 0.6 s when it finds nothing), and each new motion starts from a
+        noisy state, so that more of them only trade one error for another.
     """
 
     times: tuple[float, ...]
@@ -74,6 +109,12 @@ class ReplanSettings:
     friction: bool = False
     max_relative_error: float = 0.01
     torque_margin: float = 0.85
+    observer: bool = False
+    recovery: bool = False
+    check_every: float = 0.1
+    recovery_time: float = 1.5
+    tolerance: tuple[float, float] = (2e-3, 2e-3)
+    max_recoveries: int = 3
 
     def __post_init__(self) -> None:
         if not 0 < self.torque_margin <= 1:
@@ -84,6 +125,17 @@ class ReplanSettings:
             raise ValueError(f"re-plan times must be finite, > 0 and increasing, got "
                              f"{list(self.times)}")
         object.__setattr__(self, "times", times)
+        for label in ("check_every", "recovery_time"):
+            value = getattr(self, label)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{label} must be finite and > 0, got {value!r}")
+        if isinstance(self.max_recoveries, bool) or not isinstance(self.max_recoveries, int) \
+                or self.max_recoveries < 0:
+            raise ValueError(f"max_recoveries must be an integer >= 0, got "
+                             f"{self.max_recoveries!r}")
+        if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
+                                               for v in self.tolerance):
+            raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
 
 
 @dataclass
@@ -105,8 +157,8 @@ class ReplanEvent:
 
 
 def _segment_layout(n_max: int) -> dict[str, slice]:
-    names = [("start", 1), ("q_a0", 1), ("dq_a0", 1), ("decay", 1), ("tf", 1), ("n", 1),
-             ("p", n_max)]
+    names = [("start", 1), ("q_a0", 1), ("dq_a0", 1), ("decay", 1), ("tf", 1), ("q_pd", 1),
+             ("n", 1), ("p", n_max)]
     layout, offset = {}, 0
     for name, size in names:
         layout[name] = slice(offset, offset + size)
@@ -123,7 +175,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     (inputs ``q1, q2, dq1, dq2, tau1, tau2``). Its outputs at step k, from its state alone:
     ``q_a_ref, dq_a_ref, ddq_a_ref`` of the motion being tracked, the planned ``q_p, dq_p``
     of that motion, the model ``theta_a, theta_b, theta_d`` for the controller (the
-    nominal one until identified) and ``identified``.
+    nominal one until identified), ``identified``, and the observer's estimate of the
+    state at t_k (``q1_est, q2_est, dq1_est, dq2_est``; NaN without an observer), from
+    the measurements before t_k.
 
     Parameters
     ----------
@@ -170,18 +224,31 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # The controller's model: (a, b, d) and whether identified, refreshed every
     # _MODEL_EVERY steps (solving the estimate at every step would double the loop's cost).
     model = slice(next_replan + 1, next_replan + 5)
-    base = model.stop
+    observer = KalmanObserver(dt) if settings.observer else None
+    estimated = slice(model.stop, model.stop + (observer.state_size if observer else 0))
+    # The recovery check: when it may next run, and the passive angle at the last
+    # _WINDOW checks (its drift at rest is measured from them, not from the noisy dq).
+    next_check = estimated.stop
+    window = slice(next_check + 1, next_check + 1 + _WINDOW)
+    recoveries = window.stop
+    base = recoveries + 1
     size = base + segment["p"].stop
-    system, target, t_end = task.system, task.qd, task.tf
-    active = system.active
+    system, target = task.system, task.qd
+    active, passive = system.active, system.passive
+    check_steps = max(1, round(settings.check_every / dt))
 
     def seg(x, key):
         return x[base + segment[key].start: base + segment[key].stop]
 
     initial = np.zeros(size)
+    nan_state = [math.nan] * 4
+    if observer is not None:
+        initial[estimated] = observer.initial()
+    initial[window] = math.nan
     initial[base + segment["q_a0"].start] = task.q_a0
     initial[base + segment["decay"].start] = task.start_decay
     initial[base + segment["tf"].start] = task.tf
+    initial[base + segment["q_pd"].start] = task.qd[task.system.passive]
     initial[base + segment["n"].start] = p.size
     initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
     cache: dict = {}
@@ -214,10 +281,15 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         planned, active_motion = motion(x)
         k = min(max(round((t - float(seg(x, "start")[0])) / dt), 0), len(active_motion) - 1)
         q_p, dq_p = planned.get(k, (math.nan, math.nan))
-        return [*active_motion[k], q_p, dq_p, *x[model]]
+        state = observer.estimate_of(x[estimated]) if observer else nan_state
+        return [*active_motion[k], q_p, dq_p, *x[model], *state]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
+        if observer is not None:
+            # What the identifier and a re-plan take as measured: the estimate at t_k.
+            x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6])
+            u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         if x[primed]:
             x[memory] = identifier.advanced(x[memory], dt, u[0:2], u[2:4], x[torque])
         x[torque] = u[4:6]
@@ -227,14 +299,63 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             theta = estimate.theta if estimate.identified else nominal_theta
             x[model] = [*theta, float(estimate.identified)]
         k = int(x[next_replan])
+        event = None
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
-            event = _replan(x, t, u[:4])
-            if events is not None:
-                events.append(event)
+            event = _replan(x, t, u[:4], float(task.tf))
+        elif settings.recovery and k == len(settings.times) and \
+                round(t / dt) % check_steps == 0:
+            event = _recover(x, t, u[:4])
+        if event is not None and events is not None:
+            events.append(event)
         return x
 
-    def _replan(x, t, measured) -> ReplanEvent:
+    def _recover(x, t, measured) -> ReplanEvent | None:
+        """A re-plan when the passive joint is off its planned motion, else None.
+
+        During a motion the estimate is compared with the planned passive angle and
+        velocity, with a wide tolerance; at rest, the angle with the target (not for the
+        Acrobot, whose q1 at rest the arm decides) and the drift, measured over the
+        window of checks, with the fine one. A deviation counts only beyond
+        _SIGNIFICANCE standard deviations of the estimate.
+        """
+        q_now = float(measured[passive])
+        x[window] = np.roll(x[window], -1)
+        x[window][-1] = q_now
+        if t < x[next_check] or x[recoveries] >= settings.max_recoveries:
+            return None
+        start, length = float(seg(x, "start")[0]), float(seg(x, "tf")[0])
+        spread = observer.spread_of(x[estimated]) if observer else np.zeros(4)
+        tol_q, tol_dq = settings.tolerance
+        if t < start + length - 0.5 * dt:
+            planned, _ = motion(x)
+            q_p, dq_p = planned.get(round((t - start) / dt), (math.nan, math.nan))
+            off_q, off_dq = abs(q_now - q_p), abs(float(measured[2 + passive]) - dq_p)
+            tol_q, tol_dq = _MOVING_FACTOR * tol_q, _MOVING_FACTOR * tol_dq
+            floor_dq = spread[2 + passive]
+        else:
+            span = (_WINDOW - 1) * check_steps * dt
+            if t - (start + length) < span or not np.all(np.isfinite(x[window])):
+                return None                     # not yet a window at rest
+            off_q = 0.0 if system is System.ACROBOT else \
+                abs(q_now - float(seg(x, "q_pd")[0]))
+            off_dq = abs(x[window][-1] - x[window][0]) / span
+            floor_dq = math.sqrt(2.0) * spread[passive] / span
+        if not (off_q > max(tol_q, _SIGNIFICANCE * spread[passive]) or
+                off_dq > max(tol_dq, _SIGNIFICANCE * floor_dq)):
+            return None
+        end = max(start + length, t + settings.recovery_time)
+        x[next_check] = t + _HOLD_OFF
+        event = _replan(x, t, measured, end)
+        x[recoveries] += 1
+        if not event.accepted:
+            x[next_check] = t + _HOLD_OFF_REFUSED
+        event.reason = (f"passive joint off by {off_q:.2g} rad, {off_dq:.2g} rad/s: "
+                        + event.reason)
+        return event
+
+    def _replan(x, t, measured, t_end: float) -> ReplanEvent:
+        """Plan from the measured state to arrive at t_end; keep the motion in ``x``."""
         started = wallclock.perf_counter()
         estimate = identifier.estimate_of(x[memory])
         theta = [float(v) for v in estimate.theta]
@@ -278,6 +399,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         seg(x, "dq_a0")[0] = moving.dq_a0
         seg(x, "decay")[0] = moving.start_decay
         seg(x, "tf")[0] = moving.tf
+        seg(x, "q_pd")[0] = moving.qd[passive]
         seg(x, "n")[0] = n
         seg(x, "p")[:] = 0.0
         seg(x, "p")[:n] = plan.p
@@ -288,12 +410,12 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                            target=[float(v) for v in plan.qd])
 
     def _plan_passive(x, moving, vector) -> None:
-        """The planned passive motion on the control grid, for the logs."""
+        """The planned passive motion on the control grid: for the logs and for the
+        recovery check."""
         planned, _ = motion(x)
         steps = np.arange(int(math.floor(moving.tf / dt + 1e-9)) + 1)
         trajectory = kernel.passive_trajectory(moving, vector,
                                                np.minimum(steps * dt, moving.tf))
-        passive = system.passive
         planned.update(zip(steps.tolist(), zip(trajectory.q[:, passive].tolist(),
                                                trajectory.dq[:, passive].tolist(),
                                                strict=True), strict=True))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ptlum.experiments import cli
+from ptlum.experiments.config.experiment import SimulationSpec
 from ptlum.experiments.paper import paper_case, paper_config
 from ptlum.experiments.planning import plan_experiment
 from ptlum.experiments.run import simulate
@@ -112,13 +113,16 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     assert [supervisor.output_labels[i] for i in range(supervisor.noutputs)] == \
         list(SUPERVISOR_OUTPUTS)
     y = supervisor.output(0.0, supervisor.initial_state, np.zeros(6))
-    assert y[0] == case.q0[0] and y[1] == 0.0 and y[-1] == 0.0   # at rest, not identified
+    identified = list(SUPERVISOR_OUTPUTS).index("identified")
+    assert y[0] == case.q0[0] and y[1] == 0.0 and y[identified] == 0.0   # at rest, nominal
 
 
 @pytest.mark.parametrize(("extra", "culprit"), [
     ('replan_times = [2.0, 1.0]', "controller.replan_times must be increasing"),
     ('replan_times = [3.5]', "inside (0, task.tf = 3)"),
     ('estimator_error = 0.0', "controller.estimator_error"),
+    ('recovery_time = 0.0', "controller.recovery_time"),
+    ('observer = "yes"', "controller.observer"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -135,6 +139,9 @@ def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
                                'passive = "open-loop"\nreplan_times = [1.0]'),
      'controller.replan_times applies to controller.passive = "replan"'),
     (lambda text: text.replace("[model]\n", "[model]\nm3 = 1.0\n"), "model.m3"),
+    (lambda text: text.replace('passive = "open-loop"',
+                               'passive = "open-loop"\nrecovery = true'),
+     'controller.recovery applies to controller.passive = "replan"'),
 ])
 def test_bad_passive_and_model_keys_exit_2_naming_them(tmp_path, capsys, edit, culprit):
     path = tmp_path / "c.toml"
@@ -169,3 +176,35 @@ def test_a_bad_imperfection_exits_2_naming_it(tmp_path, capsys):
     assert cli.main(["run", path, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "imperfections.pulses[0]: joint must be 1 or 2" in err and "Traceback" not in err
+
+
+def test_a_landing_missed_through_a_late_sensor_is_recovered_at_rest():
+    """4 ms of measurement delay: the scheduled re-plans land the passive joint 6e-2 rad
+    off (it drifts from tf on); with recovery, the checks after the last scheduled
+    re-plan see the passive joint leave its planned motion and plan new ones from the
+    moving state (measured: 1.7e-3 rad, 5e-4 rad/s at 8 s)."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     imperfections=Imperfections(delay=0.004))
+    target = np.array(plan.qd)
+    missed = simulate(replace(config, replan=settings), plan)
+    assert np.abs(missed.state[-1, :2] - target).max() > 2e-2
+    recovered = simulate(replace(config, replan=replace(settings, recovery=True)), plan)
+    events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
+    assert events and events[0]["t"] > settings.times[-1] and events[0]["accepted"]
+    assert len(events) <= settings.max_recoveries
+    assert np.abs(recovered.state[-1, :2] - target).max() < 1e-2
+    assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
+
+
+@pytest.mark.parametrize(("change", "culprit"), [
+    ({"max_recoveries": -1}, "max_recoveries"), ({"check_every": 0.0}, "check_every"),
+    ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
+])
+def test_bad_recovery_settings_are_refused(change, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        ReplanSettings(times=(1.0,), **change)

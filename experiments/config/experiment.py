@@ -256,7 +256,9 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
     times = controller.replan_times or [tf * f for f in (1 / 6, 1 / 3, 1 / 2, 2 / 3)]
     return ReplanSettings(times=tuple(times), tau_max=tau_max, dq_max=dq_max,
                           friction=controller.identify_friction,
-                          max_relative_error=controller.estimator_error)
+                          max_relative_error=controller.estimator_error,
+                          observer=controller.observer, recovery=controller.recovery,
+                          recovery_time=controller.recovery_time)
 
 
 def _foreign(plant, path) -> ForeignFMU | None:

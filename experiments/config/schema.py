@@ -214,12 +214,21 @@ class ControllerSection(_Section):
     estimator_error: Annotated[float, msgspec.Meta(gt=0, lt=1, description=(
         "replan: the largest relative standard error of an estimate the controller "
         "takes; until then it keeps the model"))] = 0.01
+    observer: Annotated[bool, msgspec.Meta(description=(
+        "replan: estimate the state with the model-based observer (docs/replanning.md) "
+        "instead of using the raw measurement"))] = False
+    recovery: Annotated[bool, msgspec.Meta(description=(
+        "replan: re-plan also when the passive joint strays from its motion after the "
+        "last re-plan time, or from the target at rest"))] = False
+    recovery_time: Annotated[float, msgspec.Meta(gt=0, description=(
+        "replan: the shortest time a recovery motion is given (s)"))] = 1.5
 
     def check_replan(self, tf: float) -> None:
         """The re-plan keys go with passive = "replan" and fit the motion."""
         if self.passive == "open-loop":
             given = [k for k, default in (("replan_times", None), ("identify_friction", False),
-                                          ("estimator_error", 0.01))
+                                          ("estimator_error", 0.01), ("observer", False),
+                                          ("recovery", False), ("recovery_time", 1.5))
                      if getattr(self, k) != default]
             if given:
                 raise ValueError(f'controller.{given[0]} applies to controller.passive = '

@@ -20,6 +20,7 @@ import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
 from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS, Reference
+from ptlum.smc.replan import ESTIMATE_NAMES
 
 __all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points", "STEP_LIMIT"]
 
@@ -151,6 +152,14 @@ class CoSimulation:
             # The reference is the supervisor's, known only as the loop runs.
             signals = tuple(np.full(len(time), np.nan) for _ in REFERENCE_SIGNALS)
             self._supervisor_state = np.array(supervisor.initial_state, dtype=float)
+            # With an observer the controller is given its estimate, not the measurement.
+            # (A supervisor without one gives NaN.)
+            labels = list(supervisor.output_labels)
+            self._estimated = labels.index(ESTIMATE_NAMES[0]) \
+                if ESTIMATE_NAMES[0] in labels else None
+            if self._estimated is not None and not math.isfinite(supervisor.output(
+                    0.0, self._supervisor_state, np.zeros(6))[self._estimated]):
+                self._estimated = None
         self._reference = dict(zip(REFERENCE_SIGNALS, signals, strict=True))
         self._references = np.column_stack(signals[:3])
         if disturbance is None:
@@ -205,8 +214,10 @@ class CoSimulation:
         # The controller's inputs: the reference, the measurement and, with a supervisor,
         # the model it hands on.
         measured = np.empty(7 if supervisor is None else 10)
+        estimated = None
         if supervisor is not None:
             xs, fed = self._supervisor_state, np.empty(6)
+            estimated = self._estimated
             signals = [self._reference[name] for name in REFERENCE_SIGNALS]
         started = wallclock.perf_counter()
         try:
@@ -225,7 +236,10 @@ class CoSimulation:
                             values[k] = ys[i]
                         measured[:3] = ys[:3]
                         measured[7:] = ys[5:8]
-                    measured[3:7] = x
+                    if estimated is not None and k > 0:   # (no estimate before a sample)
+                        measured[3:7] = ys[estimated: estimated + 4]
+                    else:
+                        measured[3:7] = x
                     y = output(t, (), measured)
                     if not math.isfinite(y[0] + y[1]):
                         _raise_non_finite(y[:2], "torque", k, t)

@@ -1,0 +1,191 @@
+"""A model-based state observer: the arm's state from noisy measurements of q and dq.
+
+Why it exists: the sliding-mode law differentiates nothing, but its boundary layer turns
+every 0.01 rad/s of velocity noise into a large torque, and a re-plan starts from the
+measured state, so that noise on the start becomes an error at the landing. A filter that
+only smooths lags, which the controller pays for (``docs/replanning.md``). This one
+predicts with the arm's own model and the torque actually applied, so it does not lag,
+and it learns the rest (model error, friction, a pushed arm) as an acceleration bias
+per joint, a disturbance observer.
+
+Per joint i the filter's state is z = (q_i, dq_i, b_i), with ddq_i = a_i(x, tau) + b_i
+where a is the model's forward dynamics (:func:`ptlum.plant.dynamics.model_entries`).
+Between steps z is predicted with a constant acceleration over the step; each
+measurement corrects it with a steady-state Kalman gain (``control.dlqe``) for
+white acceleration noise, a random-walk bias and the sensors' noise. The sensors' noise
+is not configured but measured: the second difference of a measured signal over three
+1 ms samples is almost only noise (6 sigma^2 of variance), so a running mean of its square
+gives sigma to about 10 %. With noise-free sensors the gain is close to one and the
+estimate is the measurement.
+
+The observer is a pure function of a flat state vector (:meth:`KalmanObserver.advanced`,
+:meth:`KalmanObserver.estimate_of`) so that a discrete-time python-control system can
+hold it (:func:`ptlum.smc.replan.supervisor_system`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+
+from .dynamics import model_entries
+
+__all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE"]
+
+#: Unmodelled acceleration, white (rad/s^2 per step): what the bias cannot follow.
+OBSERVER_ACCEL_NOISE = 2.0
+#: How fast the acceleration bias may move (rad/s^2 per step, a random walk): a torque
+#: pulse of 1.5 N m over 0.05 s on the elbow of sim1_pp moves it 0.3 per step.
+OBSERVER_BIAS_NOISE = 0.1
+#: Time constant of the running noise estimate (s).
+_NOISE_WINDOW = 0.2
+#: Noise floors (rad, rad/s): a noise-free sensor still has a resolution; below these the
+#: gain is within 1e-3 of one.
+_NOISE_FLOOR = (1e-7, 1e-6)
+#: Steps between gain updates: the noise estimate moves slowly; dlqe costs 0.7 ms.
+_GAIN_EVERY = 100
+
+
+class _LAYOUT:
+    """Where each part of the observer's flat state lies."""
+
+    estimate = slice(0, 4)     # prior of [q1, q2, dq1, dq2] at the next step
+    bias = slice(4, 6)         # acceleration bias per joint (rad/s^2)
+    variance = slice(6, 10)    # running mean square of the second differences
+    history = slice(10, 18)    # the two previous measurements
+    gains = slice(18, 30)      # per joint the 3 x 2 gain, row-major
+    posterior = slice(30, 34)  # [q1, q2, dq1, dq2] at the last measurement
+    spread = slice(34, 38)     # the posterior's standard deviations
+    count = 38                 # measurements seen
+    size = 39
+
+
+class KalmanObserver:
+    """The arm's state from measured q, dq and the applied torque (module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        The sample time (s).
+    accel_noise, bias_noise : float
+        The filter's process noise (:data:`OBSERVER_ACCEL_NOISE`,
+        :data:`OBSERVER_BIAS_NOISE`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ptlum.plant import PlantParams
+    >>> from ptlum.plant.dynamics import inertia_coefficients
+    >>> theta = inertia_coefficients(PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267))
+    >>> obs = KalmanObserver(1e-3)
+    >>> s = obs.advanced(obs.initial(), theta, [1.0, 2.0, 0.0, 0.0], [0.0, 0.0])
+    >>> [float(round(v, 9)) for v in obs.estimate_of(s)]   # at rest, no torque: it stays
+    [1.0, 2.0, 0.0, 0.0]
+    """
+
+    state_size = _LAYOUT.size
+
+    def __init__(self, dt: float, accel_noise: float = OBSERVER_ACCEL_NOISE,
+                 bias_noise: float = OBSERVER_BIAS_NOISE):
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"KalmanObserver: dt must be finite and > 0, got {dt!r}")
+        for label, value in (("accel_noise", accel_noise), ("bias_noise", bias_noise)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"KalmanObserver: {label} must be finite and > 0, got "
+                                 f"{value!r}")
+        self.dt = float(dt)
+        self._transition = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt],
+                                     [0.0, 0.0, 1.0]])
+        self._noise_input = np.array([[0.5 * dt * dt, 0.0], [dt, 0.0], [0.0, 1.0]])
+        self._process = np.diag([accel_noise ** 2, bias_noise ** 2])
+        self._measured = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        self._alpha = min(1.0, dt / _NOISE_WINDOW)
+
+    def initial(self) -> np.ndarray:
+        """The state before any measurement."""
+        state = np.zeros(_LAYOUT.size)
+        state[_LAYOUT.spread] = [floor for floor in _NOISE_FLOOR for _ in (0, 1)]
+        return state
+
+    def estimate_of(self, state) -> np.ndarray:
+        """[q1, q2, dq1, dq2] at the next sample, from the measurements so far."""
+        return np.asarray(state[_LAYOUT.estimate], dtype=float)
+
+    def posterior_of(self, state) -> np.ndarray:
+        """[q1, q2, dq1, dq2] at the last measurement, corrected by it."""
+        return np.asarray(state[_LAYOUT.posterior], dtype=float)
+
+    def spread_of(self, state) -> np.ndarray:
+        """The standard deviations of :meth:`posterior_of` in the filter's own model:
+        q1, q2 (rad), dq1, dq2 (rad/s); before any gain, the noise floors."""
+        return np.asarray(state[_LAYOUT.spread], dtype=float)
+
+    def noise_of(self, state) -> np.ndarray:
+        """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s)."""
+        return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float) / 6.0)
+
+    def gain(self, sigma_q: float, sigma_dq: float) -> tuple[np.ndarray, np.ndarray]:
+        """The steady-state correction gain (3 x 2) of one joint for these sensors, and
+        the standard deviations of the corrected angle and velocity."""
+        noise = np.diag([max(sigma_q, _NOISE_FLOOR[0]) ** 2,
+                         max(sigma_dq, _NOISE_FLOOR[1]) ** 2])
+        _, prior, _ = control.dlqe(self._transition, self._noise_input, self._measured,
+                                   self._process, noise)
+        innovation = self._measured @ prior @ self._measured.T + noise
+        gain = prior @ self._measured.T @ np.linalg.inv(innovation)
+        posterior = prior - gain @ self._measured @ prior
+        return gain, np.sqrt(np.diag(posterior)[:2])
+
+    def advanced(self, state, theta, measured, torque) -> np.ndarray:
+        """The state after the measurement at this step (``measured`` = q1, q2, dq1, dq2)
+        and the torque applied from it on, with the model ``theta`` (a, b, d)."""
+        s = np.array(state, dtype=float)
+        y = [float(v) for v in measured]
+        count = int(s[_LAYOUT.count])
+        L = _LAYOUT
+        if count == 0:
+            posterior, bias = y, [0.0, 0.0]
+        else:
+            prior = s[L.estimate].tolist()
+            bias = s[L.bias].tolist()
+            if count >= 2:
+                older, old = s[L.history][:4], s[L.history][4:]
+                second = np.asarray(y) - 2.0 * old + older
+                s[L.variance] += self._alpha * (second * second - s[L.variance])
+            if count % _GAIN_EVERY == 2 or count == 2:
+                sigma = self.noise_of(s)
+                for joint in (0, 1):
+                    gain, spread = self.gain(sigma[joint], sigma[2 + joint])
+                    s[L.gains][6 * joint: 6 * joint + 6] = gain.ravel()
+                    s[L.spread][[joint, 2 + joint]] = spread
+            posterior = list(prior)
+            for joint in (0, 1):
+                k = s[L.gains][6 * joint: 6 * joint + 6] if count >= 2 else \
+                    (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+                r_q, r_dq = y[joint] - prior[joint], y[2 + joint] - prior[2 + joint]
+                posterior[joint] = prior[joint] + k[0] * r_q + k[1] * r_dq
+                posterior[2 + joint] = prior[2 + joint] + k[2] * r_q + k[3] * r_dq
+                bias[joint] += k[4] * r_q + k[5] * r_dq
+        s[L.history][:4] = s[L.history][4:]
+        s[L.history][4:] = y
+        s[L.count] = count + 1
+        acceleration = _forward(theta, posterior, torque)
+        dt = self.dt
+        for joint in (0, 1):
+            a = acceleration[joint] + bias[joint]
+            q, dq = posterior[joint], posterior[2 + joint]
+            s[L.estimate.start + joint] = q + dt * dq + 0.5 * dt * dt * a
+            s[L.estimate.start + 2 + joint] = dq + dt * a
+        s[L.bias] = bias
+        s[L.posterior] = posterior
+        return s
+
+
+def _forward(theta, x, torque) -> tuple[float, float]:
+    """ddq = M^-1 (tau - h) of the model (a, b, d), on floats."""
+    m11, m12, m22, h1, h2 = model_entries(theta, x[1], x[2], x[3], math.cos, math.sin)
+    r1, r2 = float(torque[0]) - h1, float(torque[1]) - h2
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det

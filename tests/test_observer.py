@@ -1,0 +1,94 @@
+"""The model-based observer: the measurement itself when the sensors are clean, a tenth of
+the angle noise and under half the velocity noise when they are not, with the sensors'
+noise measured, not configured (plant/observer.py)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ptlum.experiments.config.experiment import SimulationSpec
+from ptlum.experiments.paper import paper_case
+from ptlum.experiments.planning import plan_experiment
+from ptlum.experiments.run import simulate
+from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.plant.observer import KalmanObserver
+from ptlum.smc.replan import ESTIMATE_NAMES, ReplanSettings, supervisor_system
+
+SIGMA_Q, SIGMA_DQ = 1e-3, 1e-2
+
+
+@pytest.fixture(scope="module")
+def motion():
+    """sim1_pp's first 3 s (its whole motion) open loop: true states and torques."""
+    config = paper_case("sim1_pp").config
+    run = simulate(replace(config, simulation=SimulationSpec(3.0, 1e-3)),
+                   plan_experiment(config))
+    return config, run.state, run.tau
+
+
+def _observe(theta, measured, torque):
+    observer = KalmanObserver(1e-3)
+    state, posterior = observer.initial(), []
+    for y, tau in zip(measured, torque, strict=True):
+        state = observer.advanced(state, theta, y, tau)
+        posterior.append(observer.posterior_of(state))
+    return observer, state, np.array(posterior)
+
+
+def test_clean_sensors_give_the_measurement(motion):
+    config, states, torque = motion
+    _, _, posterior = _observe(inertia_coefficients(config.params), states, torque)
+    error = np.abs(posterior - states)[200:]
+    # The gain stays within 1e-3 of one (the noise floors): measured 8e-6 rad, 2.5e-7 rad/s
+    # on a motion of 2 rad at up to 4 rad/s.
+    assert error[:, :2].max() < 2e-5 and error[:, 2:].max() < 1e-6
+
+
+@pytest.mark.parametrize("model_scale", [1.0, 1.2])
+def test_noise_is_measured_and_filtered(motion, model_scale):
+    config, states, torque = motion
+    rng = np.random.default_rng(1)
+    measured = states + rng.normal(size=states.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
+                                                         SIGMA_DQ]
+    theta = [model_scale * v for v in inertia_coefficients(config.params)]
+    observer, state, posterior = _observe(theta, measured, torque)
+    # The noise from second differences: within 10 % (measured 3 %).
+    noise = observer.noise_of(state)
+    assert noise[:2] == pytest.approx([SIGMA_Q] * 2, rel=0.1)
+    assert noise[2:] == pytest.approx([SIGMA_DQ] * 2, rel=0.1)
+    error = (posterior - states)[200:]
+    rms_q = np.sqrt((error[:, :2] ** 2).mean())
+    rms_dq = np.sqrt((error[:, 2:] ** 2).mean())
+    # Measured: 0.10 sigma_q and 0.38 sigma_dq with the true model, 0.47 sigma_dq with
+    # every inertia 20 % high (the bias state takes the difference).
+    assert rms_q < 0.15 * SIGMA_Q
+    assert rms_dq < (0.45 if model_scale == 1.0 else 0.6) * SIGMA_DQ
+    # The filter's own spread is what it achieves, within a factor 1.5.
+    spread = observer.spread_of(state)
+    assert 1 / 1.5 < spread[:2].mean() / rms_q < 1.5
+    assert 1 / 1.5 < spread[2:].mean() / rms_dq < 1.5 * (1.0 if model_scale == 1.0 else 1.4)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match="dt"):
+        KalmanObserver(0.0)
+    with pytest.raises(ValueError, match="bias_noise"):
+        KalmanObserver(1e-3, bias_noise=-1.0)
+
+
+def test_the_supervisor_hands_its_estimate_to_the_controller(motion):
+    config, _, _ = motion
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    first = replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd), tf=plan.tf)
+    with_observer = supervisor_system(first, plan.p, replace(settings, observer=True), 1e-3)
+    without = supervisor_system(first, plan.p, settings, 1e-3)
+    index = list(with_observer.output_labels).index(ESTIMATE_NAMES[0])
+    assert np.isnan(without.output(0.0, without.initial_state, np.zeros(6))[index])
+    # Clean sensors: the runs with and without the observer agree (measured 4e-5 rad
+    # at most over 5 s, 1.3e-6 at the end).
+    a = simulate(replace(config, replan=settings), plan)
+    b = simulate(replace(config, replan=replace(settings, observer=True)), plan)
+    assert np.abs(a.state - b.state).max() < 5e-4
+    assert np.abs(a.state[-1] - b.state[-1]).max() < 1e-4
