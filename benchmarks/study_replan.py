@@ -25,6 +25,8 @@ from dataclasses import replace
 import numpy as np
 
 SUCCESS = 1e-2
+#: The Acrobot's must-show: q2 on target and q1 on the true arm's reachable q1 to this.
+PRECISE = 1e-3
 
 
 def _one(job):
@@ -60,7 +62,9 @@ def _one(job):
               and np.abs(final[2:]).max() <= SUCCESS)
         peak = float(np.abs(run.tau[:, config.system.active]).max())
         compute = [e["compute_s"] for e in run.replans or ()]
-        rows.append((mode, bool(ok), peak <= paper.tau_bound, compute))
+        angle = max(abs(final[0] - target[0]), abs(final[1] - target[1]))
+        rows.append((mode, bool(ok), peak <= paper.tau_bound, compute,
+                     bool(angle <= PRECISE)))
     return case, spread, noise, rows
 
 
@@ -92,15 +96,18 @@ def main(argv=None) -> int:
           f"+-spread; success: each joint within {SUCCESS:g} rad and {SUCCESS:g} rad/s at "
           f"the end ({time.perf_counter() - started:.0f} s)\n")
     print("| case | spread | noise | open loop: success | replan: success | replan: peak "
-          "within bound | re-plan compute median / worst (ms) |")
-    print("|---|---|---|---|---|---|---|")
+          f"within bound | replan: both angles within {PRECISE:g} rad | re-plan compute "
+          "median / worst (ms) |")
+    print("|---|---|---|---|---|---|---|---|")
     for (case, spread, noise), draws in results.items():
         open_ok = sum(d[0][1] for d in draws) / len(draws)
         replan_ok = sum(d[1][1] for d in draws) / len(draws)
         bound = sum(d[1][2] for d in draws) / len(draws)
         compute = [c for d in draws for c in d[1][3]]
-        print(f"| {case} | +-{spread:.0%} | {'yes' if noise else 'no'} | {open_ok:.0%} | "
-              f"{replan_ok:.0%} | {bound:.0%} | {1e3 * statistics.median(compute):.0f} / "
+        precise = sum(d[1][4] for d in draws) / len(draws)
+        print(f"| {case} | +-{spread:.0%} | {'yes' if noise else 'no'} | {open_ok:.1%} | "
+              f"{replan_ok:.1%} | {bound:.1%} | {precise:.1%} | "
+              f"{1e3 * statistics.median(compute):.0f} / "
               f"{1e3 * max(compute):.0f} |")
     return 0
 
