@@ -32,20 +32,29 @@ import numpy as np
 
 from .dynamics import model_entries
 
-__all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE"]
+__all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE"]
 
 #: Unmodelled acceleration, white (rad/s^2 per step): what the bias cannot follow.
 OBSERVER_ACCEL_NOISE = 2.0
 #: How fast the acceleration bias may move (rad/s^2 per step, a random walk): a torque
 #: pulse of 1.5 N m over 0.05 s on the elbow of sim1_pp moves it 0.3 per step.
 OBSERVER_BIAS_NOISE = 0.1
+#: The process noise's variance with an identified model, relative to the defaults':
+#: sigma 40 times smaller (0.05 rad/s^2 white, 2.5e-3 rad/s^2 per step on the bias). The
+#: identified model's accelerations are off by a few 0.1 %, about 0.05 rad/s^2, and with
+#: the filter's memory so lengthened a re-plan starts from a velocity 3 times better
+#: (docs/replanning.md).
+IDENTIFIED_SCALE = 1.0 / 1600.0
 #: Time constant of the running noise estimate (s).
 _NOISE_WINDOW = 0.2
 #: Noise floors (rad, rad/s): a noise-free sensor still has a resolution; below these the
 #: gain is within 1e-3 of one.
 _NOISE_FLOOR = (1e-7, 1e-6)
-#: Steps between gain updates: the noise estimate moves slowly; dlqe costs 0.7 ms.
-_GAIN_EVERY = 100
+#: Steps between gain updates: the noise estimate moves slowly, and dlqe costs 0.7 ms
+#: (every 100 steps it would double the observer's cost per step). The first ones
+#: sooner, as the noise estimate settles.
+_GAIN_EVERY = 500
+_EARLY_GAINS = frozenset({2, 20, 50, 100, 200})
 
 
 class _LAYOUT:
@@ -58,8 +67,9 @@ class _LAYOUT:
     gains = slice(18, 30)      # per joint the 3 x 2 gain, row-major
     posterior = slice(30, 34)  # [q1, q2, dq1, dq2] at the last measurement
     spread = slice(34, 38)     # the posterior's standard deviations
-    count = 38                 # measurements seen
-    size = 39
+    identified = 38            # 1 when the gains are those for an identified model
+    count = 39                 # measurements seen
+    size = 40
 
 
 class KalmanObserver:
@@ -126,21 +136,25 @@ class KalmanObserver:
         """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s)."""
         return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float) / 6.0)
 
-    def gain(self, sigma_q: float, sigma_dq: float) -> tuple[np.ndarray, np.ndarray]:
+    def gain(self, sigma_q: float, sigma_dq: float, identified: bool = False):
         """The steady-state correction gain (3 x 2) of one joint for these sensors, and
-        the standard deviations of the corrected angle and velocity."""
+        the standard deviations of the corrected angle and velocity. With an
+        ``identified`` model the process noise is :data:`IDENTIFIED_SCALE` times smaller."""
         noise = np.diag([max(sigma_q, _NOISE_FLOOR[0]) ** 2,
                          max(sigma_dq, _NOISE_FLOOR[1]) ** 2])
+        process = self._process * (IDENTIFIED_SCALE if identified else 1.0)
         _, prior, _ = control.dlqe(self._transition, self._noise_input, self._measured,
-                                   self._process, noise)
+                                   process, noise)
         innovation = self._measured @ prior @ self._measured.T + noise
         gain = prior @ self._measured.T @ np.linalg.inv(innovation)
         posterior = prior - gain @ self._measured @ prior
         return gain, np.sqrt(np.diag(posterior)[:2])
 
-    def advanced(self, state, theta, measured, torque) -> np.ndarray:
+    def advanced(self, state, theta, measured, torque, identified: bool = False
+                 ) -> np.ndarray:
         """The state after the measurement at this step (``measured`` = q1, q2, dq1, dq2)
-        and the torque applied from it on, with the model ``theta`` (a, b, d)."""
+        and the torque applied from it on, with the model ``theta`` (a, b, d),
+        ``identified`` or not (:meth:`gain`)."""
         s = np.array(state, dtype=float)
         y = [float(v) for v in measured]
         count = int(s[_LAYOUT.count])
@@ -153,11 +167,15 @@ class KalmanObserver:
             if count >= 2:
                 older, old = s[L.history][:4], s[L.history][4:]
                 second = np.asarray(y) - 2.0 * old + older
-                s[L.variance] += self._alpha * (second * second - s[L.variance])
-            if count % _GAIN_EVERY == 2 or count == 2:
+                # The mean of all the squares so far, then a running mean.
+                alpha = max(self._alpha, 1.0 / (count - 1))
+                s[L.variance] += alpha * (second * second - s[L.variance])
+            if count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or \
+                    bool(s[L.identified]) != identified:
+                s[L.identified] = float(identified)
                 sigma = self.noise_of(s)
                 for joint in (0, 1):
-                    gain, spread = self.gain(sigma[joint], sigma[2 + joint])
+                    gain, spread = self.gain(sigma[joint], sigma[2 + joint], identified)
                     s[L.gains][6 * joint: 6 * joint + 6] = gain.ravel()
                     s[L.spread][[joint, 2 + joint]] = spread
             posterior = list(prior)
@@ -171,8 +189,15 @@ class KalmanObserver:
         s[L.history][:4] = s[L.history][4:]
         s[L.history][4:] = y
         s[L.count] = count + 1
-        acceleration = _forward(theta, posterior, torque)
         dt = self.dt
+        # The acceleration at the step's midpoint (a second-order step): at its start it
+        # would lag the motion by half a step, which the long memory of an identified
+        # model's gain turns into a velocity error.
+        start = _forward(theta, posterior, torque)
+        half = [posterior[0] + 0.5 * dt * posterior[2], posterior[1] + 0.5 * dt * posterior[3],
+                posterior[2] + 0.5 * dt * (start[0] + bias[0]),
+                posterior[3] + 0.5 * dt * (start[1] + bias[1])]
+        acceleration = _forward(theta, half, torque)
         for joint in (0, 1):
             a = acceleration[joint] + bias[joint]
             q, dq = posterior[joint], posterior[2 + joint]

@@ -81,7 +81,7 @@ class ReplanSettings:
         controller needs the rest to reject the error the plan does not know about
         (measured on sim1_pp at +-10 %: with no margin 8 % of runs exceed tau_max in
         closed loop).
-    observer : bool, default False
+    observer : bool, default True
         Estimate the state with :class:`ptlum.plant.observer.KalmanObserver`: the
         controller, the identifier and the re-plans then use the estimate, not the raw
         measurement.
@@ -109,7 +109,7 @@ class ReplanSettings:
     friction: bool = False
     max_relative_error: float = 0.01
     torque_margin: float = 0.85
-    observer: bool = False
+    observer: bool = True
     recovery: bool = False
     check_every: float = 0.1
     recovery_time: float = 1.5
@@ -154,6 +154,13 @@ class ReplanEvent:
 
     def as_dict(self) -> dict:
         return dict(vars(self))
+
+
+def _is_arm(theta) -> bool:
+    """(a, b, d) of an arm: b > 0 and M(q2) positive definite for every q2, that is
+    d > 0 and d (a - d) > b^2 (:func:`ptlum.plant.dynamics.model_entries`)."""
+    a, b, d = (float(v) for v in theta)
+    return b > 0 and d > 0 and d * (a - d) > b * b
 
 
 def _segment_layout(n_max: int) -> dict[str, slice]:
@@ -286,17 +293,26 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
-        if observer is not None:
-            # What the identifier and a re-plan take as measured: the estimate at t_k.
-            x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6])
-            u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
+        # The identifier takes the raw measurement: the observer's estimate leans on the
+        # model, and fitting a model to it takes some of that model back (measured: the
+        # Acrobot then "identifies" an arm with b < 0 by 0.5 s; sim1_pp at 1 mrad lands
+        # 83 % of runs against 92 % from the raw measurement).
         if x[primed]:
             x[memory] = identifier.advanced(x[memory], dt, u[0:2], u[2:4], x[torque])
+        if observer is not None:
+            # What a re-plan and the recovery check take as measured: the estimate at
+            # t_k.
+            x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6],
+                                             bool(x[model][3]))
+            u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         x[torque] = u[4:6]
         x[primed] = 1.0
         if round(t / dt) % _MODEL_EVERY == 0:
             estimate = identifier.estimate_of(x[memory])
-            theta = estimate.theta if estimate.identified else nominal_theta
+            # Only an arm's: an estimate no arm has (M not positive definite at some
+            # q2) would give the controller, and the observer, infinite accelerations.
+            theta = estimate.theta if estimate.identified and _is_arm(estimate.theta) \
+                else nominal_theta
             x[model] = [*theta, float(estimate.identified)]
         k = int(x[next_replan])
         event = None

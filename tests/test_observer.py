@@ -80,7 +80,8 @@ def test_bad_settings_are_refused():
 def test_the_supervisor_hands_its_estimate_to_the_controller(motion):
     config, _, _ = motion
     plan = plan_experiment(config)
-    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, observer=False)
+    assert ReplanSettings(times=(1.0,)).observer                 # the default
     first = replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd), tf=plan.tf)
     with_observer = supervisor_system(first, plan.p, replace(settings, observer=True), 1e-3)
     without = supervisor_system(first, plan.p, settings, 1e-3)

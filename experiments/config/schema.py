@@ -216,7 +216,7 @@ class ControllerSection(_Section):
         "takes; until then it keeps the model"))] = 0.01
     observer: Annotated[bool, msgspec.Meta(description=(
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
-        "instead of using the raw measurement"))] = False
+        "instead of using the raw measurement"))] = True
     recovery: Annotated[bool, msgspec.Meta(description=(
         "replan: re-plan also when the passive joint strays from its motion after the "
         "last re-plan time, or from the target at rest"))] = False
@@ -227,7 +227,7 @@ class ControllerSection(_Section):
         """The re-plan keys go with passive = "replan" and fit the motion."""
         if self.passive == "open-loop":
             given = [k for k, default in (("replan_times", None), ("identify_friction", False),
-                                          ("estimator_error", 0.01), ("observer", False),
+                                          ("estimator_error", 0.01), ("observer", True),
                                           ("recovery", False), ("recovery_time", 1.5))
                      if getattr(self, k) != default]
             if given:
