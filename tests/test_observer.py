@@ -93,3 +93,21 @@ def test_the_supervisor_hands_its_estimate_to_the_controller(motion):
     b = simulate(replace(config, replan=replace(settings, observer=True)), plan)
     assert np.abs(a.state - b.state).max() < 5e-4
     assert np.abs(a.state[-1] - b.state[-1]).max() < 1e-4
+
+
+def test_an_identified_model_lengthens_the_filters_memory():
+    observer = KalmanObserver(1e-3)
+    loose, loose_spread = observer.gain(SIGMA_Q, SIGMA_DQ)
+    tight, tight_spread = observer.gain(SIGMA_Q, SIGMA_DQ, identified=True)
+    # Process noise 1600 times smaller: smaller corrections, a tighter estimate.
+    assert tight[1, 1] < 0.5 * loose[1, 1] and tight[0, 0] < loose[0, 0]
+    assert tight_spread[1] < 0.6 * loose_spread[1]
+
+
+def test_an_estimate_no_arm_has_is_not_handed_on():
+    from ptlum.smc.replan import _is_arm
+
+    assert _is_arm(inertia_coefficients(paper_case("sim1_pp").params))
+    # The Acrobot's early estimate from filtered data (docs/replanning.md): b < 0.
+    assert not _is_arm((0.1658, -0.0773, 0.0789))
+    assert not _is_arm((0.1, 0.1, 0.09))          # d (a - d) < b^2: M indefinite
