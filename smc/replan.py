@@ -41,7 +41,8 @@ REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
 #: Checks over which the passive joint's drift at rest is measured.
 _WINDOW = 6
 #: During a motion, a recovery needs a deviation this many times the tolerance: small
-#: ones are left to the check at rest, where a recovery motion is short and gentle.
+#: ones are left to the check at rest, which measures the drift over a window instead of
+#: trusting one noisy sample.
 _MOVING_FACTOR = 10.0
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
@@ -83,13 +84,14 @@ class ReplanSettings:
         closed loop).
     observer : bool, default True
         Estimate the state with :class:`ptlum.plant.observer.KalmanObserver`: the
-        controller, the identifier and the re-plans then use the estimate, not the raw
-        measurement.
+        controller, the re-plans and the recovery check then use the estimate, not the
+        raw measurement (the identifier keeps the raw measurement).
     recovery : bool, default False
         Re-plan also when the passive joint strays from its planned motion (after the last
         scheduled time, or after the motion's end from the target): checked every
         ``check_every`` s, a re-plan is triggered when the estimated passive angle or
-        velocity is off by more than ``tolerance`` (rad, rad/s). It plans to reach the
+        velocity is off by more than ``tolerance`` (rad, rad/s; ten times that during a
+        motion, and the velocity at rest as the angle's drift). It plans to reach the
         target within ``max(time left, recovery_time)``: a push late in the motion, or a
         landing the true arm missed, gets a new motion from the moving state.
     check_every, recovery_time : float, default 0.1, 1.5
