@@ -102,6 +102,12 @@ class ReplanSettings:
         At most this many recoveries per run, taken or refused: each costs a search
         (about 60 ms, 0.6 s when it finds nothing), and each new motion starts from a
         noisy state, so that more of them only trade one error for another.
+    skip_on_track : bool, default False
+        Keep the motion at a scheduled time when the passive joint follows its plan
+        within ``tolerance`` (and 4 standard deviations of the estimate): with an arm like
+        the model, a re-plan from a noisy state can only add error. Off by default: with
+        the arm +-10 % off and noise it kept motions the later, better-identified re-plans
+        would have corrected (sim2_pp, 16 draws: 75 % success against 94 %).
     """
 
     times: tuple[float, ...]
@@ -117,6 +123,7 @@ class ReplanSettings:
     recovery_time: float = 1.5
     tolerance: tuple[float, float] = (2e-3, 2e-3)
     max_recoveries: int = 3
+    skip_on_track: bool = False
 
     def __post_init__(self) -> None:
         if not 0 < self.torque_margin <= 1:
@@ -320,13 +327,30 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         event = None
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
-            event = _replan(x, t, u[:4], float(task.tf))
+            on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
+            event = on_track or _replan(x, t, u[:4], float(task.tf))
         elif settings.recovery and k == len(settings.times) and \
                 round(t / dt) % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
             events.append(event)
         return x
+
+    def _on_track(x, t, measured) -> ReplanEvent | None:
+        """A kept motion when the passive joint follows it within the tolerance and
+        _SIGNIFICANCE standard deviations of the estimate, else None."""
+        start = float(seg(x, "start")[0])
+        planned, _ = motion(x)
+        q_p, dq_p = planned.get(round((t - start) / dt), (math.nan, math.nan))
+        spread = observer.spread_of(x[estimated]) if observer else np.zeros(4)
+        off_q = abs(float(measured[passive]) - q_p)
+        off_dq = abs(float(measured[2 + passive]) - dq_p)
+        tol_q, tol_dq = settings.tolerance
+        if off_q > max(tol_q, _SIGNIFICANCE * spread[passive]) or \
+                off_dq > max(tol_dq, _SIGNIFICANCE * spread[2 + passive]):
+            return None
+        return ReplanEvent(t, False, f"on track: passive joint off by {off_q:.2g} rad, "
+                           f"{off_dq:.2g} rad/s", 0.0)
 
     def _recover(x, t, measured) -> ReplanEvent | None:
         """A re-plan when the passive joint is off its planned motion, else None.

@@ -208,3 +208,24 @@ def test_a_landing_missed_through_a_late_sensor_is_recovered_at_rest():
 def test_bad_recovery_settings_are_refused(change, culprit):
     with pytest.raises(ValueError, match=culprit):
         ReplanSettings(times=(1.0,), **change)
+
+
+def test_a_motion_the_passive_joint_follows_is_kept():
+    """An arm like the model, with sensor noise: with skip_on_track every scheduled
+    re-plan finds the passive joint on its plan and keeps the motion, so the run is the
+    open loop's with the observer's estimate (measured on sim2_pp's robustness grid: 4 of
+    4 repeats land at each noise level up to 1.5 mrad, against 0-2 of 4 re-planning)."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, skip_on_track=True)
+    noisy = replace(config, imperfections=Imperfections(q_noise=5e-4, dq_noise=5e-3, seed=0))
+    kept = simulate(replace(noisy, replan=settings), plan)
+    assert [e["accepted"] for e in kept.replans] == [False] * 4
+    assert all(e["reason"].startswith("on track") for e in kept.replans)
+    assert np.abs(kept.state[-1, :2] - np.array(plan.qd)).max() < 1e-2
+    # An arm unlike the model is off its plan by the first time, and is re-planned.
+    off = simulate(replace(config, replan=settings), plan,
+                   plant_params=PlantParams(**TRUE_ARM))
+    assert off.replans[0]["accepted"]

@@ -258,7 +258,8 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                           friction=controller.identify_friction,
                           max_relative_error=controller.estimator_error,
                           observer=controller.observer, recovery=controller.recovery,
-                          recovery_time=controller.recovery_time)
+                          recovery_time=controller.recovery_time,
+                          skip_on_track=controller.skip_on_track)
 
 
 def _foreign(plant, path) -> ForeignFMU | None:

@@ -222,13 +222,17 @@ class ControllerSection(_Section):
         "last re-plan time, or from the target at rest"))] = False
     recovery_time: Annotated[float, msgspec.Meta(gt=0, description=(
         "replan: the shortest time a recovery motion is given (s)"))] = 1.5
+    skip_on_track: Annotated[bool, msgspec.Meta(description=(
+        "replan: keep the motion at a re-plan time when the passive joint follows it "
+        "within the tolerance"))] = False
 
     def check_replan(self, tf: float) -> None:
         """The re-plan keys go with passive = "replan" and fit the motion."""
         if self.passive == "open-loop":
             given = [k for k, default in (("replan_times", None), ("identify_friction", False),
                                           ("estimator_error", 0.01), ("observer", True),
-                                          ("recovery", False), ("recovery_time", 1.5))
+                                          ("recovery", False), ("recovery_time", 1.5),
+                                          ("skip_on_track", False))
                      if getattr(self, k) != default]
             if given:
                 raise ValueError(f'controller.{given[0]} applies to controller.passive = '

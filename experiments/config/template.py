@@ -96,6 +96,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # observer = true              # replan: estimate the state with the model-based observer
 # recovery = false             # replan: re-plan when the passive joint strays, also at rest
 # recovery_time = 1.5          # replan: the shortest recovery motion (s)
+# skip_on_track = false        # replan: keep a motion the passive joint still follows
 
 # [model]                      # what the planner and controller believe; default [plant]
 # m1 = 0.2 ...                 # m1, m2, L1, L2, J1, J2, as in [plant]
