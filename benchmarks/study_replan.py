@@ -36,7 +36,7 @@ def _one(job):
     from ptlum.planner import acrobot_passive_at_rest
     from ptlum.plant import PlantParams
     from ptlum.plant.imperfect import Imperfections
-    from ptlum.smc.replan import ReplanSettings
+    from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings
 
     case, spread, noise, seed, plant = job
     paper = paper_case(case)
@@ -48,7 +48,7 @@ def _one(job):
         nominal.m1, nominal.m2, nominal.L1, nominal.L2, nominal.J1, nominal.J2)))
     imperfections = Imperfections(q_noise=1e-3, dq_noise=1e-2, seed=seed) if noise else None
     tf = config.tf
-    settings = ReplanSettings(times=tuple(tf * f for f in (1 / 6, 1 / 3, 1 / 2, 2 / 3)),
+    settings = ReplanSettings(times=tuple(tf * f for f in DEFAULT_REPLAN_FRACTIONS),
                               tau_max=paper.tau_bound)
     target = list(plan.qd)
     if config.system.value == "acrobot":

@@ -33,11 +33,13 @@ from .iosys import MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .reference import PLANNED_PASSIVE_NAMES
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
-           "REPLAN_FAMILY", "ESTIMATE_NAMES"]
+           "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
 REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
+#: The default re-plan times, as fractions of tf (README, "Choosing the re-plan times").
+DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
 #: Checks over which the passive joint's drift at rest is measured.
 _WINDOW = 6
 #: During a motion, a recovery needs a deviation this many times the tolerance: small
@@ -316,7 +318,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         x[torque] = u[4:6]
         x[primed] = 1.0
-        if round(t / dt) % _MODEL_EVERY == 0:
+        step = round(t / dt)
+        if step % _MODEL_EVERY == 0:
             estimate = identifier.estimate_of(x[memory])
             # Only an arm's: an estimate no arm has (M not positive definite at some
             # q2) would give the controller, and the observer, infinite accelerations.
@@ -329,25 +332,35 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
             event = on_track or _replan(x, t, u[:4], float(task.tf))
-        elif settings.recovery and k == len(settings.times) and \
-                round(t / dt) % check_steps == 0:
+        elif settings.recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
             events.append(event)
         return x
 
+    def _spread(x):
+        """The estimate's standard deviations (zeros without an observer)."""
+        return observer.spread_of(x[estimated]) if observer else np.zeros(4)
+
+    def _off_motion(x, t, measured) -> tuple[float, float]:
+        """How far the passive joint is from its planned angle and velocity at t."""
+        planned, _ = motion(x)
+        q_p, dq_p = planned.get(round((t - float(seg(x, "start")[0])) / dt),
+                                (math.nan, math.nan))
+        return abs(float(measured[passive]) - q_p), abs(float(measured[2 + passive]) - dq_p)
+
+    def _significant(off_q, off_dq, tol_q, tol_dq, sigma_q, sigma_dq) -> bool:
+        """Off by more than the tolerance and _SIGNIFICANCE standard deviations."""
+        return off_q > max(tol_q, _SIGNIFICANCE * sigma_q) or \
+            off_dq > max(tol_dq, _SIGNIFICANCE * sigma_dq)
+
     def _on_track(x, t, measured) -> ReplanEvent | None:
         """A kept motion when the passive joint follows it within the tolerance and
         _SIGNIFICANCE standard deviations of the estimate, else None."""
-        start = float(seg(x, "start")[0])
-        planned, _ = motion(x)
-        q_p, dq_p = planned.get(round((t - start) / dt), (math.nan, math.nan))
-        spread = observer.spread_of(x[estimated]) if observer else np.zeros(4)
-        off_q = abs(float(measured[passive]) - q_p)
-        off_dq = abs(float(measured[2 + passive]) - dq_p)
-        tol_q, tol_dq = settings.tolerance
-        if off_q > max(tol_q, _SIGNIFICANCE * spread[passive]) or \
-                off_dq > max(tol_dq, _SIGNIFICANCE * spread[2 + passive]):
+        off_q, off_dq = _off_motion(x, t, measured)
+        spread = _spread(x)
+        if _significant(off_q, off_dq, *settings.tolerance, spread[passive],
+                        spread[2 + passive]):
             return None
         return ReplanEvent(t, False, f"on track: passive joint off by {off_q:.2g} rad, "
                            f"{off_dq:.2g} rad/s", 0.0)
@@ -367,12 +380,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if t < x[next_check] or x[recoveries] >= settings.max_recoveries:
             return None
         start, length = float(seg(x, "start")[0]), float(seg(x, "tf")[0])
-        spread = observer.spread_of(x[estimated]) if observer else np.zeros(4)
+        spread = _spread(x)
         tol_q, tol_dq = settings.tolerance
         if t < start + length - 0.5 * dt:
-            planned, _ = motion(x)
-            q_p, dq_p = planned.get(round((t - start) / dt), (math.nan, math.nan))
-            off_q, off_dq = abs(q_now - q_p), abs(float(measured[2 + passive]) - dq_p)
+            off_q, off_dq = _off_motion(x, t, measured)
             tol_q, tol_dq = _MOVING_FACTOR * tol_q, _MOVING_FACTOR * tol_dq
             floor_dq = spread[2 + passive]
         else:
@@ -383,15 +394,11 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                 abs(q_now - float(seg(x, "q_pd")[0]))
             off_dq = abs(x[window][-1] - x[window][0]) / span
             floor_dq = math.sqrt(2.0) * spread[passive] / span
-        if not (off_q > max(tol_q, _SIGNIFICANCE * spread[passive]) or
-                off_dq > max(tol_dq, _SIGNIFICANCE * floor_dq)):
+        if not _significant(off_q, off_dq, tol_q, tol_dq, spread[passive], floor_dq):
             return None
-        end = max(start + length, t + settings.recovery_time)
-        x[next_check] = t + _HOLD_OFF
-        event = _replan(x, t, measured, end)
+        event = _replan(x, t, measured, max(start + length, t + settings.recovery_time))
         x[recoveries] += 1
-        if not event.accepted:
-            x[next_check] = t + _HOLD_OFF_REFUSED
+        x[next_check] = t + (_HOLD_OFF if event.accepted else _HOLD_OFF_REFUSED)
         event.reason = (f"passive joint off by {off_q:.2g} rad, {off_dq:.2g} rad/s: "
                         + event.reason)
         return event

@@ -36,7 +36,7 @@ from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import NO_FRICTION, Friction, PlantParams, System
 from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
-from ptlum.smc.replan import ReplanSettings
+from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings
 
 from .schema import ExperimentFile, PaperSection
 from .validation import convert
@@ -253,7 +253,7 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
     controller, tf = spec.controller, spec.task.tf
     if controller.passive != "replan":
         return None
-    times = controller.replan_times or [tf * f for f in (1 / 6, 1 / 3, 1 / 2, 2 / 3)]
+    times = controller.replan_times or [tf * f for f in DEFAULT_REPLAN_FRACTIONS]
     return ReplanSettings(times=tuple(times), tau_max=tau_max, dq_max=dq_max,
                           friction=controller.identify_friction,
                           max_relative_error=controller.estimator_error,

@@ -197,6 +197,11 @@ class PlannerSection(PlannerSettings):
                 if getattr(self, name) is not None}
 
 
+#: The [controller] keys that apply to passive = "replan" only.
+_REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error", "observer",
+                          "recovery", "recovery_time", "skip_on_track"})
+
+
 class ControllerSection(_Section):
     mu: _positive("slope of the sliding surface S = mu e + de (1/s)")
     phi: _positive("proportional term of the reaching law (1/s)")
@@ -229,11 +234,9 @@ class ControllerSection(_Section):
     def check_replan(self, tf: float) -> None:
         """The re-plan keys go with passive = "replan" and fit the motion."""
         if self.passive == "open-loop":
-            given = [k for k, default in (("replan_times", None), ("identify_friction", False),
-                                          ("estimator_error", 0.01), ("observer", True),
-                                          ("recovery", False), ("recovery_time", 1.5),
-                                          ("skip_on_track", False))
-                     if getattr(self, k) != default]
+            # Each replan key against its default as declared above.
+            given = [f.name for f in msgspec.structs.fields(self)
+                     if f.name in _REPLAN_KEYS and getattr(self, f.name) != f.default]
             if given:
                 raise ValueError(f'controller.{given[0]} applies to controller.passive = '
                                  f'"replan"')
