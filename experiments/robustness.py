@@ -48,7 +48,7 @@ from .config import ExperimentConfig, load_config
 from .config.experiment import SimulationSpec
 from .planning import plan_experiment
 
-__all__ = ["CATEGORIES", "RobustnessRun", "robustness_runs", "run_robustness",
+__all__ = ["CATEGORIES", "RobustnessRun", "robustness_runs", "run_robustness", "default_folder",
            "ROBUSTNESS_FILES", "DURATION", "SUCCESS"]
 
 CATEGORIES = ("model", "measurement_noise", "torque_noise", "torque_response", "delay",
@@ -205,6 +205,11 @@ def _figure(path: Path, rows: list[dict], title: str) -> None:
     plt.close(fig)
 
 
+def default_folder(config: ExperimentConfig) -> Path:
+    """Where a config's benchmark goes without ``--out``: ``runs/<name>-robustness``."""
+    return Path("runs") / f"{config.name}-robustness"
+
+
 def run_robustness(config_path: str | Path, folder: str | Path | None = None, *,
                    quick: bool = False, workers: int | None = None,
                    scheduler: str | None = None, implementation: str | None = None,
@@ -243,7 +248,7 @@ def run_robustness(config_path: str | Path, folder: str | Path | None = None, *,
         raise UsageError("the robustness benchmark scales torques by the case's bound: set "
                          "planner.tau_max in the config")
     implementation = implementation or config.implementation
-    target = Path(folder) if folder is not None else Path("runs") / f"{config.name}-robustness"
+    target = Path(folder) if folder is not None else default_folder(config)
     started = time.perf_counter()
     plan = plan_experiment(config)
     runs = robustness_runs(tau_bound, quick)

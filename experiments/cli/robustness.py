@@ -11,7 +11,7 @@ from ptlum.atomic import check_replaceable, check_writable_folder
 from ptlum.fmu.foreign import PLANT_IMPLEMENTATIONS
 
 from ..config import load_config
-from ..robustness import ROBUSTNESS_FILES, format_scores, run_robustness
+from ..robustness import ROBUSTNESS_FILES, default_folder, format_scores, run_robustness
 from .arguments import add_cluster_arguments, reporting
 
 __all__ = ["configure_parser", "main"]
@@ -42,7 +42,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``ptlum robustness``; print the scores."""
     config = load_config(args.config)          # bad input refused before any work
-    folder = Path(args.out) if args.out else Path("runs") / f"{config.name}-robustness"
+    folder = Path(args.out) if args.out else default_folder(config)
     check_writable_folder(folder.parent, "--out")
     check_replaceable(folder, ROBUSTNESS_FILES, "--out")
 
