@@ -30,7 +30,7 @@ import math
 import control
 import numpy as np
 
-from .dynamics import model_entries
+from .stepper import _derivative_single
 
 __all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE"]
 
@@ -193,11 +193,11 @@ class KalmanObserver:
         # The acceleration at the step's midpoint (a second-order step): at its start it
         # would lag the motion by half a step, which the long memory of an identified
         # model's gain turns into a velocity error.
-        start = _forward(theta, posterior, torque)
+        start = _derivative_single(theta, posterior, torque)[2:]
         half = [posterior[0] + 0.5 * dt * posterior[2], posterior[1] + 0.5 * dt * posterior[3],
                 posterior[2] + 0.5 * dt * (start[0] + bias[0]),
                 posterior[3] + 0.5 * dt * (start[1] + bias[1])]
-        acceleration = _forward(theta, half, torque)
+        acceleration = _derivative_single(theta, half, torque)[2:]
         for joint in (0, 1):
             a = acceleration[joint] + bias[joint]
             q, dq = posterior[joint], posterior[2 + joint]
@@ -206,11 +206,3 @@ class KalmanObserver:
         s[L.bias] = bias
         s[L.posterior] = posterior
         return s
-
-
-def _forward(theta, x, torque) -> tuple[float, float]:
-    """ddq = M^-1 (tau - h) of the model (a, b, d), on floats."""
-    m11, m12, m22, h1, h2 = model_entries(theta, x[1], x[2], x[3], math.cos, math.sin)
-    r1, r2 = float(torque[0]) - h1, float(torque[1]) - h2
-    det = m11 * m22 - m12 * m12
-    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
