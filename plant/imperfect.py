@@ -20,11 +20,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Pulse", "Imperfections", "ImperfectPlant", "random_pulses", "delay_steps"]
-
 # A delay of 0.003 s at h = 0.001 s is 2.9999999999999996 steps: a ratio within
-# 1e-9 of a whole number counts as that number (the stepper's substeps() rule).
-_WHOLE_TOLERANCE = 1e-9
+# 1e-9 of a whole number counts as that number (the stepper's substeps() rule, and its
+# tolerance).
+from .stepper import _WHOLE_TOLERANCE
+
+__all__ = ["Pulse", "Imperfections", "ImperfectPlant", "random_pulses", "delay_steps"]
 
 
 class Pulse(NamedTuple):
