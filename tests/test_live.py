@@ -21,6 +21,7 @@ from ptlum.experiments.paper import paper_config
 # The subprotocol foxglove-sdk 0.30 speaks (older servers spoke foxglove.websocket.v1).
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01          # server -> client binary opcode of the Foxglove protocol
+STATUS_ERROR = 2             # the level of a status message that reports an error
 SPEED = 2.0
 
 
@@ -32,7 +33,8 @@ def _free_port() -> int:
 
 async def _watch(port: int, topics: tuple[str, ...], deadline: float):
     """Connect (retrying while the run starts up), subscribe to ``topics``, and collect
-    (wall time, channel topic, log time, payload) until the server closes."""
+    (wall time, channel topic, log time, payload) until the server closes; also the
+    error statuses the server sent."""
     while True:
         try:
             # No keepalive pings and no handshake deadline: with a cold kernel cache the
@@ -46,12 +48,14 @@ async def _watch(port: int, topics: tuple[str, ...], deadline: float):
             if time.monotonic() > deadline:
                 raise
             await asyncio.sleep(0.05)
-    channels, received, subscribed = {}, [], {}
+    channels, received, subscribed, errors = {}, [], {}, []
     async with connection:
         try:
             async for frame in connection:
                 if isinstance(frame, str):
                     message = json.loads(frame)
+                    if message["op"] == "status" and message.get("level") == STATUS_ERROR:
+                        errors.append(message["message"])
                     if message["op"] == "advertise":
                         for channel in message["channels"]:
                             channels[channel["id"]] = channel
@@ -72,7 +76,7 @@ async def _watch(port: int, topics: tuple[str, ...], deadline: float):
                     break
         except websockets.ConnectionClosed:
             pass
-    return channels, received
+    return channels, received, errors
 
 
 def test_live_view_serves_the_channels_and_streams_paced_messages(tmp_path):
@@ -84,13 +88,16 @@ def test_live_view_serves_the_channels_and_streams_paced_messages(tmp_path):
          "--no-continuous", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
-        channels, received = asyncio.run(_watch(port, ("/ptlum/state", "/tf"),
+        channels, received, errors = asyncio.run(_watch(port, ("/ptlum/state", "/tf"),
                                                 time.monotonic() + 120))
         stdout, stderr = run.communicate(timeout=120)
     finally:
         run.kill()
     assert run.returncode == 0, stderr
     assert f"ws://127.0.0.1:{port}" in stderr
+    # Every subscription was taken: the server listens only once the channels exist,
+    # so none is refused as an unknown channel (foxglove-sdk's race, see logs/live.py).
+    assert errors == []
     # Every channel of the log is advertised, with its encoding and schema.
     by_topic = {c["topic"]: c for c in channels.values()}
     assert {"/ptlum/state", "/ptlum/control", "/ptlum/reference", "/ptlum/planner",
