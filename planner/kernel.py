@@ -36,6 +36,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ptlum.plant.friction import COULOMB_VELOCITY
+
 from . import basis
 from .task import Task
 
@@ -81,9 +83,15 @@ _B = np.array([11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 
 # Distinct stage times of the method, and which of them each stage uses.
 _C_UNIQUE = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 0.5, 1.0])
 _STAGE_SOURCE = np.array([0, 1, 2, 1, 3, 3, 4])
-# Layout of Task.constants().
-_TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE, _DQA0, _DECAY, _DQP0 = \
-    range(12)
+# Layout of Task.constants(); the last four are the model's joint friction (0: none).
+(_TF, _A_COEF, _B_COEF, _D_COEF, _QA0, _QP0, _QAD, _QPD, _PASSIVE, _DQA0, _DECAY, _DQP0,
+ _B_ACTIVE, _CF_ACTIVE, _B_PASSIVE, _CF_PASSIVE) = range(16)
+#: The smooth Coulomb law's velocity scale (rad/s), as in ptlum.plant.friction.
+_COULOMB_VELOCITY = COULOMB_VELOCITY
+#: The shortest step the Coulomb law may ask for (s), so that the steps cannot stall.
+_COULOMB_MIN_STEP = 1e-5
+#: The least passive acceleration (rad/s^2) the Coulomb step rule assumes near rest.
+_COULOMB_LEAST_RATE = 3.0
 
 
 # The bases are described by two arrays, ``order`` and ``index`` (k and i of each V_ki,
@@ -156,24 +164,91 @@ def _nodes_of(p, consts, order, index):
 
 
 @numba.njit(cache=True)
-def _passive_accel(qa, dqa, ddqa, qp, dqp, a, b, d, passive):
+def _friction(dq, b, cf):
+    """The friction a joint opposes to the motion, b dq + cf tanh(dq / v) (N m), and its
+    derivative with respect to dq (``ptlum.plant.friction``)."""
+    shape = math.tanh(dq / _COULOMB_VELOCITY)
+    return b * dq + cf * shape, b + cf * (1.0 - shape * shape) / _COULOMB_VELOCITY
+
+
+@numba.njit(cache=True)
+def _has_friction(consts):
+    return (consts[_B_ACTIVE] != 0.0 or consts[_CF_ACTIVE] != 0.0
+            or consts[_B_PASSIVE] != 0.0 or consts[_CF_PASSIVE] != 0.0)
+
+
+@numba.njit(cache=True)
+def _passive_accel(qa, dqa, ddqa, qp, dqp, consts):
     """ddq_p from the underactuated constraint, and the active torque tau_a
-    (``docs/model.md``, ``docs/constraint.md``)."""
-    if passive == 1:  # Pendubot: q1 active, q2 passive
+    (``docs/model.md``, ``docs/constraint.md``); with the model's joint friction, the
+    passive joint's is part of its balance and the active joint's adds to tau_a. Without
+    friction the arithmetic is the frictionless one, operation for operation."""
+    a = consts[_A_COEF]
+    b = consts[_B_COEF]
+    d = consts[_D_COEF]
+    friction = _has_friction(consts)
+    if consts[_PASSIVE] == 1.0:  # Pendubot: q1 active, q2 passive
         c2 = math.cos(qp)
         s2 = math.sin(qp)
         m11 = a + 2.0 * b * c2
         m12 = d + b * c2
-        ddqp = -(m12 * ddqa + b * s2 * dqa * dqa) / d
+        coupling = m12 * ddqa + b * s2 * dqa * dqa
+        if friction:
+            coupling += _friction(dqp, consts[_B_PASSIVE], consts[_CF_PASSIVE])[0]
+        ddqp = -coupling / d
         tau = m11 * ddqa + m12 * ddqp - b * s2 * (dqp * dqp + 2.0 * dqa * dqp)
     else:  # Acrobot: q2 active, q1 passive
         c2 = math.cos(qa)
         s2 = math.sin(qa)
         m11 = a + 2.0 * b * c2
         m12 = d + b * c2
-        ddqp = -(m12 * ddqa - b * s2 * (dqa * dqa + 2.0 * dqp * dqa)) / m11
+        coupling = m12 * ddqa - b * s2 * (dqa * dqa + 2.0 * dqp * dqa)
+        if friction:
+            coupling += _friction(dqp, consts[_B_PASSIVE], consts[_CF_PASSIVE])[0]
+        ddqp = -coupling / m11
         tau = m12 * ddqp + d * ddqa + b * s2 * dqp * dqp
+    if friction:
+        tau += _friction(dqa, consts[_B_ACTIVE], consts[_CF_ACTIVE])[0]
     return ddqp, tau
+
+
+@numba.njit(cache=True)
+def _friction_step(consts, max_step):
+    """``max_step``, shortened where the passive joint's friction is stiff.
+
+    Near rest the smooth Coulomb law is a viscous one of slope cf / v (v = 0.01 rad/s):
+    the passive velocity then decays at a rate up to (b + cf / v) / M_pp, and an explicit
+    step must stay below the inverse of that rate to be stable and accurate.
+    """
+    rate = consts[_B_PASSIVE] + consts[_CF_PASSIVE] / _COULOMB_VELOCITY
+    if rate == 0.0:
+        return max_step
+    a = consts[_A_COEF]
+    b = consts[_B_COEF]
+    d = consts[_D_COEF]
+    inertia = d if consts[_PASSIVE] == 1.0 else a - 2.0 * abs(b)   # the least M_pp
+    return min(max_step, inertia / rate)
+
+
+@numba.njit(cache=True)
+def _coulomb_step(max_step, dqp, ddqp, cf_passive):
+    """``max_step``, shortened while the passive velocity is near zero under Coulomb
+    friction.
+
+    The law's tanh turns over within a few v (0.01 rad/s) of velocity, and a step that
+    crosses that turn in one go drops the method's order: near zero, a step may change
+    dq_p by about v at most, at the current |ddq_p| or at least _COULOMB_LEAST_RATE (the
+    acceleration at the start of a motion, or at a reversal, is no guide to the next
+    step's). On the paper's arm this keeps q_p(tf), dq_p(tf) within about 2e-7 of DOP853
+    at the default step, for about twice the frictionless cost. Elsewhere, and without
+    Coulomb friction, the step is ``max_step``.
+    """
+    if cf_passive == 0.0:
+        return max_step
+    rate = max(abs(ddqp), _COULOMB_LEAST_RATE)
+    if abs(dqp) > 10.0 * _COULOMB_VELOCITY + rate * max_step:
+        return max_step
+    return min(max_step, max(_COULOMB_MIN_STEP, _COULOMB_VELOCITY / rate))
 
 
 @numba.njit(cache=True)
@@ -349,10 +424,14 @@ def _active_at_stages(p, consts, t, dt, piece, ramp, seg_start, seg_end, cs, sn,
 
 
 @numba.njit(cache=True)
-def _passive_partials(qa, dqa, ddqa, qp, dqp, ddqp, a, b, d, passive):
+def _passive_partials(qa, dqa, ddqa, qp, dqp, ddqp, consts):
     """Partial derivatives of ddq_p and of tau_a (through ddq_p too) with respect to
     (q_a, dq_a, ddq_a, q_p, dq_p), at a point where ddq_p is already known."""
-    if passive == 1:  # Pendubot: the passive angle q2 sets the inertia
+    a = consts[_A_COEF]
+    b = consts[_B_COEF]
+    d = consts[_D_COEF]
+    friction = _has_friction(consts)
+    if consts[_PASSIVE] == 1.0:  # Pendubot: the passive angle q2 sets the inertia
         c2 = math.cos(qp)
         s2 = math.sin(qp)
         m11 = a + 2.0 * b * c2
@@ -362,6 +441,8 @@ def _passive_partials(qa, dqa, ddqa, qp, dqp, ddqp, a, b, d, passive):
         f_ddqa = -m12 / d
         f_qp = (b * s2 * ddqa - b * c2 * dqa * dqa) / d
         f_dqp = 0.0
+        if friction:
+            f_dqp = -_friction(dqp, consts[_B_PASSIVE], consts[_CF_PASSIVE])[1] / d
         t_qa = 0.0
         t_dqa = -2.0 * b * s2 * dqp
         t_ddqa = m11
@@ -374,17 +455,23 @@ def _passive_partials(qa, dqa, ddqa, qp, dqp, ddqp, a, b, d, passive):
         m11 = a + 2.0 * b * c2
         m12 = d + b * c2
         coupling = m12 * ddqa - b * s2 * (dqa * dqa + 2.0 * dqp * dqa)
+        f_dqp = 2.0 * b * s2 * dqa / m11
+        if friction:
+            force, slope = _friction(dqp, consts[_B_PASSIVE], consts[_CF_PASSIVE])
+            coupling += force
+            f_dqp -= slope / m11
         f_qa = (-(-b * s2 * ddqa - b * c2 * (dqa * dqa + 2.0 * dqp * dqa)) * m11
                 - coupling * 2.0 * b * s2) / (m11 * m11)
         f_dqa = 2.0 * b * s2 * (dqa + dqp) / m11
         f_ddqa = -m12 / m11
         f_qp = 0.0
-        f_dqp = 2.0 * b * s2 * dqa / m11
         t_qa = -b * s2 * ddqp + b * c2 * dqp * dqp
         t_dqa = 0.0
         t_ddqa = d
         t_qp = 0.0
         t_dqp = 2.0 * b * s2 * dqp
+    if friction:
+        t_dqa += _friction(dqa, consts[_B_ACTIVE], consts[_CF_ACTIVE])[1]
     # tau_a depends on ddq_p with the factor m12.
     return (f_qa, f_dqa, f_ddqa, f_qp, f_dqp, t_qa + m12 * f_qa, t_dqa + m12 * f_dqa,
             t_ddqa + m12 * f_ddqa, t_qp + m12 * f_qp, t_dqp + m12 * f_dqp)
@@ -397,11 +484,7 @@ def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq, dact, sq, sdq, ks_q, ks_dq):
     With n > 0 parameters (``dact`` (5, 3, n)), the forward sensitivities sq, sdq (n,) of
     (q_p, dq_p) take the same step, in place (stage work arrays ks_q, ks_dq (7, n)).
     """
-    a = consts[_A_COEF]
-    b = consts[_B_COEF]
-    d = consts[_D_COEF]
     qa0 = consts[_QA0]
-    passive = int(consts[_PASSIVE])
     n = dact.shape[2]
     for stage in range(7):
         yq = qp
@@ -411,12 +494,12 @@ def _rk_step(dt, qp, dqp, consts, act, k_q, k_dq, dact, sq, sdq, ks_q, ks_dq):
             ydq += dt * _A[stage, m] * k_dq[m]
         u = _STAGE_SOURCE[stage]
         qa = qa0 + act[u, 0]
-        ddqp, _ = _passive_accel(qa, act[u, 1], act[u, 2], yq, ydq, a, b, d, passive)
+        ddqp, _ = _passive_accel(qa, act[u, 1], act[u, 2], yq, ydq, consts)
         k_q[stage] = ydq
         k_dq[stage] = ddqp
         if n > 0:
             f_qa, f_dqa, f_ddqa, f_qp, f_dqp, _, _, _, _, _ = _passive_partials(
-                qa, act[u, 1], act[u, 2], yq, ydq, ddqp, a, b, d, passive)
+                qa, act[u, 1], act[u, 2], yq, ydq, ddqp, consts)
             for i in range(n):
                 y_q = sq[i]
                 y_dq = sdq[i]
@@ -456,11 +539,11 @@ def _next_step(t, end, qp_speed, qa_speed, max_step, max_turn):
 
 
 @numba.njit(cache=True)
-def _torque_sensitivity(act, dact, u, qa0, qp, dqp, ddqp, sq, sdq, a, b, d, passive, dtau):
+def _torque_sensitivity(act, dact, u, qp, dqp, ddqp, sq, sdq, consts, dtau):
     """d tau_a / dp into ``dtau`` at stage row u of the active motion, the passive state
     (q_p, dq_p, ddq_p) and its sensitivities (sq, sdq) at the same time."""
     _, _, _, _, _, t_qa, t_dqa, t_ddqa, t_qp, t_dqp = _passive_partials(
-        qa0 + act[u, 0], act[u, 1], act[u, 2], qp, dqp, ddqp, a, b, d, passive)
+        consts[_QA0] + act[u, 0], act[u, 1], act[u, 2], qp, dqp, ddqp, consts)
     for i in range(dtau.shape[0]):
         dtau[i] = (t_qa * dact[u, 0, i] + t_dqa * dact[u, 1, i] + t_ddqa * dact[u, 2, i]
                    + t_qp * sq[i] + t_dqp * sdq[i])
@@ -481,11 +564,9 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
     nodes. ``grad`` with no columns: values only, at the cost of the values alone.
     """
     tf = consts[_TF]
-    a = consts[_A_COEF]
-    b = consts[_B_COEF]
-    d = consts[_D_COEF]
     qa0 = consts[_QA0]
-    passive = int(consts[_PASSIVE])
+    max_step = _friction_step(consts, max_step)
+    cf_passive = consts[_CF_PASSIVE]
     record = out.shape[0] > 0
     k_q = np.empty(7)
     k_dq = np.empty(7)
@@ -518,7 +599,7 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
     start[0] = offset
     start[1] = dqa
     start[2] = ddqa
-    ddqp, tau = _passive_accel(qa0 + offset, dqa, ddqa, qp, dqp, a, b, d, passive)
+    ddqp, tau = _passive_accel(qa0 + offset, dqa, ddqa, qp, dqp, consts)
     top_tau = abs(tau)
     top_dqa = abs(dqa)
     top_dqp = abs(dqp)
@@ -538,7 +619,8 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                             index)
             last_dt = -1.0
             while t < end:
-                dt = _next_step(t, end, dqp, start[1], max_step, max_turn)
+                dt = _next_step(t, end, dqp, start[1],
+                                _coulomb_step(max_step, dqp, ddqp, cf_passive), max_turn)
                 fresh = last_dt < 0.0
                 last_dt = _active_at_stages(p, consts, t, dt, piece, ramp, seg_start, seg_end,
                                             cs, sn, rot_c, rot_s, last_dt, start, act, order,
@@ -546,8 +628,7 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                 if n > 0 and fresh:
                     # The interval's own d tau_a / dp at its start: it jumps at a ramp end,
                     # and the trapezoid over this interval needs the value from the right.
-                    _torque_sensitivity(act, dact, 0, qa0, qp, dqp, ddqp, sq, sdq, a, b, d,
-                                        passive, dtau)
+                    _torque_sensitivity(act, dact, 0, qp, dqp, ddqp, sq, sdq, consts, dtau)
                 qp, dqp = _rk_step(dt, qp, dqp, consts, act, k_q, k_dq, dact, sq, sdq, ks_q,
                                    ks_dq)
                 t = end if end - (t + dt) <= 1e-12 else t + dt
@@ -556,7 +637,7 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                 start[2] = act[4, 2]
                 previous_tau = tau
                 ddqp, tau = _passive_accel(qa0 + start[0], start[1], start[2], qp, dqp,
-                                           a, b, d, passive)
+                                           consts)
                 effort += 0.5 * dt * (previous_tau * previous_tau + tau * tau)
                 top_tau = max(top_tau, abs(tau))
                 top_dqa = max(top_dqa, abs(start[1]))
@@ -564,8 +645,7 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                 if n > 0:
                     for i in range(n):
                         deffort[i] += dt * previous_tau * dtau[i]
-                    _torque_sensitivity(act, dact, 4, qa0, qp, dqp, ddqp, sq, sdq, a, b, d,
-                                        passive, dtau)
+                    _torque_sensitivity(act, dact, 4, qp, dqp, ddqp, sq, sdq, consts, dtau)
                     for i in range(n):
                         deffort[i] += dt * tau * dtau[i]
         if record:

@@ -3,7 +3,8 @@
 :func:`replay` integrates the passive joint from the underactuated constraint with
 scipy's DOP853 at tight tolerances (``docs/constraint.md``), takes the active joint's
 motion from the closed-form basis, and prices the torque by the plant model's inverse
-dynamics (:func:`ptlum.plant.dynamics.inverse_dynamics`). The compiled kernel, its grid
+dynamics (:func:`ptlum.plant.dynamics.inverse_dynamics`, plus the task's joint friction,
+:mod:`ptlum.plant.friction`). The compiled kernel, its grid
 and its order-6 method are not involved, so agreement is evidence for both.
 """
 
@@ -92,8 +93,12 @@ def replay(task: Task, p, samples: int = 6001, rtol: float = 1e-11,
     q[:, pas], dq[:, pas] = q_p, dq_p
     mass = dynamics.mass_matrix(task.params, q)
     bias = dynamics.bias(task.params, q, dq)
+    # The task's joint friction resists the motion: the passive joint's balance and the
+    # active torque carry it (none: the frictionless arithmetic).
+    resisting = 0.0 if task.friction.is_zero else -task.friction.torque(dq)
+    bias = bias + resisting
     ddq[:, pas] = -(mass[:, pas, a] * ddq[:, a] + bias[:, pas]) / mass[:, pas, pas]
-    tau = dynamics.inverse_dynamics(task.params, q, dq, ddq)
+    tau = dynamics.inverse_dynamics(task.params, q, dq, ddq) + resisting
     residuals = np.array([q[-1, a] - task.q_ad, q_p[-1] - task.q_pd, dq_p[-1]])
     return Replay(t, q, dq, ddq, tau, residuals, float(np.abs(residuals).sum()),
                   float(np.abs(tau[:, a]).max()), float(np.trapezoid(tau[:, a] ** 2, t)))

@@ -9,6 +9,7 @@ import numpy as np
 
 from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import bias, inertia_coefficients, mass_matrix
+from ptlum.plant.friction import NO_FRICTION, Friction, friction_torque, require_friction
 
 from . import basis
 
@@ -43,6 +44,9 @@ class Task:
     decay : float, optional
         How long the initial active velocity takes to hand over to the bases (s); default
         ``min(DEFAULT_START_DECAY, tf / 2)``. Only used when the start moves.
+    friction : Friction, optional
+        The joint friction the plan accounts for (default none): the passive joint's
+        enters the constraint, the active joint's the torque (:mod:`ptlum.plant.friction`).
 
     Examples
     --------
@@ -60,10 +64,12 @@ class Task:
     tf: float
     dq0: tuple[float, float] = (0.0, 0.0)
     decay: float | None = None
+    friction: Friction = NO_FRICTION
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", require_system(self.system, "Task"))
         require_params(self.params, "Task")
+        object.__setattr__(self, "friction", require_friction(self.friction, "Task"))
         for name in ("q0", "qd", "dq0"):
             value = tuple(float(v) for v in np.asarray(getattr(self, name), dtype=float).ravel())
             if len(value) != 2 or not all(math.isfinite(v) for v in value):
@@ -151,18 +157,23 @@ class Task:
 
     def constants(self) -> np.ndarray:
         """The numbers the compiled kernel needs, packed as
-        [tf, a, b, d, q_a0, q_p0, q_ad, q_pd, passive index, dq_a0, decay, dq_p0]."""
+        [tf, a, b, d, q_a0, q_p0, q_ad, q_pd, passive index, dq_a0, decay, dq_p0,
+        b_a, cf_a, b_p, cf_p] (the last four the active and passive joints' friction)."""
         a, b, d = inertia_coefficients(self.params)
+        active, passive = self.system.active, self.system.passive
+        viscous, coulomb = self.friction.b, self.friction.cf
         return np.array([self.tf, a, b, d, self.q_a0, self.q_p0, self.q_ad, self.q_pd,
-                         float(self.system.passive), self.dq_a0, self.start_decay,
-                         self.dq_p0])
+                         float(passive), self.dq_a0, self.start_decay, self.dq_p0,
+                         viscous[active], coulomb[active], viscous[passive],
+                         coulomb[passive]])
 
     def constraint_rhs(self, p):
         """The underactuated constraint as a first-order ODE for scipy's ``solve_ivp``.
 
         A plain numpy twin of the compiled kernel, one sample at a time: the
         reference the kernel is tested against and the baseline it is benchmarked
-        against (``docs/constraint.md``: ddq_p = -(M_pa ddq_a + H_p) / M_pp).
+        against (``docs/constraint.md``: ddq_p = -(M_pa ddq_a + H_p - tau_f,p) / M_pp, the
+        friction tau_f,p 0 unless the task has some).
 
         Parameters
         ----------
@@ -193,7 +204,8 @@ class Task:
             q[active], dq[active] = q_a[0], dq_a[0]
             q[passive], dq[passive] = y
             mass = mass_matrix(self.params, q)
-            h = bias(self.params, q, dq)
+            h = bias(self.params, q, dq) - friction_torque(dq, self.friction.b,
+                                                           self.friction.cf)
             ddq_p = -(mass[passive, active] * ddq_a[0] + h[passive]) / mass[passive, passive]
             return [float(y[1]), float(ddq_p)]
 
