@@ -27,7 +27,8 @@ from ptlum.planner import Plan, plan_text, save_plan
 from ptlum.plant import PlantParams
 from ptlum.plant.imperfect import ImperfectPlant
 from ptlum.smc import controller_system, reference_from_plan
-from ptlum.smc.replan import supervisor_system
+from ptlum.smc.iosys import FRICTION_INPUT_NAMES, MODEL_INPUT_NAMES
+from ptlum.smc.replan import SUPERVISOR_OUTPUTS, supervisor_system
 
 from .config import ExperimentConfig
 from .cosim import CosimResult, CoSimulation, continuous_response, summarize
@@ -175,7 +176,7 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     else:
         # The controller's model follows the supervisor's estimate.
         controller = controller_system(config.system, config.model, config.gains,
-                                       model_inputs=True)
+                                       model_inputs=True, friction_inputs=True)
         first = dataclasses.replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd),
                                     tf=plan.tf)
         supervisor = supervisor_system(first, plan.p, config.replan,
@@ -196,8 +197,12 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
         if supervisor is not None:
             outputs = loop.supervisor_outputs()
             result.replans = [event.as_dict() for event in events]
-            result.estimate = {"theta": outputs[5:8].tolist(),
-                               "identified": bool(outputs[8])}
+            named = dict(zip(SUPERVISOR_OUTPUTS, outputs.tolist(), strict=True))
+            result.estimate = {"theta": [named[name] for name in MODEL_INPUT_NAMES],
+                               "identified": bool(named["identified"])}
+            if config.replan.friction:
+                result.estimate["friction"] = {name: named[name]
+                                               for name in FRICTION_INPUT_NAMES}
         return result
 
 

@@ -16,11 +16,12 @@ from ptlum.plant import (
     require_system,
 )
 from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.plant.identification import FRICTION_PARAMETER_NAMES
 
 from .law import SMCGains, sliding_mode_terms
 
 __all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
-           "GAIN_NAMES", "MODEL_INPUT_NAMES"]
+           "GAIN_NAMES", "MODEL_INPUT_NAMES", "FRICTION_INPUT_NAMES"]
 
 #: The reference inputs: the active joint's planned angle, velocity and acceleration.
 REFERENCE_NAMES = ("q_a_ref", "dq_a_ref", "ddq_a_ref")
@@ -32,11 +33,15 @@ GAIN_NAMES = ("mu", "phi", "eps", "zeta")
 #: The model inputs of a controller whose model follows an estimate: the base parameters
 #: (a, b, d) of :func:`ptlum.plant.dynamics.inertia_coefficients` (kg m^2).
 MODEL_INPUT_NAMES = ("theta_a", "theta_b", "theta_d")
+#: The friction inputs of such a controller, named as the identifier's outputs
+#: (:func:`ptlum.smc.identifier_output_names`): b1, b2 (N m s/rad), cf1, cf2 (N m).
+FRICTION_INPUT_NAMES = FRICTION_PARAMETER_NAMES
 
 
 def controller_system(system: System | str, model: PlantParams, gains: SMCGains, *,
                       name: str = "smc", prefix: str = "smc_",
-                      model_inputs: bool = False) -> control.NonlinearIOSystem:
+                      model_inputs: bool = False,
+                      friction_inputs: bool = False) -> control.NonlinearIOSystem:
     """Build the controller as a static ``control.nlsys`` (no states).
 
     Inputs ``q_a_ref, dq_a_ref, ddq_a_ref, q1, q2, dq1, dq2``; outputs
@@ -58,6 +63,10 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         Take the model as inputs ``theta_a, theta_b, theta_d`` after the measurements
         (an online estimate, :func:`ptlum.smc.identifier_system`), instead of from
         ``model``, which then only names the parameters.
+    friction_inputs : bool, default False
+        With ``model_inputs``, take the model's joint friction too, as inputs
+        ``b1, b2, cf1, cf2`` after the model's (:mod:`ptlum.smc.law`: the law then
+        compensates it; zeros, no friction).
 
     Returns
     -------
@@ -80,6 +89,8 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     """
     system = require_system(system, "controller_system")
     model = require_params(model, "controller_system", "model")
+    if friction_inputs and not model_inputs:
+        raise ValueError("controller_system: friction_inputs needs model_inputs")
     if not isinstance(gains, SMCGains):
         raise TypeError(f"controller_system: argument 'gains' must be a ptlum.smc.SMCGains, "
                         f"got {gains!r} (the arguments are (system, model, gains))")
@@ -100,12 +111,15 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
 
     def outfcn(t, x, u, p):
         coefficients, mu, phi, eps, zeta = constants(p)
+        friction = None
         if model_inputs:
             coefficients = (float(u[7]), float(u[8]), float(u[9]))
+            if friction_inputs:
+                friction = (float(u[10]), float(u[11]), float(u[12]), float(u[13]))
         tau_a, s, e, de = sliding_mode_terms(
             coefficients, active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
             float(u[0]), float(u[1]), float(u[2]), mu, phi, eps, zeta,
-            cos=math.cos, sin=math.sin, absolute=abs)
+            cos=math.cos, sin=math.sin, absolute=abs, friction=friction, tanh=math.tanh)
         out = [0.0, 0.0, s, e, de]
         out[active] = tau_a
         return out
@@ -113,6 +127,7 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
     params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
                                                         strict=True)})
-    inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ())
+    inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ()) \
+        + (FRICTION_INPUT_NAMES if friction_inputs else ())
     return control.nlsys(None, outfcn, name=name, inputs=list(inputs),
                          outputs=list(OUTPUT_NAMES), params=params)

@@ -5,7 +5,9 @@
     tau_a = [ (-phi S - eps S/(|S| + zeta) - mu de + ddq_a_ref) det M - f_a ] / m_pp
 
 with f1 = -m22 h1 + m12 h2 and f2 = m21 h1 - m11 h2, so that
-ddq_a = (f_a + m_pp tau_a) / det M when the passive torque is zero. (The paper
+ddq_a = (f_a + m_pp tau_a) / det M when the passive torque is zero. A model with joint
+friction (:mod:`ptlum.plant.friction`) moves it into the bias, h_i + b_i dq_i +
+cf_i tanh(dq_i / v), so that the law compensates the friction of both joints. (The paper
 prints lambda where 1/lambda = det M belongs: erratum E6, ``docs/errata.md``.) The passive
 joint's torque is exactly zero.
 """
@@ -20,6 +22,7 @@ import numpy as np
 
 from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
+from ptlum.plant.friction import COULOMB_VELOCITY
 
 __all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
 
@@ -77,7 +80,8 @@ class ControlOutput(NamedTuple):
 
 
 def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref,
-                       mu, phi, eps, zeta, cos=np.cos, sin=np.sin, absolute=np.abs):
+                       mu, phi, eps, zeta, cos=np.cos, sin=np.sin, absolute=np.abs,
+                       friction=None, tanh=np.tanh):
     """The law on raw numbers: (tau_a, S, e, de).
 
     Works on plain floats (pass ``math.cos``, ``math.sin``, ``abs``) and on
@@ -98,12 +102,21 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
     mu, phi, eps, zeta : float
         Gains.
     cos, sin, absolute : callable
+    friction : (b1, b2, cf1, cf2), optional
+        The model's joint friction (N m s/rad, N m); None or all zero: none, and then
+        the arithmetic is the frictionless law's, operation for operation.
+    tanh : callable
+        For the Coulomb law (``math.tanh`` on floats).
 
     Returns
     -------
     tau_a, S, e, de : float or ndarray
     """
     m11, m12, m22, h1, h2 = model_entries(coefficients, q2, dq1, dq2, cos, sin)
+    if friction is not None and any(friction):
+        b1, b2, cf1, cf2 = friction
+        h1 = h1 + b1 * dq1 + cf1 * tanh(dq1 / COULOMB_VELOCITY)
+        h2 = h2 + b2 * dq2 + cf2 * tanh(dq2 / COULOMB_VELOCITY)
     det = m11 * m22 - m12 * m12
     if active == 0:
         e, de = q1 - q_ref, dq1 - dq_ref

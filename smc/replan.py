@@ -26,13 +26,15 @@ from ptlum.errors import UsageError
 from ptlum.planner import Family, PlanningError, Task, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
+from ptlum.plant.friction import NO_FRICTION, Friction
 from ptlum.plant.identification import MomentumIdentifier
 from ptlum.plant.observer import KalmanObserver
 
-from .iosys import MODEL_INPUT_NAMES, REFERENCE_NAMES
+from .iosys import FRICTION_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .reference import PLANNED_PASSIVE_NAMES
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
+           "CONTROLLER_MODEL_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
@@ -59,8 +61,13 @@ _MODEL_EVERY = 10
 ESTIMATE_NAMES = tuple(f"{name}_est" for name in STATE_NAMES)
 #: The supervisor's outputs: the active reference, the planned passive motion, the model,
 #: the estimated state (NaN without an observer).
-SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + (
-    "identified",) + ESTIMATE_NAMES
+SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + \
+    FRICTION_INPUT_NAMES + ("identified",) + ESTIMATE_NAMES
+#: Where the controller's model lies in the supervisor's outputs: (a, b, d), then the
+#: joint friction (zeros unless identified), the inputs of a ``controller_system`` with
+#: ``model_inputs`` and ``friction_inputs``.
+CONTROLLER_MODEL_OUTPUTS = slice(SUPERVISOR_OUTPUTS.index(MODEL_INPUT_NAMES[0]),
+                                 SUPERVISOR_OUTPUTS.index("identified"))
 
 
 @dataclass(frozen=True)
@@ -76,7 +83,8 @@ class ReplanSettings:
     family : Family, default REPLAN_FAMILY
         The re-plans' basis family.
     friction : bool, default False
-        Identify joint friction too.
+        Identify joint friction too; the re-plans then plan for the identified friction
+        (each coefficient clipped at 0).
     max_relative_error : float, default 0.01
         The identifier's threshold (:class:`MomentumIdentifier`).
     torque_margin : float, default 0.85
@@ -162,9 +170,19 @@ class ReplanEvent:
     identified: bool = False
     theta: list = field(default_factory=list)
     target: list | None = None
+    friction: list | None = None
 
     def as_dict(self) -> dict:
         return dict(vars(self))
+
+
+def _friction_of(estimate) -> Friction:
+    """The friction a re-plan accounts for: the identified one, each coefficient clipped
+    at 0 (noise can make a small one negative, which no joint has); none until the arm is
+    identified or when friction is not identified."""
+    if estimate.friction is None or not estimate.identified:
+        return NO_FRICTION
+    return Friction(*(max(0.0, float(v)) for v in estimate.friction))
 
 
 def _is_arm(theta) -> bool:
@@ -193,7 +211,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     (inputs ``q1, q2, dq1, dq2, tau1, tau2``). Its outputs at step k, from its state alone:
     ``q_a_ref, dq_a_ref, ddq_a_ref`` of the motion being tracked, the planned ``q_p, dq_p``
     of that motion, the model ``theta_a, theta_b, theta_d`` for the controller (the
-    nominal one until identified), ``identified``, and the observer's estimate of the
+    nominal one until identified) and its joint friction ``b1, b2, cf1, cf2`` (zeros
+    unless identified), ``identified``, and the observer's estimate of the
     state at t_k (``q1_est, q2_est, dq1_est, dq2_est``; NaN without an observer), from
     the measurements before t_k.
 
@@ -239,9 +258,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     torque = slice(memory.stop, memory.stop + 2)
     primed = torque.stop
     next_replan = primed + 1
-    # The controller's model: (a, b, d) and whether identified, refreshed every
-    # _MODEL_EVERY steps (solving the estimate at every step would double the loop's cost).
-    model = slice(next_replan + 1, next_replan + 5)
+    # The controller's model: (a, b, d), the friction and whether identified, refreshed
+    # every _MODEL_EVERY steps (solving the estimate at every step would double the loop's
+    # cost).
+    model = slice(next_replan + 1, next_replan + 9)
     observer = KalmanObserver(dt) if settings.observer else None
     estimated = slice(model.stop, model.stop + (observer.state_size if observer else 0))
     # The recovery check: when it may next run, and the passive angle at the last
@@ -271,7 +291,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
     cache: dict = {}
     nominal_theta = np.array(inertia_coefficients(task.params))
-    initial[model] = [*nominal_theta, 0.0]
+    initial[model] = [*nominal_theta, *NO_FRICTION.as_dict().values(), 0.0]
 
     def motion(x):
         """The tracked motion on the control grid: its planned passive joint (filled in by
@@ -314,7 +334,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # What a re-plan and the recovery check take as measured: the estimate at
             # t_k.
             x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6],
-                                             bool(x[model][3]))
+                                             bool(x[model][-1]))
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         x[torque] = u[4:6]
         x[primed] = 1.0
@@ -323,9 +343,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             estimate = identifier.estimate_of(x[memory])
             # Only an arm's: an estimate no arm has (M not positive definite at some
             # q2) would give the controller, and the observer, infinite accelerations.
-            theta = estimate.theta if estimate.identified and _is_arm(estimate.theta) \
-                else nominal_theta
-            x[model] = [*theta, float(estimate.identified)]
+            arm = estimate.identified and _is_arm(estimate.theta)
+            theta = estimate.theta if arm else nominal_theta
+            friction = _friction_of(estimate) if arm else NO_FRICTION
+            x[model] = [*theta, *friction.as_dict().values(), float(estimate.identified)]
         k = int(x[next_replan])
         event = None
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
@@ -409,9 +430,13 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         estimate = identifier.estimate_of(x[memory])
         theta = [float(v) for v in estimate.theta]
 
+        friction = _friction_of(estimate)
+        friction_values = None if estimate.friction is None else list(friction.as_dict().values())
+
         def refused(reason: str) -> ReplanEvent:
             return ReplanEvent(t, False, reason, wallclock.perf_counter() - started,
-                               identified=estimate.identified, theta=theta)
+                               identified=estimate.identified, theta=theta,
+                               friction=friction_values)
 
         remaining = t_end - t
         if remaining < settings.family.min_tf:
@@ -429,7 +454,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             m = mass_matrix(model, q)
             dq[0] = -m[0, 1] / m[0, 0] * dq[1]
         try:
-            moving = Task(system, model, q, target, remaining, dq0=tuple(dq))
+            moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
+                          friction=friction)
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
@@ -456,7 +482,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         return ReplanEvent(t, True, "planned", wallclock.perf_counter() - started,
                            predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
                            identified=estimate.identified, theta=theta,
-                           target=[float(v) for v in plan.qd])
+                           target=[float(v) for v in plan.qd], friction=friction_values)
 
     def _plan_passive(x, moving, vector) -> None:
         """The planned passive motion on the control grid: for the logs and for the

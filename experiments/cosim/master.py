@@ -20,7 +20,7 @@ import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
 from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS, Reference
-from ptlum.smc.replan import ESTIMATE_NAMES
+from ptlum.smc.replan import CONTROLLER_MODEL_OUTPUTS, ESTIMATE_NAMES
 
 __all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points", "STEP_LIMIT"]
 
@@ -213,7 +213,9 @@ class CoSimulation:
         x, done = self._x, first
         # The controller's inputs: the reference, the measurement and, with a supervisor,
         # the model it hands on.
-        measured = np.empty(7 if supervisor is None else 10)
+        model_outputs = CONTROLLER_MODEL_OUTPUTS
+        measured = np.empty(7 if supervisor is None else
+                            7 + model_outputs.stop - model_outputs.start)
         estimated = None
         if supervisor is not None:
             xs, fed = self._supervisor_state, np.empty(6)
@@ -235,7 +237,7 @@ class CoSimulation:
                         for i, values in enumerate(signals):
                             values[k] = ys[i]
                         measured[:3] = ys[:3]
-                        measured[7:] = ys[5:8]
+                        measured[7:] = ys[model_outputs]
                     if estimated is not None and k > 0:   # (no estimate before a sample)
                         measured[3:7] = ys[estimated: estimated + 4]
                     else:
@@ -307,7 +309,7 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
         A discrete-time system that re-plans as the loop runs
         (:func:`ptlum.smc.replan.supervisor_system`): its outputs are then the
         reference and the controller's model (a controller built with
-        ``model_inputs=True``), and ``reference`` is not used.
+        ``model_inputs=True, friction_inputs=True``), and ``reference`` is not used.
 
     Returns
     -------
