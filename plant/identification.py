@@ -167,7 +167,8 @@ class Estimate:
     theta : ndarray, shape (3,)
         (a, b, d), kg m^2: identified, or the nominal model's while ``identified`` is False.
     friction : ndarray, shape (4,) or None
-        (b1, b2, cf1, cf2) when friction is identified (zeros while not identified).
+        (b1, b2, cf1, cf2) when friction is identified (zeros while
+        ``friction_identified`` is False), None when it is not asked for.
     covariance : ndarray, shape (n, n)
         Of all the parameters, from the residual variance of the fit (inf while the data
         do not determine them). The identities' residuals are correlated in time, so
@@ -177,10 +178,14 @@ class Estimate:
     condition : float
         Condition number of the scaled normal equations (inf before any motion).
     identified : bool
-        Every relative error within ``max_relative_error`` and the condition number within
-        ``max_condition``.
+        theta's relative errors within ``max_relative_error`` and the condition number
+        within ``max_condition``.
     samples : int
         Samples accumulated.
+    friction_identified : bool
+        With friction: the friction's relative errors within ``max_relative_error`` too.
+        When the seven parameters are not determined (noise, little motion) but (a, b, d)
+        alone are, ``theta`` is their fit without friction and this is False.
     """
 
     theta: np.ndarray
@@ -190,6 +195,7 @@ class Estimate:
     condition: float
     identified: bool
     samples: int
+    friction_identified: bool = False
 
     def params(self, nominal: PlantParams) -> PlantParams:
         """The estimate as an arm (:func:`equivalent_params`); the nominal arm itself while
@@ -208,7 +214,9 @@ class MomentumIdentifier:
     q0 : (float, float)
         The angles at the start, where the arm is at rest.
     friction : bool, default False
-        Identify b1, b2, cf1, cf2 too.
+        Identify b1, b2, cf1, cf2 too. While the data do not determine all seven
+        parameters, (a, b, d) are fitted alone (the normal equations' leading block),
+        so asking for friction never leaves the nominal model in place longer.
     max_relative_error : float, default 0.01
         The largest relative standard deviation of any parameter for the estimate to be
         taken.
@@ -319,25 +327,47 @@ class MomentumIdentifier:
         moment, square = state[at["moment"]], float(state[at["square"]][0])
         rows, samples = int(state[at["rows"]][0]), int(state[at["samples"]][0])
         nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
-        inf = np.full((n, n), np.inf)
-        eigenvalues = np.linalg.eigvalsh(normal)
-        condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
-                     else math.inf)
-        if rows <= n or condition > self.max_condition:
-            return self._result(nominal, inf, np.full(n, np.inf), condition, False, samples)
-        x = np.linalg.solve(normal, moment)                      # scaled unknowns
-        residual = max(square - 2.0 * x @ moment + x @ normal @ x, 0.0)
-        covariance_scaled = residual / (rows - n) * np.linalg.inv(normal)
-        relative = np.sqrt(np.diag(covariance_scaled))
-        values = x * self._scale
-        covariance = covariance_scaled * np.outer(self._scale, self._scale)
-        identified = bool(np.all(relative <= self.max_relative_error))
+        values, covariance, relative, condition, identified = self._fit(
+            normal, moment, square, rows)
+        if identified and n > 3:
+            return self._result(values, covariance, relative, condition, True, samples,
+                                friction_identified=True)
+        if n > 3:
+            # The seven are not determined: (a, b, d) alone, from the leading block.
+            theta, block, spread, _, alone = self._fit(normal[:3, :3], moment[:3], square,
+                                                       rows)
+            if alone:
+                covariance = np.full((n, n), np.inf)
+                covariance[:3, :3] = block
+                return self._result(np.concatenate([theta, np.zeros(n - 3)]), covariance,
+                                    np.concatenate([spread, relative[3:]]), condition,
+                                    True, samples)
         return self._result(values if identified else nominal, covariance, relative,
                             condition, identified, samples)
 
-    def _result(self, values, covariance, relative, condition, identified,
-                samples) -> Estimate:
+    def _fit(self, normal, moment, square, rows):
+        """The least-squares fit of the leading ``len(moment)`` unknowns: (values,
+        covariance, relative errors, condition, identified)."""
+        m = moment.size
+        scale = self._scale[:m]
+        eigenvalues = np.linalg.eigvalsh(normal)
+        condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
+                     else math.inf)
+        if rows <= m or condition > self.max_condition:
+            return (np.full(m, np.nan), np.full((m, m), np.inf), np.full(m, np.inf),
+                    condition, False)
+        x = np.linalg.solve(normal, moment)                      # scaled unknowns
+        residual = max(square - 2.0 * x @ moment + x @ normal @ x, 0.0)
+        covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
+        relative = np.sqrt(np.diag(covariance_scaled))
+        identified = bool(np.all(relative <= self.max_relative_error))
+        return (x * scale, covariance_scaled * np.outer(scale, scale), relative, condition,
+                identified)
+
+    def _result(self, values, covariance, relative, condition, identified, samples,
+                friction_identified: bool = False) -> Estimate:
         return Estimate(theta=np.array(values[:3]),
                         friction=np.array(values[3:]) if self.friction else None,
                         covariance=covariance, relative_error=relative,
-                        condition=condition, identified=identified, samples=samples)
+                        condition=condition, identified=identified, samples=samples,
+                        friction_identified=friction_identified)

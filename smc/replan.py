@@ -178,9 +178,9 @@ class ReplanEvent:
 
 def _friction_of(estimate) -> Friction:
     """The friction a re-plan accounts for: the identified one, each coefficient clipped
-    at 0 (noise can make a small one negative, which no joint has); none until the arm is
-    identified or when friction is not identified."""
-    if estimate.friction is None or not estimate.identified:
+    at 0 (noise can make a small one negative, which no joint has); none until the
+    friction is identified, or when it is not asked for."""
+    if estimate.friction is None or not estimate.friction_identified:
         return NO_FRICTION
     return Friction(*(max(0.0, float(v)) for v in estimate.friction))
 

@@ -38,9 +38,11 @@ def _rk4_with_friction(x, tau, b, cf):
     return x + STEP / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def _identify(system, friction=False, noise=None, seconds=3.0, seed=0):
+def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
-    identifier each 1 ms sample; return the estimate."""
+    identifier each 1 ms sample; return the estimate. ``rough``: whether the true arm has
+    FRICTION (default: when friction is identified)."""
+    rough = friction if rough is None else rough
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
     identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction)
@@ -49,7 +51,7 @@ def _identify(system, friction=False, noise=None, seconds=3.0, seed=0):
     x = np.array([*Q0, 0.0, 0.0])
     for k in range(int(round(seconds / STEP))):
         tau = _torque(active, k * STEP)
-        x = _rk4_with_friction(x, tau, **FRICTION) if friction else arm.step(STEP, tau)
+        x = _rk4_with_friction(x, tau, **FRICTION) if rough else arm.step(STEP, tau)
         q, dq = x[:2], x[2:]
         if noise is not None:
             q = q + noise[0] * rng.standard_normal(2)
@@ -109,6 +111,21 @@ def test_with_measurement_noise_the_estimate_stays_within_its_bound(system, boun
     estimate = _identify(system, noise=(1e-3, 1e-2), seed=3)
     assert estimate.identified
     assert np.abs(estimate.theta / THETA - 1.0).max() < bound
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_with_noise_friction_asked_for_but_undetermined_falls_back_to_the_arm_alone(system):
+    # Under noise the seven parameters stay undetermined for the whole 3 s, but (a, b, d)
+    # are: the identifier then fits them alone (the normal equations' leading block),
+    # exactly as without friction, instead of keeping the nominal model.
+    estimate = _identify(system, friction=False, noise=(1e-3, 1e-2), seed=3)
+    alone = _identify(system, friction=True, noise=(1e-3, 1e-2), seed=3, rough=False)
+    assert alone.identified and not alone.friction_identified
+    assert alone.friction.tolist() == [0.0, 0.0, 0.0, 0.0]
+    assert alone.theta == pytest.approx(estimate.theta, rel=1e-12)
+    assert np.isinf(alone.covariance[3:, :]).all()
+    # Without noise the friction is determined, and says so.
+    assert _identify(system, friction=True, rough=False).friction_identified
 
 
 def test_no_motion_keeps_the_nominal_model():

@@ -215,7 +215,8 @@ class ControllerSection(_Section):
         "replan: when to re-plan (s), increasing, inside (0, task.tf); default tf x (1/6, "
         "1/3, 1/2, 2/3)"))] | None = None
     identify_friction: Annotated[bool, msgspec.Meta(description=(
-        "replan: identify joint friction (b1, b2, cf1, cf2) with the inertia"))] = False
+        "replan: identify joint friction (b1, b2, cf1, cf2) with the inertia, and plan "
+        "and control with it"))] = False
     estimator_error: Annotated[float, msgspec.Meta(gt=0, lt=1, description=(
         "replan: the largest relative standard error of an estimate the controller "
         "takes; until then it keeps the model"))] = 0.01
