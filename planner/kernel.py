@@ -558,10 +558,11 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
     peak |dq_p|, effort) over every step's end, the effort being the integral of
     tau_a^2 by the trapezoid rule on the steps.
 
-    With ``grad`` of shape (3, n) the forward sensitivities are integrated alongside:
-    ``grad`` gets the derivatives of q_p(tf), dq_p(tf) and the effort with respect to the
-    n parameters, and ``dout`` (len(nodes), 3, n) those of tau_a, dq_a and dq_p at the
-    nodes. ``grad`` with no columns: values only, at the cost of the values alone.
+    With ``grad`` of shape (6, n) the forward sensitivities are integrated alongside:
+    ``grad`` gets the derivatives of q_p(tf), dq_p(tf), the effort and the three peaks
+    (|tau_a|, |dq_a|, |dq_p|, each at the step end where it is reached) with respect to
+    the n parameters, and ``dout`` (len(nodes), 3, n) those of tau_a, dq_a and dq_p at
+    the nodes. ``grad`` with no columns: values only, at the cost of the values alone.
     """
     tf = consts[_TF]
     qa0 = consts[_QA0]
@@ -589,6 +590,9 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
     ks_dq = np.empty((7, n))
     dtau = np.zeros(n)  # d tau_a / dp at the current step's end (0 at rest at t = 0)
     deffort = np.zeros(n)
+    # The peaks' derivatives: the derivative of |.| where each peak is reached (a peak at
+    # the start, where the state does not depend on p, has none).
+    dtop = np.zeros((3, n))
     qp = consts[_QP0]
     dqp = consts[_DQP0]
     offset, dqa, ddqa = _active(p, 0.0, tf, order, index)
@@ -639,6 +643,9 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                 ddqp, tau = _passive_accel(qa0 + start[0], start[1], start[2], qp, dqp,
                                            consts)
                 effort += 0.5 * dt * (previous_tau * previous_tau + tau * tau)
+                new_tau = abs(tau) > top_tau
+                new_dqa = abs(start[1]) > top_dqa
+                new_dqp = abs(dqp) > top_dqp
                 top_tau = max(top_tau, abs(tau))
                 top_dqa = max(top_dqa, abs(start[1]))
                 top_dqp = max(top_dqp, abs(dqp))
@@ -648,6 +655,18 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
                     _torque_sensitivity(act, dact, 4, qp, dqp, ddqp, sq, sdq, consts, dtau)
                     for i in range(n):
                         deffort[i] += dt * tau * dtau[i]
+                    if new_tau:
+                        sign = 1.0 if tau > 0.0 else -1.0
+                        for i in range(n):
+                            dtop[0, i] = sign * dtau[i]
+                    if new_dqa:
+                        sign = 1.0 if start[1] > 0.0 else -1.0
+                        for i in range(n):
+                            dtop[1, i] = sign * dact[4, 1, i]
+                    if new_dqp:
+                        sign = 1.0 if dqp > 0.0 else -1.0
+                        for i in range(n):
+                            dtop[2, i] = sign * sdq[i]
         if record:
             out[m + 1, 0] = qp
             out[m + 1, 1] = dqp
@@ -662,6 +681,9 @@ def _integrate(p, consts, nodes, max_step, max_turn, out, order, index, dout, gr
         grad[0, i] = sq[i]
         grad[1, i] = sdq[i]
         grad[2, i] = deffort[i]
+        grad[3, i] = dtop[0, i]
+        grad[4, i] = dtop[1, i]
+        grad[5, i] = dtop[2, i]
     return qp, dqp, top_tau, top_dqa, top_dqp, effort
 
 
@@ -674,7 +696,7 @@ def _swarm(P, consts, max_step, max_turn, residuals, h, peak_tau, peak_dq, effor
     active = 1 - passive
     no_record = np.empty((0, 4))
     no_dout = np.empty((0, 3, 0))
-    no_grad = np.empty((3, 0))
+    no_grad = np.empty((6, 0))
     for n in range(P.shape[0]):
         p = P[n]
         nodes = _nodes_of(p, consts, order, index)
@@ -719,9 +741,10 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
     nodes, pick = _merge_nodes(t, _nodes_of(p, consts, order, index))
     out = np.empty((nodes.shape[0], 4))
     dout = np.empty((nodes.shape[0], 3, n))
-    grad = np.empty((3, n))
-    qp, dqp, top_tau, _, _, effort = _integrate(p, consts, nodes, max_step, max_turn, out,
-                                                order, index, dout, grad)
+    grad = np.empty((6, n))
+    qp, dqp, top_tau, top_dqa, top_dqp, effort = _integrate(p, consts, nodes, max_step,
+                                                            max_turn, out, order, index,
+                                                            dout, grad)
     residuals = np.empty(3)
     _residuals(p, consts, qp, dqp, residuals, order, index)
     jacobian = np.empty((3, n))
@@ -742,7 +765,9 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
         samples[m, 1] = _active(p, t[m], tf, order, index)[1] + _start_term(consts, t[m])[1]
         samples[m, 2] = out[row, 1]
         dsamples[m] = dout[row]
-    return residuals, jacobian, effort, grad[2].copy(), top_tau, samples, dsamples
+    peaks = np.array([top_tau, top_dqa, top_dqp])
+    return (residuals, jacobian, effort, grad[2].copy(), top_tau, samples, dsamples, peaks,
+            grad[3:].copy())
 
 
 @numba.njit(cache=True)
@@ -936,6 +961,11 @@ class Sensitivities:
     tau_a, dq_a, dq_p : ndarray, shape (S,)
         Active torque (N m) and joint velocities (rad/s) at the sample times.
     tau_a_jacobian, dq_a_jacobian, dq_p_jacobian : ndarray, shape (S, n)
+    peaks : ndarray, shape (3,)
+        Peak |tau_a|, |dq_a|, |dq_p| over every step's end (the search's limits).
+    peaks_jacobian : ndarray, shape (3, n)
+        Their derivatives, at the step end where each is reached (one-sided where two
+        step ends tie).
     """
 
     residuals: np.ndarray
@@ -950,6 +980,8 @@ class Sensitivities:
     tau_a_jacobian: np.ndarray
     dq_a_jacobian: np.ndarray
     dq_p_jacobian: np.ndarray
+    peaks: np.ndarray
+    peaks_jacobian: np.ndarray
 
 
 def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_STEP,
@@ -992,11 +1024,12 @@ def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_
         raise ValueError("evaluate_sensitivities takes one parameter vector")
     tf = task.tf
     t = np.ascontiguousarray(_sample_times(tf, t, max_step))
-    residuals, jacobian, effort, effort_gradient, peak, samples, dsamples = _sensitivities(
-        p, task.constants(), t, float(max_step), float(max_turn), *_layout(p.shape[0]))
+    (residuals, jacobian, effort, effort_gradient, peak, samples, dsamples, peaks,
+     peaks_jacobian) = _sensitivities(p, task.constants(), t, float(max_step),
+                                      float(max_turn), *_layout(p.shape[0]))
     return Sensitivities(residuals, jacobian, float(effort), effort_gradient, float(peak), t,
                          samples[:, 0], samples[:, 1], samples[:, 2], dsamples[:, 0],
-                         dsamples[:, 1], dsamples[:, 2])
+                         dsamples[:, 1], dsamples[:, 2], peaks, peaks_jacobian)
 
 
 def reference_times(p, tf: float, task: Task | None = None) -> np.ndarray:
@@ -1057,7 +1090,7 @@ def passive_trajectory(task: Task, p, t=None, max_step: float = REFERENCE_MAX_ST
     nodes = _nodes_through(task, p, t, max_step)
     out = np.empty((nodes.size, 4))
     _integrate(np.ascontiguousarray(p), task.constants(), nodes, float(max_step),
-               float(max_turn), out, *_layout(p.shape[0]), np.empty((0, 3, 0)), np.empty((3, 0)))
+               float(max_turn), out, *_layout(p.shape[0]), np.empty((0, 3, 0)), np.empty((6, 0)))
     pick = np.searchsorted(nodes, t)
     sampled = out[pick]
     active, passive = task.system.active, task.system.passive

@@ -33,8 +33,9 @@ polish too; apart, each method would carry its own copy.
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -485,13 +486,39 @@ def _polish_from(limits: Limits, x0: np.ndarray, lower, upper, max_nfev: int,
         objective.report()
         return cache[key]
 
-    def jac(x):
+    def differences(x):
         # All nine perturbed points in one kernel call; step inward at an upper bound.
         direction = np.where(x + steps > upper, -1.0, 1.0)
         delta = direction * steps
         P = np.vstack([x, x + np.diag(delta)])
         rows = residual_rows(objective.evaluate(P))
         return ((rows[1:] - rows[0]) / delta[:, None]).T
+
+    def sensitivities(x):
+        # The derivatives from the kernel's forward sensitivities, on the objective's own
+        # grid (about two evaluations' cost, against n + 1): the residuals', and the
+        # limits' rows through the peaks' (flat where a bound is met).
+        result = kernel.evaluate_sensitivities(objective.task, x, [objective.task.tf],
+                                               objective.max_step)
+        objective.progress.evaluations += 1
+        if not limits.active:
+            return result.residuals_jacobian
+        excess = fun(x)[3:] > 0.0
+        rows = np.zeros((3, x.size))
+        inset = 1.0 - limits.margin
+        if limits.tau_max is not None and excess[0]:
+            rows[0] = result.peaks_jacobian[0] / (limits.tau_max * inset)
+        if limits.dq_max is not None:
+            active = objective.task.system.active
+            for joint in (0, 1):
+                if excess[1 + joint]:
+                    peak = 1 if joint == active else 2     # peaks: tau_a, dq_a, dq_p
+                    rows[1 + joint] = result.peaks_jacobian[peak] / (limits.dq_max * inset)
+        return np.vstack([result.residuals_jacobian, rows])
+
+    # Rest-to-rest plans keep the differenced Jacobian, so that they stay what they were;
+    # a motion from a moving state (a re-plan, where time counts) takes the sensitivities.
+    jac = sensitivities if objective.task.moving else differences
 
     x0 = np.clip(x0, lower, upper)
     solution = least_squares(fun, x0, jac=jac, bounds=(lower, upper), method="dogbox",
@@ -510,7 +537,8 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
              settings: Mapping[str, object] | None = None, limits: Limits | None = None,
              callback: ProgressCallback | None = None,
              accept: Callable[[np.ndarray], bool] | None = None,
-             family: basis.Family = basis.PAPER_FAMILY) -> SearchResult:
+             family: basis.Family = basis.PAPER_FAMILY,
+             initial: Sequence[np.ndarray] = ()) -> SearchResult:
     """Search the parameters that bring the task's passive joint to rest on target.
 
     Parameters
@@ -531,6 +559,11 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         ``accept(p) -> bool``: the final check of a polished point (the planner passes the
         reference-grid limits check). The polish tries further starting points until one
         is accepted and reaches ``h_tol``, or its ``starts`` run out.
+    family : basis.Family, default the paper's
+    initial : sequence of array_like, optional
+        Points the polish tries first (clipped into the family's bounds), before any
+        random pool is drawn: a warm start, e.g. a re-plan's previous motion. The pool
+        is only drawn if none of them lands, so a landing warm start costs one polish.
     family : basis.Family, default the paper's
         The search domain (orders, shortest ramp, beta bound).
 
@@ -562,10 +595,12 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 
     starts = int(config["starts"])
     if global_method is None:
-        candidates = _pool_candidates(search, rng, lower, upper, starts,
-                                      int(config["candidates"]))
+        candidates = _lazy(lambda: _pool_candidates(search, rng, lower, upper, starts,
+                                                    int(config["candidates"])))
     else:
         candidates = [search.best_p] + list(_random_starts(rng, lower, upper, starts - 1))
+    warm = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
+    candidates = itertools.chain(warm, candidates)
     fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
     best_p, best_score = None, math.inf
     for p, score in _polished(candidates, limits, lower, upper, config, search, fine):
@@ -636,6 +671,11 @@ def landed_starts(task: Task, count: int, seed: int = 0,
             if len(found) == count:
                 break
     return found
+
+
+def _lazy(make: Callable[[], list]) -> Iterator:
+    """The items of ``make()``, made only when the first is asked for."""
+    yield from make()
 
 
 def _generator(seed) -> np.random.Generator:

@@ -11,7 +11,7 @@ plan's reported h, peaks and objective value are measured.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -54,7 +54,8 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
               dq_max: float | None = None, *, objective: str = "land",
               family: basis.Family = basis.PAPER_FAMILY, snap_to_reachable: bool = False,
               snap_tolerance: float = SNAP_TOLERANCE, allow_unconverged: bool = False,
-              callback: Callable[[int, float, int], None] | None = None) -> Plan:
+              callback: Callable[[int, float, int], None] | None = None,
+              initial: Sequence[np.ndarray] = ()) -> Plan:
     """Plan a task: check it, search, verify the landing and the limits.
 
     Parameters
@@ -87,6 +88,9 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
         method); the plan then says ``converged = False``.
     callback : callable, optional
         ``callback(iteration, best_score, evaluations)``.
+    initial : sequence of array_like, optional
+        Warm starts for the ``land`` objective's polish, tried before its random pool
+        (:func:`ptlum.planner.optimize.optimize`); each of the family's size.
 
     Returns
     -------
@@ -135,7 +139,8 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
             _, _, peak_tau, peak_dq, _ = _reference(task, p)
             return _within(limits, peak_tau, peak_dq)
 
-        found = optimize(task, method, int(seed), checked, limits, callback, accept, family)
+        found = optimize(task, method, int(seed), checked, limits, callback, accept, family,
+                         initial)
         p, evaluations, history = found.p, found.evaluations, found.history
     else:
         optimum = optimal_search(task, objective, family, limits, int(seed), checked, callback)
