@@ -461,10 +461,15 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # the true arm's curve lies from the model's.
             bound = None if settings.tau_max is None else settings.torque_margin * \
                 settings.tau_max
+            # The motion being tracked, as a warm start: the rest of it is nearly what the
+            # new task asks for, and a landing warm start saves the random pool.
+            current = seg(x, "p")[:int(seg(x, "n")[0])]
             plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family,
                              snap_to_reachable=system is System.ACROBOT,
-                             snap_tolerance=math.inf)
+                             snap_tolerance=math.inf,
+                             initial=[current] if current.size == settings.family.n_params
+                             else [])
         except (PlanningError, UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
         moving = replace(moving, qd=tuple(plan.qd))
