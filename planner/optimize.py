@@ -45,6 +45,7 @@ from .task import Task
 
 __all__ = [
     "METHODS",
+    "JACOBIANS",
     "DEFAULT_METHOD",
     "DEFAULT_SETTINGS",
     "Limits",
@@ -83,6 +84,8 @@ DEFAULT_TOLERANCE = 1e-6
 
 METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polish",
            "de+polish")
+#: How the polish may get its Jacobian (:func:`optimize`).
+JACOBIANS = ("differences", "sensitivities")
 
 _INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates",
                      "landed_starts", "screen_iterations", "refine", "local_iterations"}
@@ -457,7 +460,7 @@ _FD_STEP = 1e-5
 
 
 def _polish_from(limits: Limits, x0: np.ndarray, lower, upper, max_nfev: int,
-                 objective: Objective) -> tuple[np.ndarray, float]:
+                 objective: Objective, jacobian: str = "differences") -> tuple[np.ndarray, float]:
     """least_squares on [residuals, limit excess] from x0; returns (p, score)."""
     from scipy.optimize import least_squares
 
@@ -516,9 +519,7 @@ def _polish_from(limits: Limits, x0: np.ndarray, lower, upper, max_nfev: int,
                     rows[1 + joint] = result.peaks_jacobian[peak] / (limits.dq_max * inset)
         return np.vstack([result.residuals_jacobian, rows])
 
-    # Rest-to-rest plans keep the differenced Jacobian, so that they stay what they were;
-    # a motion from a moving state (a re-plan, where time counts) takes the sensitivities.
-    jac = sensitivities if objective.task.moving else differences
+    jac = sensitivities if jacobian == "sensitivities" else differences
 
     x0 = np.clip(x0, lower, upper)
     solution = least_squares(fun, x0, jac=jac, bounds=(lower, upper), method="dogbox",
@@ -538,7 +539,8 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
              callback: ProgressCallback | None = None,
              accept: Callable[[np.ndarray], bool] | None = None,
              family: basis.Family = basis.PAPER_FAMILY,
-             initial: Sequence[np.ndarray] = ()) -> SearchResult:
+             initial: Sequence[np.ndarray] = (),
+             jacobian: str = "differences") -> SearchResult:
     """Search the parameters that bring the task's passive joint to rest on target.
 
     Parameters
@@ -564,6 +566,11 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         Points the polish tries first (clipped into the family's bounds), before any
         random pool is drawn: a warm start, e.g. a re-plan's previous motion. The pool
         is only drawn if none of them lands, so a landing warm start costs one polish.
+    jacobian : {"differences", "sensitivities"}, default "differences"
+        How the polish gets its Jacobian: forward differences (n + 1 points in one
+        kernel call), or the kernel's forward sensitivities (residuals and peaks, about
+        two evaluations' cost; the limits' rows are flat where a bound is met). The two
+        converge to different plans from the same start.
     family : basis.Family, default the paper's
         The search domain (orders, shortest ramp, beta bound).
 
@@ -581,6 +588,9 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     40
     """
     config = check_settings(method, settings or {})
+    if jacobian not in JACOBIANS:
+        raise ValueError(f"unknown jacobian {jacobian!r}; expected one of "
+                         f"{', '.join(JACOBIANS)}")
     limits = limits or Limits()
     global_method, polish = resolve_method(method)
     lower, upper = family.bounds(task.tf)
@@ -603,7 +613,8 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     candidates = itertools.chain(warm, candidates)
     fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
     best_p, best_score = None, math.inf
-    for p, score in _polished(candidates, limits, lower, upper, config, search, fine):
+    for p, score in _polished(candidates, limits, lower, upper, config, search, fine,
+                              jacobian):
         if score < best_score and (accept is None or accept(p)):
             best_p, best_score = p, score
         if best_score <= config["h_tol"]:
@@ -694,14 +705,15 @@ def _pool_candidates(search: Objective, rng, lower, upper, starts: int, per_star
 
 
 def _polished(candidates, limits: Limits, lower, upper, config, search: Objective,
-              fine: Objective):
+              fine: Objective, jacobian: str = "differences"):
     """Yield (p, score) of each candidate that polishes to a promising point.
 
     Each start is polished on the search's coarse grid first (cheap), and only a
     promising result again on the accurate grid, where the reported h is measured.
     """
     for x0 in candidates:
-        p, score = _polish_from(limits, x0, lower, upper, int(config["max_nfev"]), search)
+        p, score = _polish_from(limits, x0, lower, upper, int(config["max_nfev"]), search,
+                                jacobian)
         if score > _PROMISING:
             continue
-        yield _polish_from(limits, p, lower, upper, _FINE_NFEV, fine)
+        yield _polish_from(limits, p, lower, upper, _FINE_NFEV, fine, jacobian)

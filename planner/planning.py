@@ -20,7 +20,7 @@ from ptlum.errors import SimulationError, UsageError
 
 from . import basis, kernel
 from .optimal import OBJECTIVES, optimal_search
-from .optimize import METHODS, Limits, check_settings, optimize
+from .optimize import JACOBIANS, METHODS, Limits, check_settings, optimize
 from .plans import Plan
 from .reachable import SNAP_TOLERANCE, check_reachable, reachable_task
 from .task import Task
@@ -55,7 +55,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
               family: basis.Family = basis.PAPER_FAMILY, snap_to_reachable: bool = False,
               snap_tolerance: float = SNAP_TOLERANCE, allow_unconverged: bool = False,
               callback: Callable[[int, float, int], None] | None = None,
-              initial: Sequence[np.ndarray] = ()) -> Plan:
+              initial: Sequence[np.ndarray] = (), jacobian: str = "differences") -> Plan:
     """Plan a task: check it, search, verify the landing and the limits.
 
     Parameters
@@ -91,6 +91,8 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     initial : sequence of array_like, optional
         Warm starts for the ``land`` objective's polish, tried before its random pool
         (:func:`ptlum.planner.optimize.optimize`); each of the family's size.
+    jacobian : {"differences", "sensitivities"}, default "differences"
+        The polish's Jacobian (:func:`ptlum.planner.optimize.optimize`).
 
     Returns
     -------
@@ -123,6 +125,9 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     if objective == "time" and tau_max is None:
         raise UsageError('objective "time" needs tau_max, the torque bound the motion is '
                          'timed against')
+    if jacobian not in JACOBIANS:
+        raise UsageError(f"unknown jacobian {jacobian!r}; expected one of "
+                         f"{', '.join(JACOBIANS)}")
     try:
         checked = check_settings(method, settings or {}, objective)
         limits = Limits(tau_max=tau_max, dq_max=dq_max)
@@ -140,7 +145,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
             return _within(limits, peak_tau, peak_dq)
 
         found = optimize(task, method, int(seed), checked, limits, callback, accept, family,
-                         initial)
+                         initial, jacobian)
         p, evaluations, history = found.p, found.evaluations, found.history
     else:
         optimum = optimal_search(task, objective, family, limits, int(seed), checked, callback)

@@ -461,15 +461,18 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # the true arm's curve lies from the model's.
             bound = None if settings.tau_max is None else settings.torque_margin * \
                 settings.tau_max
-            # The motion being tracked, as a warm start: the rest of it is nearly what the
-            # new task asks for, and a landing warm start saves the random pool.
+            # The Pendubot's search: the motion being tracked as its warm start (a landing
+            # one saves the random pool) and the sensitivity Jacobian, 49-85 ms median per
+            # re-plan against 77-103 ms. Not the Acrobot's: with 1 mrad of noise its plans
+            # landed 96 % of runs against 100 % with the differenced Jacobian (sim1_pa,
+            # +-10 %, 100 draws), and the warm start saved it nothing.
             current = seg(x, "p")[:int(seg(x, "n")[0])]
+            fast = system is System.PENDUBOT and current.size == settings.family.n_params
             plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family,
                              snap_to_reachable=system is System.ACROBOT,
-                             snap_tolerance=math.inf,
-                             initial=[current] if current.size == settings.family.n_params
-                             else [])
+                             snap_tolerance=math.inf, initial=[current] if fast else [],
+                             jacobian="sensitivities" if fast else "differences")
         except (PlanningError, UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
         moving = replace(moving, qd=tuple(plan.qd))

@@ -44,7 +44,8 @@ def test_a_landing_warm_start_saves_the_random_pool(landed):
     cold = optimize(MOVING, limits=limits, family=REPLAN_FAMILY)
     # A point near the landed plan (a re-plan's previous motion is such a point).
     near = landed.p + 0.01 * np.random.default_rng(0).standard_normal(landed.p.size)
-    warm = optimize(MOVING, limits=limits, family=REPLAN_FAMILY, initial=[near])
+    warm = optimize(MOVING, limits=limits, family=REPLAN_FAMILY, initial=[near],
+                    jacobian="sensitivities")
     assert warm.score < 1e-9
     # The cold search draws its pool of 320 points first; the warm one polishes once.
     assert cold.evaluations > 320 > 5 * warm.evaluations
@@ -56,5 +57,16 @@ def test_a_warm_start_that_fails_falls_back_to_the_pool():
     limits = Limits(tau_max=2.55)
     lower, upper = REPLAN_FAMILY.bounds(MOVING.tf)
     hopeless = upper + 1.0                       # clipped onto a corner of the domain
-    result = optimize(MOVING, limits=limits, family=REPLAN_FAMILY, initial=[hopeless])
+    result = optimize(MOVING, limits=limits, family=REPLAN_FAMILY, initial=[hopeless],
+                      jacobian="sensitivities")
     assert result.score < 1e-9 and result.evaluations > 320
+
+
+def test_both_jacobians_land_a_moving_task_and_a_bad_one_is_refused():
+    from ptlum.errors import UsageError
+
+    for jacobian in ("differences", "sensitivities"):
+        plan = plan_task(MOVING, tau_max=2.55, family=REPLAN_FAMILY, jacobian=jacobian)
+        assert plan.converged and plan.peak_abs_tau_a <= 2.55
+    with pytest.raises(UsageError, match="unknown jacobian 'exact'"):
+        plan_task(MOVING, tau_max=2.55, family=REPLAN_FAMILY, jacobian="exact")
