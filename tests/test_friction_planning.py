@@ -112,7 +112,7 @@ def test_the_law_compensates_the_models_friction():
     assert with_b1 - plain == pytest.approx(0.05 * 0.4 + 0.02 * np.tanh(40.0), rel=1e-12)
 
 
-def test_identified_friction_lands_an_arm_the_frictionless_model_misses():
+def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path):
     # The passive joint of the true arm has viscous friction near the grid's top (0.0475 N
     # m s/rad); the model has none. Re-plans with the identified friction, and the
     # controller compensating it, land the arm (measured 2e-4 rad); without, it misses
@@ -131,5 +131,14 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses():
                                                                 abs=1e-6)
             # To the identities' accuracy over a whole closed-loop run (measured 1e-5).
             assert run.estimate["friction"]["b2"] == pytest.approx(0.0475, rel=1e-4)
+            # The log's /ptlum/replan topic carries the friction each re-plan used.
+            from ptlum.experiments.logs import read_run_log
+            from ptlum.experiments.run import open_run_log
+
+            with open_run_log(tmp_path / "log.mcap", config, plan, "native") as writer:
+                for event in run.replans:
+                    writer.channels.log_replan(event)
+            logged = read_run_log(tmp_path / "log.mcap").replans
+            assert [r["b2"] for r in logged] == [e["friction"][1] for e in run.replans]
             assert np.abs(run.state[-1, 2:]).max() < 1e-2
     assert ends[True] < 1e-2 < 0.1 < ends[False]

@@ -295,6 +295,8 @@ class RunChannels:
                   "identified": bool(event["identified"]), "theta_a": theta[0],
                   "theta_b": theta[1], "theta_d": theta[2], "target_q1": target[0],
                   "target_q2": target[1]}
+        if event.get("friction") is not None:
+            values.update(zip(("b1", "b2", "cf1", "cf2"), event["friction"], strict=True))
         message = {key: (float(value) if not isinstance(value, bool | str) else value)
                    for key, value in values.items()
                    if value is not None and (isinstance(value, bool | str)

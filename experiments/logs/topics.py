@@ -56,7 +56,8 @@ CONTROL_FIELDS = OUTPUT_NAMES
 REFERENCE_FIELDS = REFERENCE_SIGNALS
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
 REPLAN_FIELDS = ("t", "accepted", "reason", "compute_s", "predicted_peak", "h", "identified",
-                 "theta_a", "theta_b", "theta_d", "target_q1", "target_q2")
+                 "theta_a", "theta_b", "theta_d", "target_q1", "target_q2", "b1", "b2",
+                 "cf1", "cf2")
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.
 FRAMES = ("world", "link1", "link2", "tip")
@@ -153,7 +154,12 @@ JSON_SCHEMAS: dict[str, dict] = {
          "theta_b": ("number", "estimated base parameter b (kg m^2)"),
          "theta_d": ("number", "estimated base parameter d (kg m^2)"),
          "target_q1": ("number", "the new plan's target q1 (rad). Left out when refused."),
-         "target_q2": ("number", "the new plan's target q2 (rad). Left out when refused.")},
+         "target_q2": ("number", "the new plan's target q2 (rad). Left out when refused."),
+         "b1": ("number", "the joint 1 viscous friction the re-plan used (N m s/rad; 0 "
+                "until identified). Left out unless friction is identified."),
+         "b2": ("number", "the joint 2 viscous friction, as b1 (N m s/rad)"),
+         "cf1": ("number", "the joint 1 Coulomb friction, as b1 (N m)"),
+         "cf2": ("number", "the joint 2 Coulomb friction, as b1 (N m)")},
         required=["t", "accepted", "reason", "compute_s", "identified"]),
 }
 #: The JSON topics and their fields, for writer and reader.
