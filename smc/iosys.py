@@ -119,7 +119,7 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         tau_a, s, e, de = sliding_mode_terms(
             coefficients, active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
             float(u[0]), float(u[1]), float(u[2]), mu, phi, eps, zeta,
-            cos=math.cos, sin=math.sin, absolute=abs, friction=friction, tanh=math.tanh)
+            cos=math.cos, sin=math.sin, absolute=abs, friction=friction)
         out = [0.0, 0.0, s, e, de]
         out[active] = tau_a
         return out

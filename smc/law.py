@@ -22,7 +22,7 @@ import numpy as np
 
 from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
-from ptlum.plant.friction import COULOMB_VELOCITY
+from ptlum.plant.friction import joint_friction
 
 __all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
 
@@ -81,7 +81,7 @@ class ControlOutput(NamedTuple):
 
 def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref,
                        mu, phi, eps, zeta, cos=np.cos, sin=np.sin, absolute=np.abs,
-                       friction=None, tanh=np.tanh):
+                       friction=None):
     """The law on raw numbers: (tau_a, S, e, de).
 
     Works on plain floats (pass ``math.cos``, ``math.sin``, ``abs``) and on
@@ -103,10 +103,9 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
         Gains.
     cos, sin, absolute : callable
     friction : (b1, b2, cf1, cf2), optional
-        The model's joint friction (N m s/rad, N m); None or all zero: none, and then
+        The model's joint friction (N m s/rad, N m), with a float state only (the law of
+        :func:`ptlum.plant.friction.joint_friction`); None or all zero: none, and then
         the arithmetic is the frictionless law's, operation for operation.
-    tanh : callable
-        For the Coulomb law (``math.tanh`` on floats).
 
     Returns
     -------
@@ -115,8 +114,9 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
     m11, m12, m22, h1, h2 = model_entries(coefficients, q2, dq1, dq2, cos, sin)
     if friction is not None and any(friction):
         b1, b2, cf1, cf2 = friction
-        h1 = h1 + b1 * dq1 + cf1 * tanh(dq1 / COULOMB_VELOCITY)
-        h2 = h2 + b2 * dq2 + cf2 * tanh(dq2 / COULOMB_VELOCITY)
+        # The friction torque opposes the motion; in the bias it is subtracted.
+        h1 = h1 - joint_friction(dq1, b1, cf1)
+        h2 = h2 - joint_friction(dq2, b2, cf2)
     det = m11 * m22 - m12 * m12
     if active == 0:
         e, de = q1 - q_ref, dq1 - dq_ref
