@@ -13,8 +13,9 @@ Methods (the ``method`` of a config):
     scipy's differential evolution, vectorised over the population.
 ``polish``
     scipy ``least_squares`` (dogbox trust region, within the bounds) on the three
-    residuals, from random starting points; the Jacobian is a forward difference whose
-    ten evaluations go to the kernel as one swarm.
+    residuals, from random starting points (and any warm starts first); the Jacobian is
+    a forward difference whose ten evaluations go to the kernel as one swarm, or, asked
+    for, the kernel's forward sensitivities.
 ``pso+polish``, ``cmaes+polish``, ``de+polish``
     The global method, then the polish from its best points.
 ``default``
@@ -25,7 +26,7 @@ Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative
 same excess as extra residuals. Every method is deterministic for a given seed: its
 randomness comes from one ``numpy.random.Generator`` seeded by the seed.
 
-Why the module is long (about 650 lines): every method searches the same problem through
+Why the module is long (about 720 lines): every method searches the same problem through
 one interface (bounds, limits, the kernel's swarm evaluation, the polish that lands,
 progress and the result), and the landed starts of the optimal objectives are that
 polish too; apart, each method would carry its own copy.
@@ -56,6 +57,7 @@ __all__ = [
     "landed_starts",
     "resolve_method",
     "check_settings",
+    "check_jacobian",
     "default_tolerance",
     "DEFAULT_TOLERANCE",
 ]
@@ -251,24 +253,43 @@ class Limits:
     def active(self) -> bool:
         return self.tau_max is not None or self.dq_max is not None
 
+    def _inset(self, bound: float) -> float:
+        """The bound the search aims at: ``margin`` inside ``bound``."""
+        return bound * (1.0 - self.margin)
+
     def excess(self, peak_tau: np.ndarray, peak_dq: np.ndarray) -> np.ndarray:
         """Relative excess over the search's (inset) bounds, summed; 0 when within."""
         total = np.zeros(np.shape(peak_tau))
         if self.tau_max is not None:
-            total += np.maximum(0.0, peak_tau / (self.tau_max * (1.0 - self.margin)) - 1.0)
+            total += np.maximum(0.0, peak_tau / self._inset(self.tau_max) - 1.0)
         if self.dq_max is not None:
-            inset = self.dq_max * (1.0 - self.margin)
-            total += np.maximum(0.0, peak_dq / inset - 1.0).sum(axis=-1)
+            total += np.maximum(0.0, peak_dq / self._inset(self.dq_max) - 1.0).sum(axis=-1)
         return total
 
     def excess_terms(self, peak_tau: np.ndarray, peak_dq: np.ndarray) -> np.ndarray:
         """The excess per bound, shape (N, 3): tau, dq1, dq2 (for the polish residuals)."""
         terms = np.zeros((np.shape(peak_tau)[0], 3))
         if self.tau_max is not None:
-            terms[:, 0] = np.maximum(0.0, peak_tau / (self.tau_max * (1.0 - self.margin)) - 1.0)
+            terms[:, 0] = np.maximum(0.0, peak_tau / self._inset(self.tau_max) - 1.0)
         if self.dq_max is not None:
-            terms[:, 1:] = np.maximum(0.0, peak_dq / (self.dq_max * (1.0 - self.margin)) - 1.0)
+            terms[:, 1:] = np.maximum(0.0, peak_dq / self._inset(self.dq_max) - 1.0)
         return terms
+
+    def excess_terms_jacobian(self, terms: np.ndarray, peaks_jacobian: np.ndarray,
+                              active: int) -> np.ndarray:
+        """The derivatives of one point's :meth:`excess_terms` ``terms`` (3,), from the
+        peaks' derivatives (rows |tau_a|, |dq_a|, |dq_p|, as
+        :attr:`ptlum.planner.kernel.Sensitivities.peaks_jacobian`): shape (3, n), zero
+        where a bound is met (the term is flat there)."""
+        rows = np.zeros((3, peaks_jacobian.shape[1]))
+        if self.tau_max is not None and terms[0] > 0.0:
+            rows[0] = peaks_jacobian[0] / self._inset(self.tau_max)
+        if self.dq_max is not None:
+            for joint in (0, 1):
+                if terms[1 + joint] > 0.0:
+                    peak = 1 if joint == active else 2
+                    rows[1 + joint] = peaks_jacobian[peak] / self._inset(self.dq_max)
+        return rows
 
 
 class Progress:
@@ -506,17 +527,8 @@ def _polish_from(limits: Limits, x0: np.ndarray, lower, upper, max_nfev: int,
         objective.progress.evaluations += 1
         if not limits.active:
             return result.residuals_jacobian
-        excess = fun(x)[3:] > 0.0
-        rows = np.zeros((3, x.size))
-        inset = 1.0 - limits.margin
-        if limits.tau_max is not None and excess[0]:
-            rows[0] = result.peaks_jacobian[0] / (limits.tau_max * inset)
-        if limits.dq_max is not None:
-            active = objective.task.system.active
-            for joint in (0, 1):
-                if excess[1 + joint]:
-                    peak = 1 if joint == active else 2     # peaks: tau_a, dq_a, dq_p
-                    rows[1 + joint] = result.peaks_jacobian[peak] / (limits.dq_max * inset)
+        rows = limits.excess_terms_jacobian(fun(x)[3:], result.peaks_jacobian,
+                                            objective.task.system.active)
         return np.vstack([result.residuals_jacobian, rows])
 
     jac = sensitivities if jacobian == "sensitivities" else differences
@@ -561,7 +573,6 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         ``accept(p) -> bool``: the final check of a polished point (the planner passes the
         reference-grid limits check). The polish tries further starting points until one
         is accepted and reaches ``h_tol``, or its ``starts`` run out.
-    family : basis.Family, default the paper's
     initial : sequence of array_like, optional
         Points the polish tries first (clipped into the family's bounds), before any
         random pool is drawn: a warm start, e.g. a re-plan's previous motion. The pool
@@ -588,9 +599,7 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     40
     """
     config = check_settings(method, settings or {})
-    if jacobian not in JACOBIANS:
-        raise ValueError(f"unknown jacobian {jacobian!r}; expected one of "
-                         f"{', '.join(JACOBIANS)}")
+    check_jacobian(jacobian)
     limits = limits or Limits()
     global_method, polish = resolve_method(method)
     lower, upper = family.bounds(task.tf)
@@ -687,6 +696,13 @@ def landed_starts(task: Task, count: int, seed: int = 0,
 def _lazy(make: Callable[[], list]) -> Iterator:
     """The items of ``make()``, made only when the first is asked for."""
     yield from make()
+
+
+def check_jacobian(jacobian: str) -> None:
+    """Refuse a ``jacobian`` that is not one of :data:`JACOBIANS` (ValueError)."""
+    if jacobian not in JACOBIANS:
+        raise ValueError(f"unknown jacobian {jacobian!r}; expected one of "
+                         f"{', '.join(JACOBIANS)}")
 
 
 def _generator(seed) -> np.random.Generator:

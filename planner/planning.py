@@ -20,7 +20,7 @@ from ptlum.errors import SimulationError, UsageError
 
 from . import basis, kernel
 from .optimal import OBJECTIVES, optimal_search
-from .optimize import JACOBIANS, METHODS, Limits, check_settings, optimize
+from .optimize import METHODS, Limits, check_jacobian, check_settings, optimize
 from .plans import Plan
 from .reachable import SNAP_TOLERANCE, check_reachable, reachable_task
 from .task import Task
@@ -125,10 +125,8 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     if objective == "time" and tau_max is None:
         raise UsageError('objective "time" needs tau_max, the torque bound the motion is '
                          'timed against')
-    if jacobian not in JACOBIANS:
-        raise UsageError(f"unknown jacobian {jacobian!r}; expected one of "
-                         f"{', '.join(JACOBIANS)}")
     try:
+        check_jacobian(jacobian)
         checked = check_settings(method, settings or {}, objective)
         limits = Limits(tau_max=tau_max, dq_max=dq_max)
         family.check_tf(task.tf)
