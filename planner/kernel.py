@@ -21,10 +21,12 @@ Along the way the kernel also records the peak |tau_a| (inverse dynamics at ever
 grid node) and the peak |dq| of both joints, so that the search can price the
 torque and speed limits at no extra integration cost.
 
-Why the module is long (about 1000 lines): the compiled functions must sit in one
-module for numba's on-disk cache and inlining; the forward sensitivities are integrated
-by the same steps and share their stage bookkeeping; and the Python front (swarm
-evaluation, sensitivities, trajectories, warm-up) belongs with them.
+Why the module is long (about 1100 lines): the compiled functions must sit in one
+module for numba's on-disk cache and inlining; the forward sensitivities (of the end
+state, the effort and the peaks) are integrated by the same steps and share their stage
+bookkeeping; the model's joint friction and its step rule live in the same functions;
+and the Python front (swarm evaluation, sensitivities, trajectories, warm-up) belongs
+with them.
 """
 
 from __future__ import annotations
@@ -745,6 +747,7 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
     qp, dqp, top_tau, top_dqa, top_dqp, effort = _integrate(p, consts, nodes, max_step,
                                                             max_turn, out, order, index,
                                                             dout, grad)
+    peaks = np.array([top_tau, top_dqa, top_dqp])
     residuals = np.empty(3)
     _residuals(p, consts, qp, dqp, residuals, order, index)
     jacobian = np.empty((3, n))
@@ -765,9 +768,8 @@ def _sensitivities(p, consts, t, max_step, max_turn, order, index):
         samples[m, 1] = _active(p, t[m], tf, order, index)[1] + _start_term(consts, t[m])[1]
         samples[m, 2] = out[row, 1]
         dsamples[m] = dout[row]
-    peaks = np.array([top_tau, top_dqa, top_dqp])
-    return (residuals, jacobian, effort, grad[2].copy(), top_tau, samples, dsamples, peaks,
-            grad[3:].copy())
+    return residuals, jacobian, effort, grad[2].copy(), samples, dsamples, peaks, \
+        grad[3:].copy()
 
 
 @numba.njit(cache=True)
@@ -1024,10 +1026,10 @@ def evaluate_sensitivities(task: Task, p, t=None, max_step: float = DEFAULT_MAX_
         raise ValueError("evaluate_sensitivities takes one parameter vector")
     tf = task.tf
     t = np.ascontiguousarray(_sample_times(tf, t, max_step))
-    (residuals, jacobian, effort, effort_gradient, peak, samples, dsamples, peaks,
+    (residuals, jacobian, effort, effort_gradient, samples, dsamples, peaks,
      peaks_jacobian) = _sensitivities(p, task.constants(), t, float(max_step),
                                       float(max_turn), *_layout(p.shape[0]))
-    return Sensitivities(residuals, jacobian, float(effort), effort_gradient, float(peak), t,
+    return Sensitivities(residuals, jacobian, float(effort), effort_gradient, float(peaks[0]), t,
                          samples[:, 0], samples[:, 1], samples[:, 2], dsamples[:, 0],
                          dsamples[:, 1], dsamples[:, 2], peaks, peaks_jacobian)
 
