@@ -243,7 +243,8 @@ class MomentumIdentifier:
     """
 
     def __init__(self, nominal: PlantParams, q0, friction: bool = False,
-                 max_relative_error: float = 0.01, max_condition: float = 1e8):
+                 max_relative_error: float = 0.01, max_condition: float = 1e8,
+                 bias_compensated: bool = True):
         self.nominal = require_params(nominal, "MomentumIdentifier", "nominal")
         self.q0 = np.array(q0, dtype=float)
         if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
@@ -253,6 +254,7 @@ class MomentumIdentifier:
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         self.friction = bool(friction)
+        self.bias_compensated = bool(bias_compensated)
         self.max_relative_error = float(max_relative_error)
         self.max_condition = float(max_condition)
         self._theta0 = np.array(inertia_coefficients(self.nominal))
@@ -265,9 +267,12 @@ class MomentumIdentifier:
         # hold; of sin q2 (dq1^2 + dq1 dq2) and of the Coulomb shape by the trapezoid
         # rule), the last integrands (zero at rest), then the normal equations of the
         # scaled unknowns (sum Y^T Y, sum Y^T T, sum T^2, rows, samples).
+        # Then what the velocity noise's bias needs (bias_compensated): the last two
+        # measured velocities, the sum of their squared second differences, and the sums
+        # of cos q2 and cos^2 q2 over the samples.
         names = [("torque", 2), ("s", 1), ("coulomb", 2), ("last_g", 1), ("last_shape", 2),
                  ("normal", n * n), ("moment", n), ("square", 1), ("rows", 1),
-                 ("samples", 1)]
+                 ("samples", 1), ("dq_history", 4), ("second", 2), ("cos_sums", 2)]
         self._slices, offset = {}, 0
         for name, size in names:
             self._slices[name] = slice(offset, offset + size)
@@ -303,7 +308,16 @@ class MomentumIdentifier:
         state = np.array(state, dtype=float)
         torque = state[at["torque"]]
         torque += h * np.asarray(tau, dtype=float)
-        g = math.sin(q[1]) * (dq[0] * dq[0] + dq[0] * dq[1])
+        count = int(state[at["samples"]][0])
+        history = state[at["dq_history"]]
+        if count >= 2:
+            second = dq - 2.0 * history[2:] + history[:2]
+            state[at["second"]] += second * second
+        history[:2], history[2:] = history[2:], dq
+        # sin q2 dq1^2 has the mean sin q2 sigma1^2 on noisy velocities: taken out as it is
+        # integrated, with the noise measured so far (zero before three samples).
+        noise1 = self._velocity_noise(state)[0] if self.bias_compensated else 0.0
+        g = math.sin(q[1]) * (dq[0] * dq[0] - noise1 + dq[0] * dq[1])
         state[at["s"]] += 0.5 * h * (state[at["last_g"]] + g)
         state[at["last_g"]] = g
         coulomb = None
@@ -318,24 +332,53 @@ class MomentumIdentifier:
         state[at["square"]] += float(torque @ torque)
         state[at["rows"]] += 2
         state[at["samples"]] += 1
+        c2 = math.cos(q[1])
+        state[at["cos_sums"]] += (c2, c2 * c2)
         return state
+
+    def _velocity_noise(self, state) -> np.ndarray:
+        """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
+        difference of the measured velocities (6 sigma^2 for white noise; a motion's own
+        second difference at 1 ms steps is 1e-4 of that at 0.01 rad/s)."""
+        count = int(state[self._slices["samples"]][0])
+        if count < 3:
+            return np.zeros(2)
+        return state[self._slices["second"]] / (6.0 * (count - 2))
+
+    def _noise_normal(self, state) -> np.ndarray:
+        """What white velocity noise adds to the normal equations' (a, b, d) block, in
+        the scaled unknowns: the sum over the samples of E[N^T N], N the noise part of
+        the two rows [n1, c (2 n1 + n2), n2] and [0, c n1, n1 + n2] (c = cos q2)."""
+        at = self._slices
+        var1, var2 = self._velocity_noise(state)
+        samples = state[at["samples"]][0]
+        c_sum, c2_sum = state[at["cos_sums"]]
+        block = np.array([
+            [var1 * samples, 2.0 * var1 * c_sum, 0.0],
+            [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
+            [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
+        scale = self._scale[:3]
+        return block * np.outer(scale, scale)
 
     def estimate_of(self, state: np.ndarray) -> Estimate:
         """The estimate from the memory ``state``; pure."""
         n, at = self.n, self._slices
         normal = state[at["normal"]].reshape(n, n)
+        noise = np.zeros((n, n))
+        if self.bias_compensated:
+            noise[:3, :3] = self._noise_normal(state)
         moment, square = state[at["moment"]], float(state[at["square"]][0])
         rows, samples = int(state[at["rows"]][0]), int(state[at["samples"]][0])
         nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
         values, covariance, relative, condition, identified = self._fit(
-            normal, moment, square, rows)
+            normal, moment, square, rows, noise)
         if identified and n > 3:
             return self._result(values, covariance, relative, condition, True, samples,
                                 friction_identified=True)
         if n > 3:
             # The seven are not determined: (a, b, d) alone, from the leading block.
             theta, block, spread, _, alone = self._fit(normal[:3, :3], moment[:3], square,
-                                                       rows)
+                                                       rows, noise[:3, :3])
             if alone:
                 covariance = np.full((n, n), np.inf)
                 covariance[:3, :3] = block
@@ -345,11 +388,14 @@ class MomentumIdentifier:
         return self._result(values if identified else nominal, covariance, relative,
                             condition, identified, samples)
 
-    def _fit(self, normal, moment, square, rows):
+    def _fit(self, normal, moment, square, rows, noise):
         """The least-squares fit of the leading ``len(moment)`` unknowns: (values,
-        covariance, relative errors, condition, identified)."""
+        covariance, relative errors, condition, identified). ``noise`` is what the
+        sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
+        squares), not out of the residual, which the noise does scatter."""
         m = moment.size
         scale = self._scale[:m]
+        raw, normal = normal, normal - noise
         eigenvalues = np.linalg.eigvalsh(normal)
         condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
                      else math.inf)
@@ -357,7 +403,7 @@ class MomentumIdentifier:
             return (np.full(m, np.nan), np.full((m, m), np.inf), np.full(m, np.inf),
                     condition, False)
         x = np.linalg.solve(normal, moment)                      # scaled unknowns
-        residual = max(square - 2.0 * x @ moment + x @ normal @ x, 0.0)
+        residual = max(square - 2.0 * x @ moment + x @ raw @ x, 0.0)
         covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
         relative = np.sqrt(np.diag(covariance_scaled))
         identified = bool(np.all(relative <= self.max_relative_error))
