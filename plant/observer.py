@@ -40,11 +40,11 @@ OBSERVER_ACCEL_NOISE = 2.0
 #: pulse of 1.5 N m over 0.05 s on the elbow of sim1_pp moves it 0.3 per step.
 OBSERVER_BIAS_NOISE = 0.1
 #: The process noise's variance with an identified model, relative to the defaults':
-#: sigma 40 times smaller (0.05 rad/s^2 white, 2.5e-3 rad/s^2 per step on the bias). The
-#: identified model's accelerations are off by a few 0.1 %, about 0.05 rad/s^2, and with
-#: the filter's memory so lengthened a re-plan starts from a velocity 3 times better
-#: (docs/replanning.md).
-IDENTIFIED_SCALE = 1.0 / 1600.0
+#: sigma about 316 times smaller (6e-3 rad/s^2 white, 3e-4 rad/s^2 per step on the
+#: bias). With the identifier's noise bias taken out (:mod:`ptlum.plant.identification`)
+#: the identified model's accelerations are off by about 0.05 %, and the filter can trust
+#: it that long (docs/replanning.md, "What sets the floor under noise").
+IDENTIFIED_SCALE = 1.0 / 100000.0
 #: Time constant of the running noise estimate (s).
 _NOISE_WINDOW = 0.2
 #: Noise floors (rad, rad/s): a noise-free sensor still has a resolution; below these the
