@@ -29,7 +29,19 @@ __all__ = ["PlanningError", "plan_task"]
 
 
 class PlanningError(SimulationError):
-    """The search ran but found no plan that lands within the limits (the CLI exits 1)."""
+    """The search ran but found no plan that lands within the limits (the CLI exits 1).
+
+    Attributes
+    ----------
+    plan : Plan or None
+        When the search found nothing within the limits: its best plan (``converged``
+        says whether it lands, its peaks by how much it exceeds them), for a caller with
+        a looser bound of its own to take or to start from; else None.
+    """
+
+    def __init__(self, message: str, plan: Plan | None = None):
+        super().__init__(message)
+        self.plan = plan
 
 
 def _reference(task: Task, p: np.ndarray):
@@ -153,31 +165,19 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     residuals, h, peak_tau, peak_dq, effort = _reference(task, p)
     searched = (f"method {method!r}" if objective == "land"
                 else f"objective {objective!r}")
-    if not _within(limits, peak_tau, peak_dq):
-        wanted = []
-        if tau_max is not None:
-            wanted.append(f"tau_max = {tau_max} N m (best plan needs {peak_tau:.4g})")
-        if dq_max is not None:
-            wanted.append(f"dq_max = {dq_max} rad/s (best plan reaches "
-                          f"{float(np.max(peak_dq)):.4g})")
-        raise PlanningError(f"no plan within {' and '.join(wanted)}; best h = {h:.3g} "
-                            f"after {evaluations} evaluations with {searched}")
     tolerance = float(checked["tolerance"])
     converged = h <= tolerance
-    if not converged and not allow_unconverged:
-        raise PlanningError(
-            f"the search did not land: best h = {h:.3g} > tolerance {tolerance:g} after "
-            f"{evaluations} evaluations with {searched} (peak |tau_a| {peak_tau:.4g} N m); "
-            f"try another seed or method, or keep it for study with --allow-unconverged")
+    within = _within(limits, peak_tau, peak_dq)
     value = {"land": None, "peak_torque": peak_tau, "effort": effort, "time": task.tf}
     orders = family.orders
-    return Plan(
+    result = Plan(
         system=task.system.value, plant=task.params.as_dict(), tf=task.tf,
         q0=list(task.q0), qd=list(task.qd), rho=p[:orders].tolist(),
         beta=p[orders:].tolist(), fitness=h, residuals=residuals.tolist(), method=method,
-        seed=int(seed), evaluations=int(evaluations), wall_s=time.perf_counter() - started,
-        peak_abs_tau_a=peak_tau, peak_abs_dq=peak_dq.tolist(), tau_max=tau_max,
-        dq_max=dq_max, qd_requested=list(requested) if snap_to_reachable else None,
+        seed=int(seed), evaluations=int(evaluations),
+        wall_s=time.perf_counter() - started, peak_abs_tau_a=peak_tau,
+        peak_abs_dq=peak_dq.tolist(), tau_max=tau_max, dq_max=dq_max,
+        qd_requested=list(requested) if snap_to_reachable else None,
         settings=dict(checked), history=[list(entry) for entry in history],
         converged=bool(converged), tolerance=tolerance, objective=objective,
         objective_value=value[objective], orders=orders, min_ramp=family.min_ramp,
@@ -185,3 +185,19 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
         optimum_converged=None if optimum is None else optimum.converged,
         optimum_message=None if optimum is None else optimum.message,
     )
+    if not within:
+        wanted = []
+        if tau_max is not None:
+            wanted.append(f"tau_max = {tau_max} N m (best plan needs {peak_tau:.4g})")
+        if dq_max is not None:
+            wanted.append(f"dq_max = {dq_max} rad/s (best plan reaches "
+                          f"{float(np.max(peak_dq)):.4g})")
+        raise PlanningError(f"no plan within {' and '.join(wanted)}; best h = {h:.3g} "
+                            f"after {evaluations} evaluations with {searched}",
+                            plan=result)
+    if not converged and not allow_unconverged:
+        raise PlanningError(
+            f"the search did not land: best h = {h:.3g} > tolerance {tolerance:g} after "
+            f"{evaluations} evaluations with {searched} (peak |tau_a| {peak_tau:.4g} N m); "
+            f"try another seed or method, or keep it for study with --allow-unconverged")
+    return result

@@ -23,7 +23,7 @@ import control
 import numpy as np
 
 from ptlum.errors import UsageError
-from ptlum.planner import Family, PlanningError, Task, kernel, plan_task
+from ptlum.planner import Family, PlanningError, Task, basis, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 from ptlum.plant.friction import NO_FRICTION, Friction
@@ -53,6 +53,11 @@ _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
 #: that finds nothing costs about 0.6 s.
 _HOLD_OFF_REFUSED = 1.0
+#: A re-plan that finds no motion in the time left tries once more with this many times
+#: that time (README, "Choosing the re-plan times").
+_LATE = 1.5
+#: The grid (s) on which a re-plan's warm start is refitted to the motion it replaces.
+_FIT_STEP = 0.01
 #: Standard deviations of the estimate a deviation must exceed to count.
 _SIGNIFICANCE = 4.0
 #: Steps between refreshes of the model the controller is given (10 ms at 1 ms steps).
@@ -352,7 +357,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
-            event = on_track or _replan(x, t, u[:4], float(task.tf))
+            # To the end of the motion being tracked: tf, or later after a late re-plan.
+            end = float(seg(x, "start")[0] + seg(x, "tf")[0])
+            event = on_track or _replan(x, t, u[:4], end)
         elif settings.recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
@@ -453,27 +460,55 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # model error is put back on it, else no motion could stop.
             m = mass_matrix(model, q)
             dq[0] = -m[0, 1] / m[0, 0] * dq[1]
-        try:
-            moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
-                          friction=friction)
+        bound = None if settings.tau_max is None else settings.torque_margin * \
+            settings.tau_max
+        # The Pendubot's search: the motion being tracked as its warm start (a landing
+        # one saves the random pool) and the sensitivity Jacobian, 49-85 ms median per
+        # re-plan against 77-103 ms. Not the Acrobot's: with 1 mrad of noise its plans
+        # landed 96 % of runs against 100 % with the differenced Jacobian (sim1_pa,
+        # +-10 %, 100 draws), and the warm start saved it nothing.
+        current = seg(x, "p")[:int(seg(x, "n")[0])]
+        fast = system is System.PENDUBOT and current.size == settings.family.n_params
+
+        def moving_task(duration: float) -> Task:
+            return Task(system, model, q, target, duration, dq0=tuple(dq), friction=friction)
+
+        def search(moving: Task):
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
-            bound = None if settings.tau_max is None else settings.torque_margin * \
-                settings.tau_max
-            # The Pendubot's search: the motion being tracked as its warm start (a landing
-            # one saves the random pool) and the sensitivity Jacobian, 49-85 ms median per
-            # re-plan against 77-103 ms. Not the Acrobot's: with 1 mrad of noise its plans
-            # landed 96 % of runs against 100 % with the differenced Jacobian (sim1_pa,
-            # +-10 %, 100 draws), and the warm start saved it nothing.
-            current = seg(x, "p")[:int(seg(x, "n")[0])]
-            fast = system is System.PENDUBOT and current.size == settings.family.n_params
-            plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
+            initial = [_continuation(x, t, moving), current] if fast else []
+            return plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family,
                              snap_to_reachable=system is System.ACROBOT,
-                             snap_tolerance=math.inf, initial=[current] if fast else [],
+                             snap_tolerance=math.inf, initial=initial,
                              jacobian="sensitivities" if fast else "differences")
-        except (PlanningError, UsageError, ValueError) as exc:
+
+        reason = "planned"
+        try:
+            moving = moving_task(remaining)
+            plan = search(moving)
+        except PlanningError as exc:
+            first = str(exc).splitlines()[0]
+            if exc.plan is not None and exc.plan.converged and _within(exc.plan):
+                # It lands within tau_max, only not within the margin (the controller's
+                # headroom): better than keeping a motion that misses.
+                plan = exc.plan
+                reason = (f"planned beyond the torque margin: peak "
+                          f"{plan.peak_abs_tau_a:.4g} of tau_max = {settings.tau_max:g} N m")
+            else:
+                # None lands in the time left: arrive later (_LATE times the time left)
+                # rather than keep a motion that misses. Measured on sim2_pp, +-10 %,
+                # noise: 5 of 40 last re-plans (1 s left) found no motion within the
+                # bound, and those runs missed.
+                try:
+                    moving = moving_task(_LATE * remaining)
+                    plan = search(moving)
+                except (PlanningError, UsageError, ValueError) as again:
+                    return refused(f"{first}; arriving {_LATE:g} x later: "
+                                   f"{str(again).splitlines()[0]}")
+                reason = f"planned to arrive late, at {t + moving.tf:.3f} s: {first}"
+        except (UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
         moving = replace(moving, qd=tuple(plan.qd))
         n = plan.p.size
@@ -487,10 +522,30 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         seg(x, "p")[:] = 0.0
         seg(x, "p")[:n] = plan.p
         _plan_passive(x, moving, plan.p)
-        return ReplanEvent(t, True, "planned", wallclock.perf_counter() - started,
+        return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
                            predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
                            identified=estimate.identified, theta=theta,
                            target=[float(v) for v in plan.qd], friction=friction_values)
+
+    def _continuation(x, t, moving: Task) -> np.ndarray:
+        """The rest of the motion being tracked as a vector of the re-plan's family: its
+        active velocity from t on, less the new motion's start term, refitted
+        (:func:`ptlum.planner.basis.fit_velocity`). The tracked vector itself describes
+        another motion on the new, shorter window (the first re-plan's warm start, the
+        plan from rest, landed in 2 of 10 re-plans)."""
+        _, active_motion = motion(x)
+        k = round((t - float(seg(x, "start")[0])) / dt)
+        times = np.arange(0.0, moving.tf, _FIT_STEP)
+        # Past its end the tracked motion is at rest: its last row has dq = 0.
+        rows = np.minimum(k + np.round(times / dt).astype(int), len(active_motion) - 1)
+        velocity = active_motion[rows, 1]
+        _, start, _ = basis.start_term(times, moving.dq_a0, moving.start_decay)
+        return basis.fit_velocity(times, velocity - start, moving.tf, settings.family)
+
+    def _within(plan) -> bool:
+        """Within tau_max and dq_max, without the margin."""
+        return plan.peak_abs_tau_a <= settings.tau_max and (
+            settings.dq_max is None or max(plan.peak_abs_dq) <= settings.dq_max)
 
     def _plan_passive(x, moving, vector) -> None:
         """The planned passive motion on the control grid: for the logs and for the
