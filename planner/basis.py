@@ -46,6 +46,7 @@ __all__ = [
     "breakpoints",
     "displacement_gradient",
     "check_parameters",
+    "fit_velocity",
 ]
 
 #: The paper's domain: rho_k >= RHO_MIN, ramps of at least MIN_RAMP, betas in +-BETA_MAX.
@@ -385,6 +386,52 @@ def start_term(t, velocity: float, decay: float):
     dq = np.where(inside, 0.5 * velocity * (1.0 + np.cos(x)), 0.0)
     ddq = np.where(inside, -0.5 * velocity * np.pi / decay * np.sin(x), 0.0)
     return offset, dq, ddq
+
+
+def fit_velocity(t, dq, tf: float, family: Family = PAPER_FAMILY, rho=None) -> np.ndarray:
+    """The vector of ``family`` whose velocity is nearest a given profile, in least squares.
+
+    For given plateaus the velocity is linear in the betas, so they are one linear
+    least-squares solve (clipped to the family's bound). A re-plan starts its search from
+    the rest of the motion it replaces, refitted on its own, shorter window: the old
+    vector itself describes another motion there.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Times in [0, tf] (s).
+    dq : array_like, shape (T,)
+        The velocity to fit (rad/s).
+    tf : float
+        The fitted motion's time (s).
+    family : Family, default the paper's
+    rho : array_like, shape (K,), optional
+        The plateaus; by default each order's in the middle of its range.
+
+    Returns
+    -------
+    ndarray, shape (family.n_params,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> table3 = np.array([1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804])
+    >>> t = np.linspace(0.0, 3.0, 301)
+    >>> fitted = fit_velocity(t, velocity(table3, t, 3.0), 3.0, rho=table3[:3])
+    >>> bool(np.allclose(fitted, table3))
+    True
+    """
+    t = np.asarray(t, dtype=float)
+    lower, upper = family.bounds(tf)
+    orders = family.orders
+    rho = 0.5 * (lower[:orders] + upper[:orders]) if rho is None else \
+        np.clip(np.asarray(rho, dtype=float), lower[:orders], upper[:orders])
+    n_beta = family.n_params - orders
+    # One vector per basis, its beta 1 and the others 0: the columns of the design matrix.
+    unit = np.concatenate([np.broadcast_to(rho, (n_beta, orders)), np.eye(n_beta)], axis=1)
+    design = velocity(unit, t, tf).T
+    beta, *_ = np.linalg.lstsq(design, np.asarray(dq, dtype=float), rcond=None)
+    return np.concatenate([rho, np.clip(beta, lower[orders:], upper[orders:])])
 
 
 def breakpoints(p, tf: float) -> np.ndarray:
