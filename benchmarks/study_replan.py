@@ -10,7 +10,8 @@ Markdown table: success rates, the share of runs within the torque bound, and th
 re-plans' compute time.
 
     .venv/bin/python benchmarks/study_replan.py [--samples N] [--cases sim1_pp,...]
-        [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2]
+        [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2] [--noise | --noise-only]
+        [--recovery]
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def _one(job):
     from ptlum.plant.imperfect import Imperfections
     from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings
 
-    case, spread, noise, seed, plant = job
+    case, spread, noise, seed, plant, extra = job
     paper = paper_case(case)
     config = paper.config
     plan = plan_experiment(config)
@@ -49,7 +50,7 @@ def _one(job):
     imperfections = Imperfections(q_noise=1e-3, dq_noise=1e-2, seed=seed) if noise else None
     tf = config.tf
     settings = ReplanSettings(times=tuple(tf * f for f in DEFAULT_REPLAN_FRACTIONS),
-                              tau_max=paper.tau_bound)
+                              tau_max=paper.tau_bound, **extra)
     target = list(plan.qd)
     if config.system.value == "acrobot":
         target[0] = acrobot_passive_at_rest(true, config.q0, plan.qd[1])
@@ -77,13 +78,19 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--noise", action="store_true", help="also with noise (1 mrad, "
                         "0.01 rad/s) at the first spread")
+    parser.add_argument("--noise-only", action="store_true",
+                        help="only the rows with noise (implies --noise)")
+    parser.add_argument("--recovery", action="store_true",
+                        help="replan with recovery = true")
     args = parser.parse_args(argv)
     spreads = [float(s) for s in args.spreads.split(",")]
-    jobs = [(case, spread, False, seed, args.plant) for case in args.cases.split(",")
-            for spread in spreads for seed in range(args.samples)]
-    if args.noise:
-        jobs += [(case, spreads[0], True, seed, args.plant) for case in args.cases.split(",")
-                 for seed in range(args.samples)]
+    extra = {"recovery": True} if args.recovery else {}
+    jobs = [] if args.noise_only else [
+        (case, spread, False, seed, args.plant, extra) for case in args.cases.split(",")
+        for spread in spreads for seed in range(args.samples)]
+    if args.noise or args.noise_only:
+        jobs += [(case, spreads[0], True, seed, args.plant, extra)
+                 for case in args.cases.split(",") for seed in range(args.samples)]
     started = time.perf_counter()
     results: dict = {}
     with ProcessPoolExecutor(args.workers) as pool:

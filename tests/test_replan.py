@@ -178,21 +178,21 @@ def test_a_bad_imperfection_exits_2_naming_it(tmp_path, capsys):
     assert "imperfections.pulses[0]: joint must be 1 or 2" in err and "Traceback" not in err
 
 
-def test_a_landing_missed_through_a_late_sensor_is_recovered_at_rest():
-    """4 ms of measurement delay: the scheduled re-plans land the passive joint 6e-2 rad
-    off (it drifts from tf on); with recovery, the checks after the last scheduled
-    re-plan see the passive joint leave its planned motion and plan new ones from the
-    moving state (measured: 1.7e-3 rad, 5e-4 rad/s at 8 s)."""
-    from ptlum.plant.imperfect import Imperfections
+def test_a_push_at_rest_is_recovered_from():
+    """A push on the passive joint at rest, after the landing (0.05 N m, sigma 0.05 s at
+    4 s): without recovery the passive joint coasts away (0.24 rad off at 8 s); with it,
+    the checks at rest see it leave the target and plan new motions from the moving state
+    (measured: 1.6e-3 rad and 1.9e-3 rad/s at 8 s)."""
+    from ptlum.plant.imperfect import Imperfections, Pulse
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
     settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
-                     imperfections=Imperfections(delay=0.004))
+                     imperfections=Imperfections(pulses=(Pulse(2, 4.0, 0.05, 0.05),)))
     target = np.array(plan.qd)
     missed = simulate(replace(config, replan=settings), plan)
-    assert np.abs(missed.state[-1, :2] - target).max() > 2e-2
+    assert np.abs(missed.state[-1, :2] - target).max() > 0.1
     recovered = simulate(replace(config, replan=replace(settings, recovery=True)), plan)
     events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
     assert events and events[0]["t"] > settings.times[-1] and events[0]["accepted"]
@@ -211,10 +211,12 @@ def test_bad_recovery_settings_are_refused(change, culprit):
 
 
 def test_a_motion_the_passive_joint_follows_is_kept():
-    """An arm like the model, with sensor noise: with skip_on_track every scheduled
-    re-plan finds the passive joint on its plan and keeps the motion, so the run is the
-    open loop's with the observer's estimate (measured on sim2_pp's robustness grid: 4 of
-    4 repeats land at each noise level up to 1.5 mrad, against 0-2 of 4 re-planning)."""
+    """An arm like the model, with sensor noise: with skip_on_track the scheduled
+    re-plans find the passive joint on its plan and keep the motion (measured on sim2_pp's
+    robustness grid: 4 of 4 repeats land at each noise level up to 1.5 mrad, against 0-2
+    of 4 re-planning). The observer's estimate is trusted longer once the arm is
+    identified, so its spread, and the threshold of 4 of them, is smaller: 2 or 3 of the
+    4 are kept on seeds 0-2 (the first two before the estimate settles may re-plan)."""
     from ptlum.plant.imperfect import Imperfections
 
     config = paper_case("sim1_pp").config
@@ -222,8 +224,9 @@ def test_a_motion_the_passive_joint_follows_is_kept():
     settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, skip_on_track=True)
     noisy = replace(config, imperfections=Imperfections(q_noise=5e-4, dq_noise=5e-3, seed=0))
     kept = simulate(replace(noisy, replan=settings), plan)
-    assert [e["accepted"] for e in kept.replans] == [False] * 4
-    assert all(e["reason"].startswith("on track") for e in kept.replans)
+    on_track = [e for e in kept.replans if not e["accepted"]]
+    assert len(on_track) >= 2 and all(e["reason"].startswith("on track") for e in on_track)
+    assert all(e["accepted"] for e in kept.replans if e not in on_track)
     assert np.abs(kept.state[-1, :2] - np.array(plan.qd)).max() < 1e-2
     # An arm unlike the model is off its plan by the first time, and is re-planned.
     off = simulate(replace(config, replan=settings), plan,
