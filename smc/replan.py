@@ -53,9 +53,6 @@ _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
 #: that finds nothing costs about 0.6 s.
 _HOLD_OFF_REFUSED = 1.0
-#: A re-plan that finds no motion in the time left tries once more with this many times
-#: that time (README, "Choosing the re-plan times").
-_LATE = 1.5
 #: The grid (s) on which a re-plan's warm start is refitted to the motion it replaces.
 _FIT_STEP = 0.01
 #: Standard deviations of the estimate a deviation must exceed to count.
@@ -357,9 +354,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
-            # To the end of the motion being tracked: tf, or later after a late re-plan.
-            end = float(seg(x, "start")[0] + seg(x, "tf")[0])
-            event = on_track or _replan(x, t, u[:4], end)
+            event = on_track or _replan(x, t, u[:4], float(task.tf))
         elif settings.recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
@@ -470,9 +465,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         current = seg(x, "p")[:int(seg(x, "n")[0])]
         fast = system is System.PENDUBOT and current.size == settings.family.n_params
 
-        def moving_task(duration: float) -> Task:
-            return Task(system, model, q, target, duration, dq0=tuple(dq), friction=friction)
-
         def search(moving: Task):
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
@@ -486,28 +478,17 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
         reason = "planned"
         try:
-            moving = moving_task(remaining)
+            moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
+                          friction=friction)
             plan = search(moving)
         except PlanningError as exc:
-            first = str(exc).splitlines()[0]
-            if exc.plan is not None and exc.plan.converged and _within(exc.plan):
-                # It lands within tau_max, only not within the margin (the controller's
-                # headroom): better than keeping a motion that misses.
-                plan = exc.plan
-                reason = (f"planned beyond the torque margin: peak "
-                          f"{plan.peak_abs_tau_a:.4g} of tau_max = {settings.tau_max:g} N m")
-            else:
-                # None lands in the time left: arrive later (_LATE times the time left)
-                # rather than keep a motion that misses. Measured on sim2_pp, +-10 %,
-                # noise: 5 of 40 last re-plans (1 s left) found no motion within the
-                # bound, and those runs missed.
-                try:
-                    moving = moving_task(_LATE * remaining)
-                    plan = search(moving)
-                except (PlanningError, UsageError, ValueError) as again:
-                    return refused(f"{first}; arriving {_LATE:g} x later: "
-                                   f"{str(again).splitlines()[0]}")
-                reason = f"planned to arrive late, at {t + moving.tf:.3f} s: {first}"
+            if exc.plan is None or not exc.plan.converged or not _within(exc.plan):
+                return refused(str(exc).splitlines()[0])
+            # It lands within tau_max, only not within the margin (the controller's
+            # headroom): better than keeping a motion that misses.
+            plan = exc.plan
+            reason = (f"planned beyond the torque margin: peak {plan.peak_abs_tau_a:.4g} of "
+                      f"tau_max = {settings.tau_max:g} N m")
         except (UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
         moving = replace(moving, qd=tuple(plan.qd))
