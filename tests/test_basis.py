@@ -108,3 +108,17 @@ def test_a_family_too_long_for_tf_names_the_limit():
                                          r"0.25 s: it must exceed .* = 2.55 s"):
         basis.Family(orders=5).bounds(2.0)
     assert basis.Family(orders=5, min_ramp=0.05).bounds(2.0)[1][4] == pytest.approx(0.3)
+
+
+def test_a_fitted_vector_stays_in_its_family():
+    """fit_velocity: plateaus clipped into their range, betas into +-beta_max, so that a
+    warm start is a point of the search domain."""
+    from ptlum.planner.basis import Family, fit_velocity
+
+    family = Family(orders=3, min_ramp=0.1)
+    t = np.linspace(0.0, 2.0, 201)
+    p = fit_velocity(t, 50.0 * np.sin(np.pi * t / 2.0), 2.0, family, rho=[9.0, 0.0, 0.3])
+    lower, upper = family.bounds(2.0)
+    assert np.all(p >= lower) and np.all(p <= upper)
+    assert p[3] == family.beta_max                     # the first order's beta, clipped
+    assert p[0] == upper[0] and p[1] == lower[1]      # the plateaus, clipped

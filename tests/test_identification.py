@@ -38,14 +38,16 @@ def _rk4_with_friction(x, tau, b, cf):
     return x + STEP / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None):
+def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None,
+              bias_compensated=True):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
     identifier each 1 ms sample; return the estimate. ``rough``: whether the true arm has
     FRICTION (default: when friction is identified)."""
     rough = friction if rough is None else rough
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
-    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction)
+    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction,
+                                    bias_compensated=bias_compensated)
     arm = NativePlant(system, TRUE)
     arm.reset(Q0)
     x = np.array([*Q0, 0.0, 0.0])
@@ -103,14 +105,23 @@ def test_friction_is_identified_with_the_arm(system):
     assert estimate.friction == pytest.approx([*FRICTION["b"], *FRICTION["cf"]], abs=1e-6)
 
 
-@pytest.mark.parametrize(("system", "bound"), [("pendubot", 0.03), ("acrobot", 0.003)])
+@pytest.mark.parametrize(("system", "bound"), [("pendubot", 0.01), ("acrobot", 0.001)])
 def test_with_measurement_noise_the_estimate_stays_within_its_bound(system, bound):
-    # sigma 1 mrad on q and 0.01 rad/s on dq. Measured over 8 seeds: 1.3-2.2 % (Pendubot),
-    # 0.04-0.12 % (Acrobot), worst parameter. The noise on dq biases the Pendubot's
-    # homogeneous passive identity; filtering the velocities is the remedy.
+    # sigma 1 mrad on q and 0.01 rad/s on dq. Measured over 8 seeds, worst parameter:
+    # 0.02-0.65 % (Pendubot), 0.015-0.057 % (Acrobot).
     estimate = _identify(system, noise=(1e-3, 1e-2), seed=3)
     assert estimate.identified
     assert np.abs(estimate.theta / THETA - 1.0).max() < bound
+
+
+def test_the_velocity_noise_bias_is_taken_out():
+    # Noise on dq in the rows biases plain least squares towards zero: on the Pendubot,
+    # whose passive identity is homogeneous, by -0.9, -1.8, -1.7 % (mean of 8 seeds, a, b,
+    # d; 1.2-2.2 % worst). Bias-compensated, the mean is within 0.12 %.
+    plain = _identify("pendubot", noise=(1e-3, 1e-2), seed=3, bias_compensated=False)
+    compensated = _identify("pendubot", noise=(1e-3, 1e-2), seed=3)
+    assert np.all(plain.theta / THETA - 1.0 < -0.008)
+    assert np.abs(compensated.theta / THETA - 1.0).max() < 0.004
 
 
 @pytest.mark.parametrize("system", ["pendubot", "acrobot"])

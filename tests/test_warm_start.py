@@ -70,3 +70,38 @@ def test_both_jacobians_land_a_moving_task_and_a_bad_one_is_refused():
         assert plan.converged and plan.peak_abs_tau_a <= 2.55
     with pytest.raises(UsageError, match="unknown jacobian 'exact'"):
         plan_task(MOVING, tau_max=2.55, family=REPLAN_FAMILY, jacobian="exact")
+
+
+def test_the_rest_of_a_motion_refitted_is_a_warm_start_that_lands():
+    """The last re-plan of sim1_pp (1 s left): the plan from rest itself, read as a vector
+    of the shorter window, is another motion (its polish fails and the pool is drawn,
+    978 evaluations); the rest of it refitted in the re-plan family lands after its polish
+    (measured 22 evaluations). Both from the plan's own state at 2 s, the model exact."""
+    from ptlum.planner import basis
+    from ptlum.planner.optimize import Limits
+
+    config = paper_case("sim1_pp").config
+    task = config.task
+    p = np.array(paper_case("sim1_pp").table3)
+    at = kernel.passive_trajectory(task, p, np.array([2.0]))
+    moving = Task("pendubot", ARM, tuple(at.q[0]), task.qd, 1.0, dq0=tuple(at.dq[0]))
+    times = np.arange(0.0, 1.0, 0.01)
+    rest = task.active_motion(p, 2.0 + times)[1]
+    start = basis.start_term(times, moving.dq_a0, moving.start_decay)[1]
+    refit = basis.fit_velocity(times, rest - start, 1.0, REPLAN_FAMILY)
+    # What it fits: the rest of the motion, within 0.1 rad/s rms.
+    fitted = moving.active_motion(refit, times)[1]
+    assert np.sqrt(np.mean((fitted - rest) ** 2)) < 0.1
+    limits = Limits(tau_max=2.55)
+    warm = optimize(moving, limits=limits, family=REPLAN_FAMILY, initial=[refit],
+                    jacobian="sensitivities")
+    assert warm.score < 1e-6 and warm.evaluations < 100
+
+
+def test_a_search_beyond_its_limits_says_what_it_found():
+    from ptlum.planner import PlanningError
+
+    with pytest.raises(PlanningError, match="no plan within tau_max = 1") as caught:
+        plan_task(MOVING, tau_max=1.0, family=REPLAN_FAMILY)
+    best = caught.value.plan
+    assert best is not None and best.peak_abs_tau_a > 1.0 and best.tau_max == 1.0
