@@ -232,3 +232,33 @@ def test_a_motion_the_passive_joint_follows_is_kept():
     off = simulate(replace(config, replan=settings), plan,
                    plant_params=PlantParams(**TRUE_ARM))
     assert off.replans[0]["accepted"]
+
+
+@pytest.mark.parametrize(("peak", "taken"), [(2.8, True), (3.2, False)])
+def test_a_plan_beyond_the_margin_is_taken_only_within_tau_max(monkeypatch, peak, taken):
+    """A search that finds nothing within the margin (0.85 tau_max) but whose best plan
+    lands within tau_max itself: the supervisor takes it rather than keep a motion that
+    misses; beyond tau_max it keeps the motion. The search is stood in for by one that
+    reports a landing plan with the given peak."""
+    import ptlum.smc.replan as replan_module
+    from ptlum.planner import PlanningError
+
+    real = replan_module.plan_task
+
+    def beyond_the_margin(task, **kwargs):
+        plan = replace(real(task, **{**kwargs, "tau_max": None}), peak_abs_tau_a=peak)
+        raise PlanningError(f"no plan within tau_max = {kwargs['tau_max']} N m", plan=plan)
+
+    monkeypatch.setattr(replan_module, "plan_task", beyond_the_margin)
+    config = paper_case("sim1_pp").config
+    settings = ReplanSettings(times=(1.0,), tau_max=3.0)
+    run = simulate(replace(config, replan=settings), plan_experiment(config),
+                   plant_params=PlantParams(**TRUE_ARM))
+    (event,) = run.replans
+    assert event["accepted"] is taken
+    if taken:
+        assert event["reason"] == ("planned beyond the torque margin: peak 2.8 of "
+                                   "tau_max = 3 N m")
+        assert event["predicted_peak"] == 2.8
+    else:
+        assert event["reason"].startswith("no plan within tau_max = 2.55")
