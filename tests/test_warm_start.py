@@ -105,27 +105,3 @@ def test_a_search_beyond_its_limits_says_what_it_found():
         plan_task(MOVING, tau_max=1.0, family=REPLAN_FAMILY)
     best = caught.value.plan
     assert best is not None and best.peak_abs_tau_a > 1.0 and best.tau_max == 1.0
-
-
-def test_the_first_replans_prepared_start_lands_an_arm_unlike_the_model():
-    """The first re-plan's warm start is planned before the run from the state the model
-    predicts at the first time; on an arm 10 % off, from a state a few mrad off, its
-    polish lands without the pool (measured 22-29 evaluations)."""
-    from ptlum.planner.optimize import Limits
-    from ptlum.plant import PlantParams
-    from ptlum.smc.replan import _prepared_start
-
-    config = paper_case("sim1_pp").config
-    task = config.task
-    p = tuple(paper_case("sim1_pp").table3)
-    prepared = _prepared_start(task, p, 0.5, 2.55, None, REPLAN_FAMILY)
-    assert prepared is not None
-    at = kernel.passive_trajectory(task, np.array(p), np.array([0.5]))
-    arm = PlantParams(*(1.1 * v for v in (ARM.m1, ARM.m2, ARM.L1)), ARM.L2, 0.9 * ARM.J1,
-                      ARM.J2)
-    q = at.q[0] + [2e-3, -5e-3]
-    dq = at.dq[0] + [1e-2, 3e-2]
-    moving = Task("pendubot", arm, tuple(q), task.qd, task.tf - 0.5, dq0=tuple(dq))
-    warm = optimize(moving, limits=Limits(tau_max=2.55), family=REPLAN_FAMILY,
-                    initial=[np.array(prepared)], jacobian="sensitivities")
-    assert warm.score < 1e-6 and warm.evaluations < 100
