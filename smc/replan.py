@@ -15,7 +15,6 @@ logs) and the model the controller is to use (the estimate once identified).
 
 from __future__ import annotations
 
-import functools
 import math
 import time as wallclock
 from dataclasses import dataclass, field, replace
@@ -195,28 +194,6 @@ def _is_arm(theta) -> bool:
     return b > 0 and d > 0 and d * (a - d) > b * b
 
 
-@functools.lru_cache(maxsize=16)
-def _prepared_start(task: Task, p: tuple, t: float, tau_max, dq_max,
-                    family: Family) -> tuple | None:
-    """The first re-plan's warm start, planned before the run: the plan, in the re-plan
-    family, from the state the model predicts at ``t`` (None if there is none).
-
-    The first re-plan has no landing warm start of its own: the plan from rest, read on
-    the shorter window, is another motion, and the re-plan family cannot follow its rest
-    that early (docs/replanning.md). From this one its polish lands in 22-29 evaluations
-    (13-23 ms) for arms +-10 % off and a state off by a few mrad. Cached: a sweep's runs
-    share their plan."""
-    at = kernel.passive_trajectory(task, np.array(p), np.array([t]))
-    moving = Task(task.system, task.params, tuple(at.q[0]), task.qd, task.tf - t,
-                  dq0=tuple(at.dq[0]), friction=task.friction)
-    try:
-        plan = plan_task(moving, tau_max=tau_max, dq_max=dq_max, family=family,
-                         jacobian="sensitivities")
-    except (PlanningError, UsageError):
-        return None
-    return tuple(plan.p.tolist())
-
-
 def _segment_layout(n_max: int) -> dict[str, slice]:
     names = [("start", 1), ("q_a0", 1), ("dq_a0", 1), ("decay", 1), ("tf", 1), ("q_pd", 1),
              ("n", 1), ("p", n_max)]
@@ -377,8 +354,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
-            event = on_track or _replan(x, t, u[:4], float(task.tf),
-                                        prepared if k == 0 else None)
+            event = on_track or _replan(x, t, u[:4], float(task.tf))
         elif settings.recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
@@ -450,9 +426,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                         + event.reason)
         return event
 
-    def _replan(x, t, measured, t_end: float, prepared=None) -> ReplanEvent:
-        """Plan from the measured state to arrive at t_end; keep the motion in ``x``.
-        ``prepared``: a warm start planned before the run, tried first."""
+    def _replan(x, t, measured, t_end: float) -> ReplanEvent:
+        """Plan from the measured state to arrive at t_end; keep the motion in ``x``."""
         started = wallclock.perf_counter()
         estimate = identifier.estimate_of(x[memory])
         theta = [float(v) for v in estimate.theta]
@@ -495,8 +470,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
             initial = [_continuation(x, t, moving), current] if fast else []
-            if fast and prepared is not None:
-                initial.insert(0, np.array(prepared))
             return plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family,
                              snap_to_reachable=system is System.ACROBOT,
@@ -568,12 +541,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     # The first motion's planned passive joint.
     _plan_passive(initial, task, p)
-    prepared = None
-    if system is System.PENDUBOT:
-        bound = None if settings.tau_max is None else settings.torque_margin * \
-            settings.tau_max
-        prepared = _prepared_start(task, tuple(p.tolist()), settings.times[0], bound,
-                                   settings.dq_max, settings.family)
     sup = control.nlsys(updfcn, outfcn, name=name, dt=dt, states=size,
                         inputs=list(STATE_NAMES + TORQUE_NAMES),
                         outputs=list(SUPERVISOR_OUTPUTS))
