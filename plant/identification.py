@@ -19,10 +19,10 @@ The passive joint's identity is homogeneous (its T is zero): it fixes the ratios
 active joint's the scale.
 
 :class:`MomentumIdentifier` accumulates the normal equations of both identities sample by
-sample (recursive least squares, O(n^2) per sample) and returns an :class:`Estimate`
-with its covariance. Until the data determine every parameter to ``max_relative_error``
-(no motion yet, or too little), the estimate is the nominal model, flagged
-``identified = False``.
+sample (recursive least squares, O(n^2) per sample, with the velocity noise's bias
+taken out) and returns an :class:`Estimate` with its covariance. Until the data
+determine every parameter to ``max_relative_error`` (no motion yet, or too little), the
+estimate is the nominal model, flagged ``identified = False``.
 """
 
 from __future__ import annotations
@@ -222,6 +222,11 @@ class MomentumIdentifier:
         taken.
     max_condition : float, default 1e8
         The largest condition number of the scaled normal equations.
+    bias_compensated : bool, default True
+        Take the velocity noise's share out of the normal equations (bias-compensated
+        least squares, ``docs/identification.md``), with the noise measured from the
+        velocities' second differences; False is plain least squares, which noise on dq
+        pulls towards zero (-0.9 to -1.8 % on the Pendubot at 0.01 rad/s).
 
     Examples
     --------
