@@ -457,30 +457,26 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             dq[0] = -m[0, 1] / m[0, 0] * dq[1]
         bound = None if settings.tau_max is None else settings.torque_margin * \
             settings.tau_max
-        # The Pendubot's search: the motion being tracked as its warm start (a landing
-        # one saves the random pool) and the sensitivity Jacobian, 49-85 ms median per
-        # re-plan against 77-103 ms. Not the Acrobot's: with 1 mrad of noise its plans
+        # The Pendubot's search: warm starts (a landing one saves the random pool) and the
+        # sensitivity Jacobian, 31-41 ms median per re-plan (200 draws per case) against
+        # 77-103 ms with neither. Not the Acrobot's: with 1 mrad of noise its plans
         # landed 96 % of runs against 100 % with the differenced Jacobian (sim1_pa,
         # +-10 %, 100 draws), and the warm start saved it nothing.
         current = seg(x, "p")[:int(seg(x, "n")[0])]
         fast = system is System.PENDUBOT and current.size == settings.family.n_params
-
-        def search(moving: Task):
-            # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
-            # whatever the motion (docs/constraint.md): plan for that q1d, however far
-            # the true arm's curve lies from the model's.
-            initial = [_continuation(x, t, moving), current] if fast else []
-            return plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
-                             family=settings.family,
-                             snap_to_reachable=system is System.ACROBOT,
-                             snap_tolerance=math.inf, initial=initial,
-                             jacobian="sensitivities" if fast else "differences")
-
         reason = "planned"
         try:
             moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
                           friction=friction)
-            plan = search(moving)
+            # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
+            # whatever the motion (docs/constraint.md): plan for that q1d, however far
+            # the true arm's curve lies from the model's.
+            plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
+                             family=settings.family,
+                             snap_to_reachable=system is System.ACROBOT,
+                             snap_tolerance=math.inf,
+                             initial=[_continuation(x, t, moving), current] if fast else [],
+                             jacobian="sensitivities" if fast else "differences")
         except PlanningError as exc:
             if exc.plan is None or not exc.plan.converged or not _within(exc.plan):
                 return refused(str(exc).splitlines()[0])
@@ -512,8 +508,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         """The rest of the motion being tracked as a vector of the re-plan's family: its
         active velocity from t on, less the new motion's start term, refitted
         (:func:`ptlum.planner.basis.fit_velocity`). The tracked vector itself describes
-        another motion on the new, shorter window (the first re-plan's warm start, the
-        plan from rest, landed in 2 of 10 re-plans)."""
+        another motion on the new, shorter window: from sim1_pp's own state at 2 s its
+        polish fails and the pool costs 978 evaluations, the refitted one lands in 22."""
         _, active_motion = motion(x)
         k = round((t - float(seg(x, "start")[0])) / dt)
         times = np.arange(0.0, moving.tf, _FIT_STEP)
@@ -525,7 +521,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def _within(plan) -> bool:
         """Within tau_max and dq_max, without the margin."""
-        return plan.peak_abs_tau_a <= settings.tau_max and (
+        return (settings.tau_max is None or plan.peak_abs_tau_a <= settings.tau_max) and (
             settings.dq_max is None or max(plan.peak_abs_dq) <= settings.dq_max)
 
     def _plan_passive(x, moving, vector) -> None:
