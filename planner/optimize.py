@@ -26,7 +26,7 @@ Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative
 same excess as extra residuals. Every method is deterministic for a given seed: its
 randomness comes from one ``numpy.random.Generator`` seeded by the seed.
 
-Why the module is long (about 720 lines): every method searches the same problem through
+Why the module is long (about 740 lines): every method searches the same problem through
 one interface (bounds, limits, the kernel's swarm evaluation, the polish that lands,
 progress and the result), and the landed starts of the optimal objectives are that
 polish too; apart, each method would carry its own copy.
@@ -252,6 +252,12 @@ class Limits:
     @property
     def active(self) -> bool:
         return self.tau_max is not None or self.dq_max is not None
+
+    def within(self, peak_tau: float, peak_dq) -> bool:
+        """Whether one plan's peaks keep the bounds themselves (not the search's inset)."""
+        if self.tau_max is not None and peak_tau > self.tau_max:
+            return False
+        return not (self.dq_max is not None and np.any(np.asarray(peak_dq) > self.dq_max))
 
     def _inset(self, bound: float) -> float:
         """The bound the search aims at: ``margin`` inside ``bound``."""

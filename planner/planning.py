@@ -55,12 +55,6 @@ def _reference(task: Task, p: np.ndarray):
             np.abs(motion.dq).max(axis=0), float(np.trapezoid(motion.tau_a ** 2, motion.t)))
 
 
-def _within(limits: Limits, peak_tau: float, peak_dq: np.ndarray) -> bool:
-    if limits.tau_max is not None and peak_tau > limits.tau_max:
-        return False
-    return not (limits.dq_max is not None and np.any(peak_dq > limits.dq_max))
-
-
 def plan_task(task: Task, method: str = "default", seed: int = 0,
               settings: Mapping[str, object] | None = None, tau_max: float | None = None,
               dq_max: float | None = None, *, objective: str = "land",
@@ -152,7 +146,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
     if objective == "land":
         def accept(p: np.ndarray) -> bool:
             _, _, peak_tau, peak_dq, _ = _reference(task, p)
-            return _within(limits, peak_tau, peak_dq)
+            return limits.within(peak_tau, peak_dq)
 
         found = optimize(task, method, int(seed), checked, limits, callback, accept, family,
                          initial, jacobian)
@@ -167,7 +161,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
                 else f"objective {objective!r}")
     tolerance = float(checked["tolerance"])
     converged = h <= tolerance
-    within = _within(limits, peak_tau, peak_dq)
+    within = limits.within(peak_tau, peak_dq)
     value = {"land": None, "peak_torque": peak_tau, "effort": effort, "time": task.tf}
     orders = family.orders
     result = Plan(

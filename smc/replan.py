@@ -23,7 +23,7 @@ import control
 import numpy as np
 
 from ptlum.errors import UsageError
-from ptlum.planner import Family, PlanningError, Task, basis, kernel, plan_task
+from ptlum.planner import Family, Limits, PlanningError, Task, basis, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 from ptlum.plant.friction import NO_FRICTION, Friction
@@ -478,7 +478,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                              initial=[_continuation(x, t, moving), current] if fast else [],
                              jacobian="sensitivities" if fast else "differences")
         except PlanningError as exc:
-            if exc.plan is None or not exc.plan.converged or not _within(exc.plan):
+            if exc.plan is None or not exc.plan.converged or not unmargined.within(
+                    exc.plan.peak_abs_tau_a, exc.plan.peak_abs_dq):
                 return refused(str(exc).splitlines()[0])
             # It lands within tau_max, only not within the margin (the controller's
             # headroom): better than keeping a motion that misses.
@@ -519,11 +520,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         _, start, _ = basis.start_term(times, moving.dq_a0, moving.start_decay)
         return basis.fit_velocity(times, velocity - start, moving.tf, settings.family)
 
-    def _within(plan) -> bool:
-        """Within tau_max and dq_max, without the margin."""
-        return (settings.tau_max is None or plan.peak_abs_tau_a <= settings.tau_max) and (
-            settings.dq_max is None or max(plan.peak_abs_dq) <= settings.dq_max)
-
     def _plan_passive(x, moving, vector) -> None:
         """The planned passive motion on the control grid: for the logs and for the
         recovery check."""
@@ -535,6 +531,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                                trajectory.dq[:, passive].tolist(),
                                                strict=True), strict=True))
 
+    # The bounds themselves, which a plan beyond the torque margin must still keep.
+    unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.
     _plan_passive(initial, task, p)
     sup = control.nlsys(updfcn, outfcn, name=name, dt=dt, states=size,
