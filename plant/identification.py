@@ -34,6 +34,7 @@ import numpy as np
 
 from .dynamics import inertia_coefficients
 from .friction import FRICTION_NAMES, coulomb_shape
+from .observer import SECOND_DIFFERENCE_VARIANCE
 from .params import PlantParams, require_params
 
 __all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
@@ -272,9 +273,9 @@ class MomentumIdentifier:
         # hold; of sin q2 (dq1^2 + dq1 dq2) and of the Coulomb shape by the trapezoid
         # rule), the last integrands (zero at rest), then the normal equations of the
         # scaled unknowns (sum Y^T Y, sum Y^T T, sum T^2, rows, samples).
-        # Then what the velocity noise's bias needs (bias_compensated): the last two
-        # measured velocities, the sum of their squared second differences, and the sums
-        # of cos q2 and cos^2 q2 over the samples.
+        # Then what the velocity noise's bias needs (kept only when bias_compensated): the
+        # last two measured velocities, the sum of their squared second differences, and
+        # the sums of cos q2 and cos^2 q2 over the samples.
         names = [("torque", 2), ("s", 1), ("coulomb", 2), ("last_g", 1), ("last_shape", 2),
                  ("normal", n * n), ("moment", n), ("square", 1), ("rows", 1),
                  ("samples", 1), ("dq_history", 4), ("second", 2), ("cos_sums", 2)]
@@ -313,16 +314,21 @@ class MomentumIdentifier:
         state = np.array(state, dtype=float)
         torque = state[at["torque"]]
         torque += h * np.asarray(tau, dtype=float)
-        count = int(state[at["samples"]][0])
-        history = state[at["dq_history"]]
-        if count >= 2:
-            second = dq - 2.0 * history[2:] + history[:2]
-            state[at["second"]] += second * second
-        history[:2], history[2:] = history[2:], dq
-        # sin q2 dq1^2 has the mean sin q2 sigma1^2 on noisy velocities: taken out as it is
-        # integrated, with the noise measured so far (zero before three samples).
-        noise1 = self._velocity_noise(state)[0] if self.bias_compensated else 0.0
-        g = math.sin(q[1]) * (dq[0] * dq[0] - noise1 + dq[0] * dq[1])
+        dq1, dq2 = float(dq[0]), float(dq[1])
+        noise1 = 0.0
+        if self.bias_compensated:
+            # Once per step in closed loop: on floats, a third of the cost of arrays.
+            count = int(state[at["samples"]][0])
+            older1, older2, old1, old2 = state[at["dq_history"]].tolist()
+            second = at["second"].start
+            if count >= 2:
+                state[second] += (dq1 - 2.0 * old1 + older1) ** 2
+                state[second + 1] += (dq2 - 2.0 * old2 + older2) ** 2
+            state[at["dq_history"]] = (old1, old2, dq1, dq2)
+            # sin q2 dq1^2 has the mean sin q2 sigma1^2 on noisy velocities: taken out as
+            # it is integrated, with the noise measured so far (zero before three samples).
+            noise1 = float(self._velocity_noise(state)[0])
+        g = math.sin(q[1]) * (dq1 * dq1 - noise1 + dq1 * dq2)
         state[at["s"]] += 0.5 * h * (state[at["last_g"]] + g)
         state[at["last_g"]] = g
         coulomb = None
@@ -337,18 +343,22 @@ class MomentumIdentifier:
         state[at["square"]] += float(torque @ torque)
         state[at["rows"]] += 2
         state[at["samples"]] += 1
-        c2 = math.cos(q[1])
-        state[at["cos_sums"]] += (c2, c2 * c2)
+        if self.bias_compensated:
+            c2 = math.cos(q[1])
+            cos_sums = at["cos_sums"].start
+            state[cos_sums] += c2
+            state[cos_sums + 1] += c2 * c2
         return state
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
-        difference of the measured velocities (6 sigma^2 for white noise; a motion's own
-        second difference at 1 ms steps is 1e-4 of that at 0.01 rad/s)."""
+        difference of the measured velocities (6 sigma^2 for white noise, as the observer
+        reads its sensors; a motion's own second difference at 1 ms steps is 1e-4 of that
+        at 0.01 rad/s)."""
         count = int(state[self._slices["samples"]][0])
         if count < 3:
             return np.zeros(2)
-        return state[self._slices["second"]] / (6.0 * (count - 2))
+        return state[self._slices["second"]] / (SECOND_DIFFERENCE_VARIANCE * (count - 2))
 
     def _noise_normal(self, state) -> np.ndarray:
         """What white velocity noise adds to the normal equations' (a, b, d) block, in

@@ -32,7 +32,8 @@ import numpy as np
 
 from .stepper import _derivative_single
 
-__all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE"]
+__all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE",
+           "SECOND_DIFFERENCE_VARIANCE"]
 
 #: Unmodelled acceleration, white (rad/s^2 per step): what the bias cannot follow.
 OBSERVER_ACCEL_NOISE = 2.0
@@ -45,6 +46,10 @@ OBSERVER_BIAS_NOISE = 0.1
 #: the identified model's accelerations are off by about 0.05 %, and the filter can trust
 #: it that long (docs/replanning.md, "What sets the floor under noise").
 IDENTIFIED_SCALE = 1.0 / 100000.0
+#: The variance of a second difference y_k - 2 y_k-1 + y_k-2 of white noise, in units of
+#: the noise's own (1 + 4 + 1): what turns a mean square of second differences into
+#: sigma^2 (here and in :mod:`ptlum.plant.identification`).
+SECOND_DIFFERENCE_VARIANCE = 6.0
 #: Time constant of the running noise estimate (s).
 _NOISE_WINDOW = 0.2
 #: Noise floors (rad, rad/s): a noise-free sensor still has a resolution; below these the
@@ -134,7 +139,8 @@ class KalmanObserver:
 
     def noise_of(self, state) -> np.ndarray:
         """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s)."""
-        return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float) / 6.0)
+        return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float)
+                       / SECOND_DIFFERENCE_VARIANCE)
 
     def gain(self, sigma_q: float, sigma_dq: float, identified: bool = False):
         """The steady-state correction gain (3 x 2) of one joint for these sensors, and
