@@ -30,6 +30,7 @@ import math
 import control
 import numpy as np
 
+from .friction import Friction
 from .stepper import _derivative_single
 
 __all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE",
@@ -156,11 +157,16 @@ class KalmanObserver:
         posterior = prior - gain @ self._measured @ prior
         return gain, np.sqrt(np.diag(posterior)[:2])
 
-    def advanced(self, state, theta, measured, torque, identified: bool = False
-                 ) -> np.ndarray:
+    def advanced(self, state, theta, measured, torque, identified: bool = False,
+                 friction: Friction | None = None) -> np.ndarray:
         """The state after the measurement at this step (``measured`` = q1, q2, dq1, dq2)
         and the torque applied from it on, with the model ``theta`` (a, b, d),
-        ``identified`` or not (:meth:`gain`)."""
+        ``identified`` or not (:meth:`gain`), and its joint ``friction`` (none if None).
+
+        The friction belongs in the prediction, not only in the bias: an identified
+        model's gain has a long memory, and the bias cannot follow a Coulomb torque that
+        turns with the velocity (sim1_pp with cf1 = 0.03 N m identified, 8 s: 2.6e-2 rad
+        off at the end without it in the prediction, 1.3e-4 rad with it)."""
         s = np.array(state, dtype=float)
         y = [float(v) for v in measured]
         count = int(s[_LAYOUT.count])
@@ -199,11 +205,11 @@ class KalmanObserver:
         # The acceleration at the step's midpoint (a second-order step): at its start it
         # would lag the motion by half a step, which the long memory of an identified
         # model's gain turns into a velocity error.
-        start = _derivative_single(theta, posterior, torque)[2:]
+        start = _derivative_single(theta, posterior, torque, friction)[2:]
         half = [posterior[0] + 0.5 * dt * posterior[2], posterior[1] + 0.5 * dt * posterior[3],
                 posterior[2] + 0.5 * dt * (start[0] + bias[0]),
                 posterior[3] + 0.5 * dt * (start[1] + bias[1])]
-        acceleration = _derivative_single(theta, half, torque)[2:]
+        acceleration = _derivative_single(theta, half, torque, friction)[2:]
         for joint in (0, 1):
             a = acceleration[joint] + bias[joint]
             q, dq = posterior[joint], posterior[2 + joint]

@@ -292,6 +292,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     initial[base + segment["n"].start] = p.size
     initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
     cache: dict = {}
+    friction_cache: dict = {}
     nominal_theta = np.array(inertia_coefficients(task.params))
     initial[model] = [*nominal_theta, *NO_FRICTION.as_dict().values(), 0.0]
 
@@ -336,7 +337,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # What a re-plan and the recovery check take as measured: the estimate at
             # t_k.
             x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6],
-                                             bool(x[model][-1]))
+                                             bool(x[model][-1]), _model_friction(x))
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         x[torque] = u[4:6]
         x[primed] = 1.0
@@ -360,6 +361,17 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if event is not None and events is not None:
             events.append(event)
         return x
+
+    def _model_friction(x) -> Friction | None:
+        """The controller's friction as a Friction (None when zero, the common case),
+        built once per model refresh, not at every step."""
+        values = tuple(float(v) for v in x[model][3:7])
+        if not any(values):
+            return None
+        if values not in friction_cache:
+            friction_cache.clear()
+            friction_cache[values] = Friction(*values)
+        return friction_cache[values]
 
     def _spread(x):
         """The estimate's standard deviations (zeros without an observer)."""
