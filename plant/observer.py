@@ -18,6 +18,13 @@ is not configured but measured: the second difference of a measured signal over 
 gives sigma to about 10 %. With noise-free sensors the gain is close to one and the
 estimate is the measurement.
 
+With an identified model the process noise is much smaller (a long memory), which is
+right while the model is all that drives the arm and wrong when something it lacks does
+(torque noise, a push): the estimate then lags the arm. So the process noise adapts per
+joint to the innovations (covariance matching): when their normalized square runs above
+what the filter predicts, it goes up a factor of 10, back down when it runs below, between
+the identified floor and the default.
+
 The observer is a pure function of a flat state vector (:meth:`KalmanObserver.advanced`,
 :meth:`KalmanObserver.estimate_of`) so that a discrete-time python-control system can
 hold it (:func:`ptlum.smc.replan.supervisor_system`).
@@ -61,6 +68,23 @@ _NOISE_FLOOR = (1e-7, 1e-6)
 #: sooner, as the noise estimate settles.
 _GAIN_EVERY = 500
 _EARLY_GAINS = frozenset({2, 20, 50, 100, 200})
+#: The identified model's process noise adapts to what the innovations show, per joint,
+#: by levels of _ADAPT_FACTOR between IDENTIFIED_SCALE and the default's. A long memory
+#: is right for the identified arm alone, and wrong when something the model lacks drives
+#: the arm (torque noise, a push, an unidentified friction): the estimate then lags the
+#: arm. The test (covariance matching): the running mean of the normalized innovation
+#: squared over _NIS_WINDOW s, 1 when the filter's model is right; above _NIS_HIGH the
+#: level goes up, below _NIS_LOW down, at most once per _NIS_WINDOW. A second test, of
+#: the innovations' mean (their correlation, which a lag shows under sensor noise that
+#: hides the first), cost the noisy Monte Carlo more than it gained: sim1_pp 30 of 40
+#: draws against 37, sim2_pp 35 against 39.
+_NIS_WINDOW = 0.1
+_NIS_HIGH, _NIS_LOW = 1.6, 1.2
+_ADAPT_FACTOR = 10.0
+#: Steps between checks of the levels: checked every step, the observer cost 30 us per
+#: step against 21.6 without adaptation; every 10 steps, 20.7.
+_ADAPT_EVERY = 10
+_ADAPT_LEVELS = round(math.log(1.0 / IDENTIFIED_SCALE, _ADAPT_FACTOR))
 
 
 class _LAYOUT:
@@ -75,7 +99,11 @@ class _LAYOUT:
     spread = slice(34, 38)     # the posterior's standard deviations
     identified = 38            # 1 when the gains are those for an identified model
     count = 39                 # measurements seen
-    size = 40
+    nis = slice(40, 42)        # per joint, running mean normalized innovation squared
+    level = slice(42, 44)      # per joint, the identified process noise's level
+    changed = slice(44, 46)    # per joint, the count at its last level change
+    inverse = slice(46, 52)    # per joint the innovation covariance's inverse (3 entries)
+    size = 52
 
 
 class KalmanObserver:
@@ -88,6 +116,11 @@ class KalmanObserver:
     accel_noise, bias_noise : float
         The filter's process noise (:data:`OBSERVER_ACCEL_NOISE`,
         :data:`OBSERVER_BIAS_NOISE`).
+    adaptive : bool, default True
+        With an identified model, raise the process noise per joint when the innovations
+        are larger than the filter predicts (and lower it again when they are not), by
+        factors of 10 between :data:`IDENTIFIED_SCALE` and the default; False keeps
+        :data:`IDENTIFIED_SCALE`.
 
     Examples
     --------
@@ -104,7 +137,7 @@ class KalmanObserver:
     state_size = _LAYOUT.size
 
     def __init__(self, dt: float, accel_noise: float = OBSERVER_ACCEL_NOISE,
-                 bias_noise: float = OBSERVER_BIAS_NOISE):
+                 bias_noise: float = OBSERVER_BIAS_NOISE, adaptive: bool = True):
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"KalmanObserver: dt must be finite and > 0, got {dt!r}")
         for label, value in (("accel_noise", accel_noise), ("bias_noise", bias_noise)):
@@ -118,11 +151,15 @@ class KalmanObserver:
         self._process = np.diag([accel_noise ** 2, bias_noise ** 2])
         self._measured = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
         self._alpha = min(1.0, dt / _NOISE_WINDOW)
+        self.adaptive = bool(adaptive)
+        self._nis_alpha = min(1.0, dt / _NIS_WINDOW)
+        self._nis_steps = max(1, round(_NIS_WINDOW / dt))
 
     def initial(self) -> np.ndarray:
         """The state before any measurement."""
         state = np.zeros(_LAYOUT.size)
         state[_LAYOUT.spread] = [floor for floor in _NOISE_FLOOR for _ in (0, 1)]
+        state[_LAYOUT.nis] = 1.0
         return state
 
     def estimate_of(self, state) -> np.ndarray:
@@ -138,6 +175,13 @@ class KalmanObserver:
         q1, q2 (rad), dq1, dq2 (rad/s); before any gain, the noise floors."""
         return np.asarray(state[_LAYOUT.spread], dtype=float)
 
+    def process_scale_of(self, state) -> np.ndarray:
+        """Per joint, the process noise's variance relative to the default's: 1 with an
+        unidentified model, :data:`IDENTIFIED_SCALE` raised by the adapted level with an
+        identified one."""
+        identified = bool(state[_LAYOUT.identified])
+        return np.array([self._scale(state, joint, identified) for joint in (0, 1)])
+
     def noise_of(self, state) -> np.ndarray:
         """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s)."""
         return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float)
@@ -147,15 +191,42 @@ class KalmanObserver:
         """The steady-state correction gain (3 x 2) of one joint for these sensors, and
         the standard deviations of the corrected angle and velocity. With an
         ``identified`` model the process noise is :data:`IDENTIFIED_SCALE` times smaller."""
+        gain, spread, _ = self._solved(sigma_q, sigma_dq,
+                                       IDENTIFIED_SCALE if identified else 1.0)
+        return gain, spread
+
+    def _solved(self, sigma_q: float, sigma_dq: float, scale: float):
+        """The gain, the posterior's spread and the innovation covariance's inverse for
+        the process noise ``scale`` times the default's."""
         noise = np.diag([max(sigma_q, _NOISE_FLOOR[0]) ** 2,
                          max(sigma_dq, _NOISE_FLOOR[1]) ** 2])
-        process = self._process * (IDENTIFIED_SCALE if identified else 1.0)
         _, prior, _ = control.dlqe(self._transition, self._noise_input, self._measured,
-                                   process, noise)
+                                   self._process * scale, noise)
         innovation = self._measured @ prior @ self._measured.T + noise
-        gain = prior @ self._measured.T @ np.linalg.inv(innovation)
+        inverse = np.linalg.inv(innovation)
+        gain = prior @ self._measured.T @ inverse
         posterior = prior - gain @ self._measured @ prior
-        return gain, np.sqrt(np.diag(posterior)[:2])
+        return gain, np.sqrt(np.diag(posterior)[:2]), inverse
+
+    def _scale(self, state, joint: int, identified: bool) -> float:
+        """The process noise's scale of one joint: the default's unidentified, else
+        IDENTIFIED_SCALE raised by the joint's adapted level."""
+        if not identified:
+            return 1.0
+        return IDENTIFIED_SCALE * _ADAPT_FACTOR ** state[_LAYOUT.level][joint]
+
+    def _adapted_level(self, state, joint: int, count: int) -> int:
+        """+1, -1 or 0: the change of one joint's process noise level the innovations
+        ask for, once a window has passed since its last change."""
+        L = _LAYOUT
+        if count - state[L.changed][joint] < self._nis_steps:
+            return 0
+        nis, level = state[L.nis][joint], state[L.level][joint]
+        if nis > _NIS_HIGH and level < _ADAPT_LEVELS:
+            return 1
+        if nis < _NIS_LOW and level > 0:
+            return -1
+        return 0
 
     def advanced(self, state, theta, measured, torque, identified: bool = False,
                  friction: Friction | None = None) -> np.ndarray:
@@ -182,19 +253,40 @@ class KalmanObserver:
                 # The mean of all the squares so far, then a running mean.
                 alpha = max(self._alpha, 1.0 / (count - 1))
                 s[L.variance] += alpha * (second * second - s[L.variance])
-            if count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or \
-                    bool(s[L.identified]) != identified:
-                s[L.identified] = float(identified)
+            refresh = [count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
+                       bool(s[L.identified]) != identified] * 2
+            if bool(s[L.identified]) != identified:
+                s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
+            if identified and self.adaptive and count % _ADAPT_EVERY == 0:
+                for joint in (0, 1):
+                    step = self._adapted_level(s, joint, count)
+                    if step:
+                        s[L.level][joint] += step
+                        s[L.nis][joint], s[L.changed][joint] = 1.0, count
+                        refresh[joint] = True
+            s[L.identified] = float(identified)
+            if any(refresh):
                 sigma = self.noise_of(s)
                 for joint in (0, 1):
-                    gain, spread = self.gain(sigma[joint], sigma[2 + joint], identified)
+                    if not refresh[joint]:
+                        continue
+                    gain, spread, inverse = self._solved(
+                        sigma[joint], sigma[2 + joint], self._scale(s, joint, identified))
                     s[L.gains][6 * joint: 6 * joint + 6] = gain.ravel()
                     s[L.spread][[joint, 2 + joint]] = spread
+                    s[L.inverse][3 * joint: 3 * joint + 3] = (inverse[0, 0], inverse[0, 1],
+                                                              inverse[1, 1])
             posterior = list(prior)
+            inverse, nis = s[L.inverse].tolist(), s[L.nis].tolist()
             for joint in (0, 1):
                 k = s[L.gains][6 * joint: 6 * joint + 6] if count >= 2 else \
                     (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
                 r_q, r_dq = y[joint] - prior[joint], y[2 + joint] - prior[2 + joint]
+                if count > 2:
+                    i_qq, i_qd, i_dd = inverse[3 * joint: 3 * joint + 3]
+                    square = 0.5 * (i_qq * r_q * r_q + 2.0 * i_qd * r_q * r_dq +
+                                    i_dd * r_dq * r_dq)
+                    nis[joint] += self._nis_alpha * (square - nis[joint])
                 posterior[joint] = prior[joint] + k[0] * r_q + k[1] * r_dq
                 posterior[2 + joint] = prior[2 + joint] + k[2] * r_q + k[3] * r_dq
                 bias[joint] += k[4] * r_q + k[5] * r_dq
@@ -216,5 +308,7 @@ class KalmanObserver:
             s[L.estimate.start + joint] = q + dt * dq + 0.5 * dt * dt * a
             s[L.estimate.start + 2 + joint] = dq + dt * a
         s[L.bias] = bias
+        if count > 2:
+            s[L.nis] = nis
         s[L.posterior] = posterior
         return s

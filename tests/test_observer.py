@@ -12,7 +12,8 @@ from ptlum.experiments.paper import paper_case
 from ptlum.experiments.planning import plan_experiment
 from ptlum.experiments.run import simulate
 from ptlum.plant.dynamics import inertia_coefficients
-from ptlum.plant.observer import KalmanObserver
+from ptlum.plant.imperfect import Imperfections
+from ptlum.plant.observer import IDENTIFIED_SCALE, KalmanObserver
 from ptlum.smc.replan import ESTIMATE_NAMES, ReplanSettings, supervisor_system
 
 SIGMA_Q, SIGMA_DQ = 1e-3, 1e-2
@@ -27,11 +28,12 @@ def motion():
     return config, run.state, run.tau
 
 
-def _observe(theta, measured, torque):
-    observer = KalmanObserver(1e-3)
+def _observe(theta, measured, torque, identified_from=None, adaptive=True):
+    observer = KalmanObserver(1e-3, adaptive=adaptive)
     state, posterior = observer.initial(), []
-    for y, tau in zip(measured, torque, strict=True):
-        state = observer.advanced(state, theta, y, tau)
+    for k, (y, tau) in enumerate(zip(measured, torque, strict=True)):
+        identified = identified_from is not None and k >= identified_from
+        state = observer.advanced(state, theta, y, tau, identified)
         posterior.append(observer.posterior_of(state))
     return observer, state, np.array(posterior)
 
@@ -99,7 +101,8 @@ def test_an_identified_model_lengthens_the_filters_memory():
     observer = KalmanObserver(1e-3)
     loose, loose_spread = observer.gain(SIGMA_Q, SIGMA_DQ)
     tight, tight_spread = observer.gain(SIGMA_Q, SIGMA_DQ, identified=True)
-    # Process noise 1600 times smaller: smaller corrections, a tighter estimate.
+    # Process noise IDENTIFIED_SCALE times smaller: smaller corrections, a tighter
+    # estimate.
     assert tight[1, 1] < 0.5 * loose[1, 1] and tight[0, 0] < loose[0, 0]
     assert tight_spread[1] < 0.6 * loose_spread[1]
 
@@ -111,3 +114,36 @@ def test_an_estimate_no_arm_has_is_not_handed_on():
     # The Acrobot's early estimate from filtered data (docs/replanning.md): b < 0.
     assert not _is_arm((0.1658, -0.0773, 0.0789))
     assert not _is_arm((0.1, 0.1, 0.09))          # d (a - d) < b^2: M indefinite
+
+
+@pytest.mark.parametrize("torque_noise", [0.0, 0.09])
+def test_the_identified_memory_gives_way_to_what_the_model_lacks(torque_noise):
+    """Torque noise the model does not know, clean sensors: with the identified model's
+    long memory the estimate lags the arm; the adapted process noise follows it. With
+    noisy sensors and nothing unknown the memory stays long."""
+    config = paper_case("sim1_pp").config
+    imperfections = Imperfections(torque_noise=torque_noise, seed=3) if torque_noise \
+        else None
+    run = simulate(replace(config, simulation=SimulationSpec(3.0, 1e-3),
+                           imperfections=imperfections), plan_experiment(config))
+    theta = inertia_coefficients(config.params)
+    errors, scales = {}, {}
+    for adaptive in (True, False):
+        observer, state, posterior = _observe(theta, run.state, run.tau, identified_from=200,
+                                              adaptive=adaptive)
+        errors[adaptive] = np.abs(posterior - run.state)[1000:, 2:].max()
+        scales[adaptive] = observer.process_scale_of(state)
+    assert np.all(scales[False] == IDENTIFIED_SCALE)
+    if torque_noise:
+        # Measured: 6.3e-3 against 2.2e-2 rad/s, the process noise raised 100 times.
+        assert errors[True] < 0.5 * errors[False]
+        assert np.all(scales[True] >= 10 * IDENTIFIED_SCALE)
+        return
+    # Measured: 6e-6 against 1.1e-5 rad/s, the scale at its floor.
+    assert errors[True] <= errors[False]
+    assert np.all(scales[True] == IDENTIFIED_SCALE)
+    rng = np.random.default_rng(2)
+    measured = run.state + rng.normal(size=run.state.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
+                                                               SIGMA_DQ]
+    observer, state, _ = _observe(theta, measured, run.tau, identified_from=200)
+    assert np.all(observer.process_scale_of(state) == IDENTIFIED_SCALE)
