@@ -35,13 +35,21 @@ from .reference import PLANNED_PASSIVE_NAMES
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
-           "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS"]
+           "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
+           "PENDUBOT_SEARCH_STARTS"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
 REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
 #: The default re-plan times, as fractions of tf (README, "Choosing the re-plan times").
 DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
+#: The Pendubot re-plans' search: at most this many random starts after the warm ones.
+#: Measured on 40 noisy draws per case (+-10 %, 1 mrad, 0.01 rad/s): with the planner's
+#: 40, 4-8 of the 160 re-plans took over 200 ms (up to 0.4-0.7 s, drawing the pool of 320
+#: when no warm start landed); with 8 none did (worst 166-180 ms on sim2_pp and sim3_pp,
+#: 174-265 ms on sim1_pp across runs), success unchanged (37, 39, 39 of 40); with 4
+#: sim1_pp fell to 28 of 40. Not the Acrobot's: with 8 sim1_pa fell to 29 of 40 (40).
+PENDUBOT_SEARCH_STARTS = 8
 #: Checks over which the passive joint's drift at rest is measured.
 _WINDOW = 6
 #: During a motion, a recovery needs a deviation this many times the tolerance: small
@@ -120,6 +128,11 @@ class ReplanSettings:
         the model, a re-plan from a noisy state can only add error. Off by default: with
         the arm +-10 % off and noise it kept motions the later, better-identified re-plans
         would have corrected (sim2_pp, 16 draws: 75 % success against 94 %).
+    search_starts : int, optional
+        The most random starting points a re-plan's search polishes after its warm
+        starts (the polish's ``starts``). None: PENDUBOT_SEARCH_STARTS for the Pendubot,
+        the planner's default (40) for the Acrobot. It bounds a re-plan's compute when no
+        warm start lands (module constant's comment).
     """
 
     times: tuple[float, ...]
@@ -136,6 +149,7 @@ class ReplanSettings:
     tolerance: tuple[float, float] = (2e-3, 2e-3)
     max_recoveries: int = 3
     skip_on_track: bool = False
+    search_starts: int | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.torque_margin <= 1:
@@ -154,6 +168,11 @@ class ReplanSettings:
                 or self.max_recoveries < 0:
             raise ValueError(f"max_recoveries must be an integer >= 0, got "
                              f"{self.max_recoveries!r}")
+        if self.search_starts is not None and (
+                isinstance(self.search_starts, bool) or
+                not isinstance(self.search_starts, int) or self.search_starts < 1):
+            raise ValueError(f"search_starts must be an integer >= 1, got "
+                             f"{self.search_starts!r}")
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
@@ -484,7 +503,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
             plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
-                             family=settings.family,
+                             family=settings.family, settings=search,
                              snap_to_reachable=system is System.ACROBOT,
                              snap_tolerance=math.inf,
                              initial=[_continuation(x, t, moving), current] if fast else [],
@@ -543,6 +562,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                                trajectory.dq[:, passive].tolist(),
                                                strict=True), strict=True))
 
+    starts = settings.search_starts if settings.search_starts is not None else \
+        PENDUBOT_SEARCH_STARTS if system is System.PENDUBOT else None
+    search = None if starts is None else {"starts": starts}
     # The bounds themselves, which a plan beyond the torque margin must still keep.
     unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.

@@ -15,7 +15,12 @@ from ptlum.experiments.run import simulate
 from ptlum.planner import acrobot_passive_at_rest
 from ptlum.plant import PlantParams
 from ptlum.plant.dynamics import inertia_coefficients
-from ptlum.smc.replan import SUPERVISOR_OUTPUTS, ReplanSettings, supervisor_system
+from ptlum.smc.replan import (
+    PENDUBOT_SEARCH_STARTS,
+    SUPERVISOR_OUTPUTS,
+    ReplanSettings,
+    supervisor_system,
+)
 
 # sim1_pp's arm with every parameter 4-8 % off the model.
 TRUE_ARM = {"m1": 0.215, "m2": 0.46, "L1": 0.53, "L2": 0.77, "J1": 0.0045, "J2": 0.0250}
@@ -204,6 +209,7 @@ def test_a_push_at_rest_is_recovered_from():
 @pytest.mark.parametrize(("change", "culprit"), [
     ({"max_recoveries": -1}, "max_recoveries"), ({"check_every": 0.0}, "check_every"),
     ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
+    ({"search_starts": 0}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
 ])
 def test_bad_recovery_settings_are_refused(change, culprit):
     with pytest.raises(ValueError, match=culprit):
@@ -262,3 +268,36 @@ def test_a_plan_beyond_the_margin_is_taken_only_within_tau_max(monkeypatch, peak
         assert event["predicted_peak"] == 2.8
     else:
         assert event["reason"].startswith("no plan within tau_max = 2.55")
+
+
+@pytest.mark.parametrize(("case", "given", "expected"), [
+    ("sim1_pp", None, PENDUBOT_SEARCH_STARTS), ("sim1_pp", 3, 3), ("sim1_pa", None, None)])
+def test_a_replans_search_is_bounded(monkeypatch, case, given, expected):
+    """The Pendubot's re-plans polish at most PENDUBOT_SEARCH_STARTS random starts after
+    their warm ones (what bounds a re-plan's compute), or the configured number; the
+    Acrobot's keep the planner's default. With the defaults every re-plan lands on this
+    arm."""
+    import ptlum.smc.replan as replan_module
+
+    real, handed = replan_module.plan_task, []
+
+    def recording(task, **kwargs):
+        handed.append(kwargs["settings"])
+        return real(task, **kwargs)
+
+    monkeypatch.setattr(replan_module, "plan_task", recording)
+    config = paper_case(case).config
+    settings = ReplanSettings(times=(0.5, 1.0), tau_max=paper_case(case).tau_bound,
+                              search_starts=given)
+    n = config.params
+    arm = PlantParams(n.m1 * 1.05, n.m2 * 0.95, n.L1, n.L2 * 1.03, n.J1, n.J2 * 0.95)
+    run = simulate(replace(config, replan=settings), plan_experiment(config),
+                   plant_params=arm)
+    assert handed == [None if expected is None else {"starts": expected}] * 2
+    if given is None:
+        assert all(e["accepted"] for e in run.replans)
+    else:
+        # Three starts are too few here (measured: the first finds nothing within the
+        # margin); a re-plan that finds nothing keeps the motion and says why.
+        assert all(e["accepted"] or e["reason"].startswith("no plan within")
+                   for e in run.replans)
