@@ -6,8 +6,8 @@ draws run open loop (the paper's method) and with ``[controller] passive = "repl
 (re-plans at tf x (1/6, 1/3, 1/2, 2/3)), optionally with measurement noise. Success as in
 issue 12: at the end of the run each joint within 1e-2 rad of the target (the Acrobot's
 q1: of the true arm's reachable q1) and each velocity within 1e-2 rad/s. Prints a
-Markdown table: success rates, the share of runs within the torque bound, and the
-re-plans' compute time.
+Markdown table: success rates, the share of runs within the torque bound (both modes),
+and the re-plans' compute time.
 
     .venv/bin/python benchmarks/study_replan.py [--samples N] [--cases sim1_pp,...]
         [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2] [--noise | --noise-only]
@@ -104,18 +104,19 @@ def main(argv=None) -> int:
           f"the end ({time.perf_counter() - started:.0f} s)\n")
     print("| case | spread | noise | open loop: success | replan: success | replan: peak "
           f"within bound | replan: both angles within {PRECISE:g} rad | re-plan compute "
-          "median / worst (ms) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "median / worst (ms) | open loop: peak within bound |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for (case, spread, noise), draws in results.items():
         open_ok = sum(d[0][1] for d in draws) / len(draws)
         replan_ok = sum(d[1][1] for d in draws) / len(draws)
         bound = sum(d[1][2] for d in draws) / len(draws)
         compute = [c for d in draws for c in d[1][3]]
         precise = sum(d[1][4] for d in draws) / len(draws)
+        open_bound = sum(d[0][2] for d in draws) / len(draws)
         print(f"| {case} | +-{spread:.0%} | {'yes' if noise else 'no'} | {open_ok:.1%} | "
               f"{replan_ok:.1%} | {bound:.1%} | {precise:.1%} | "
               f"{1e3 * statistics.median(compute):.0f} / "
-              f"{1e3 * max(compute):.0f} |")
+              f"{1e3 * max(compute):.0f} | {open_bound:.1%} |")
     return 0
 
 
