@@ -458,9 +458,13 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     >>> from ptlum.plant import PlantParams
     >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
     >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
-    >>> best = optimal_search(task, "peak_torque", settings={"landed_starts": 2})
-    >>> best.starts, best.value < 1.0
-    (2, True)
+    >>> best = optimal_search(task, "peak_torque")
+
+    No motion stops the arm with less than the bang-bang 0.339 N m (collocation); the
+    paper's family comes within 50 % of it (0.49 N m):
+
+    >>> best.starts, 0.339 < best.value < 0.339 * 1.5
+    (8, True)
     """
     if objective not in OBJECTIVES[1:]:
         raise ValueError(f"unknown objective {objective!r}; expected one of "
