@@ -179,8 +179,11 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
                                        model_inputs=True, friction_inputs=True)
         first = dataclasses.replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd),
                                     tf=plan.tf)
-        supervisor = supervisor_system(first, plan.p, config.replan,
-                                       config.simulation.step, events=events)
+        settings = config.replan
+        if settings.settle_by is None:      # no recovery that the run could not see end
+            settings = dataclasses.replace(settings, settle_by=config.simulation.duration)
+        supervisor = supervisor_system(first, plan.p, settings, config.simulation.step,
+                                       events=events)
     with open_plant(config, implementation, plant_params, fmu_path) as arm:
         if config.imperfections is not None and not config.imperfections.perfect:
             arm = ImperfectPlant(arm, config.imperfections,

@@ -25,7 +25,7 @@ import numpy as np
 from ptlum.errors import UsageError
 from ptlum.planner import Family, Limits, PlanningError, Task, basis, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
-from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
+from ptlum.plant.dynamics import inertia_coefficients, mass_matrix, model_entries
 from ptlum.plant.friction import NO_FRICTION, Friction
 from ptlum.plant.identification import MomentumIdentifier
 from ptlum.plant.observer import KalmanObserver
@@ -50,12 +50,19 @@ DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
 #: 174-265 ms on sim1_pp across runs), success unchanged (37, 39, 39 of 40); with 4
 #: sim1_pp fell to 28 of 40. Not the Acrobot's: with 8 sim1_pa fell to 29 of 40 (40).
 PENDUBOT_SEARCH_STARTS = 8
-#: Checks over which the passive joint's drift at rest is measured.
-_WINDOW = 6
-#: During a motion, a recovery needs a deviation this many times the tolerance: small
-#: ones are left to the check at rest, which measures the drift over a window instead of
-#: trusting one noisy sample.
-_MOVING_FACTOR = 10.0
+#: At rest the passive joint's momentum p_p = M_pp dq_p + M_pa dq_a stays what it was
+#: (no torque on it; its change is of second order in the small velocities), so
+#: z = q_p + (M_pa / M_pp) q_a moves at the constant rate p_p / M_pp however the held
+#: active joint jitters, and a straight line fitted to z measured gives the passive joint's
+#: angle and drift far better than the observer's estimate. The fit forgets with this
+#: time constant (s), so that a push at rest shows within about it.
+_REST_MEMORY = 1.0
+#: The check at rest starts once the line has this long of rest behind it (s).
+_REST_SPAN = 0.5
+#: A recovery none of whose motions lands in recovery_time is given this many times it:
+#: sim2_pp's recoveries from rest found nothing within 0.85 tau_max in 1.5 s, and landed
+#: in 2 s; sim1_pp's land in 1.5 s, where 2 s left less time for a second one.
+_LONGER_RECOVERY = 4.0 / 3.0
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
@@ -107,13 +114,16 @@ class ReplanSettings:
         controller, the re-plans and the recovery check then use the estimate, not the
         raw measurement (the identifier keeps the raw measurement).
     recovery : bool, default False
-        Re-plan also when the passive joint strays from its planned motion (after the last
-        scheduled time, or after the motion's end from the target): checked every
-        ``check_every`` s, a re-plan is triggered when the estimated passive angle or
-        velocity is off by more than ``tolerance`` (rad, rad/s; ten times that during a
-        motion, and the velocity at rest as the angle's drift). It plans to reach the
-        target within ``max(time left, recovery_time)``: a push late in the motion, or a
-        landing the true arm missed, gets a new motion from the moving state.
+        Re-plan also when the passive joint at rest, after the motion, is off the target
+        or drifts: checked every ``check_every`` s after the last scheduled time, a
+        re-plan is triggered when its angle or drift is off by more than ``tolerance``
+        (rad, rad/s). The angle and the drift are those of a line fitted to the measured
+        passive angle (at rest the joint coasts at constant velocity), and the re-plan
+        starts from that line, unless the observer's estimate has left it (a push). It
+        plans to reach the target in ``recovery_time`` (in 4/3 of it when no motion lands
+        in it): a push, or a landing the true arm missed, gets a new motion from the
+        moving state. Not during a motion (a late
+        sensor trips such a check in motions that would land).
     check_every, recovery_time : float, default 0.1, 1.5
         In seconds.
     tolerance : (float, float), default (2e-3, 2e-3)
@@ -133,6 +143,11 @@ class ReplanSettings:
         starts (the polish's ``starts``). None: PENDUBOT_SEARCH_STARTS for the Pendubot,
         the planner's default (40) for the Acrobot. It bounds a re-plan's compute when no
         warm start lands (module constant's comment).
+    settle_by : float, optional
+        No recovery starts later than ``settle_by - recovery_time`` (s): a recovery still
+        moving when the run ends leaves the arm worse off than the small drift that
+        triggered it. None: no such limit; :func:`ptlum.experiments.run.simulate` gives
+        the run's duration.
     """
 
     times: tuple[float, ...]
@@ -150,6 +165,7 @@ class ReplanSettings:
     max_recoveries: int = 3
     skip_on_track: bool = False
     search_starts: int | None = None
+    settle_by: float | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.torque_margin <= 1:
@@ -173,6 +189,9 @@ class ReplanSettings:
                 not isinstance(self.search_starts, int) or self.search_starts < 1):
             raise ValueError(f"search_starts must be an integer >= 1, got "
                              f"{self.search_starts!r}")
+        if self.settle_by is not None and not (math.isfinite(self.settle_by) and
+                                               self.settle_by > 0):
+            raise ValueError(f"settle_by must be finite and > 0, got {self.settle_by!r}")
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
@@ -285,11 +304,16 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     model = slice(next_replan + 1, next_replan + 9)
     observer = KalmanObserver(dt) if settings.observer else None
     estimated = slice(model.stop, model.stop + (observer.state_size if observer else 0))
-    # The recovery check: when it may next run, and the passive angle at the last
-    # _WINDOW checks (its drift at rest is measured from them, not from the noisy dq).
+    # The recovery check: when it may next run, the sums of the line fitted to z at rest
+    # (weights, tau, z, tau^2, tau z, z^2; tau from the motion's end, z from its value on
+    # target), which forget with _REST_MEMORY, and the coupling M_pa / M_pp z is made with.
     next_check = estimated.stop
-    window = slice(next_check + 1, next_check + 1 + _WINDOW)
-    recoveries = window.stop
+    rest = slice(next_check + 1, next_check + 7)
+    coupling = rest.stop
+    recoveries = coupling + 1
+    forget = math.exp(-dt / _REST_MEMORY)
+    # The weight of _REST_SPAN of samples: the line is fitted from that much on.
+    enough_rest = (1.0 - math.exp(-_REST_SPAN / _REST_MEMORY)) / (1.0 - forget)
     base = recoveries + 1
     size = base + segment["p"].stop
     system, target = task.system, task.qd
@@ -303,7 +327,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     nan_state = [math.nan] * 4
     if observer is not None:
         initial[estimated] = observer.initial()
-    initial[window] = math.nan
     initial[base + segment["q_a0"].start] = task.q_a0
     initial[base + segment["decay"].start] = task.start_decay
     initial[base + segment["tf"].start] = task.tf
@@ -346,6 +369,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
+        if settings.recovery:
+            _fit_rest(x, t, u)
         # The identifier takes the raw measurement: the observer's estimate leans on the
         # model, and fitting a model to it takes some of that model back (measured: the
         # Acrobot then "identifies" an arm with b < 0 by 0.5 s; sim1_pp at 1 mrad lands
@@ -380,6 +405,44 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if event is not None and events is not None:
             events.append(event)
         return x
+
+    def _fit_rest(x, t, measured) -> None:
+        """Add z of the raw measurement to the line fitted at rest (the identifier's reason
+        holds here too: the observer's estimate leans on the model)."""
+        end = float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
+        if t < end - 0.5 * dt:
+            return
+        if x[rest][0] == 0.0:                   # a new rest: the coupling on target
+            q2 = float(seg(x, "q_pd")[0]) if passive == 1 else target[1]
+            m11, m12, m22 = model_entries(x[model][:3], q2, 0.0, 0.0, math.cos,
+                                          math.sin)[:3]
+            x[coupling] = m12 / (m22 if passive == 1 else m11)
+        tau, z = t - end, _z(x, measured)
+        x[rest] = forget * x[rest] + [1.0, tau, z, tau * tau, tau * z, z * z]
+
+    def _z(x, state) -> float:
+        """z of a state (angles from the target): where the passive joint stops when the
+        active joint is brought to its target at rest."""
+        return float(state[passive]) - float(seg(x, "q_pd")[0]) + float(x[coupling]) * (
+            float(state[active]) - target[active])
+
+    def _rest_line(x, t) -> tuple[float, float, float, float] | None:
+        """The line at rest at t: (z, its drift, and the standard errors of both), or None
+        before _REST_SPAN of samples."""
+        end = float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
+        w, s_t, s_q, s_tt, s_tq, s_qq = (float(v) for v in x[rest])
+        if w < enough_rest - 0.5:
+            return None
+        mean_t, mean_q = s_t / w, s_q / w
+        var_t, cov, var_q = s_tt - s_t * mean_t, s_tq - s_t * mean_q, s_qq - s_q * mean_q
+        if var_t <= 0.0:
+            return None
+        slope = cov / var_t
+        residual = max(var_q - slope * cov, 0.0) / (w - 2.0)
+        now = t - end
+        angle = mean_q + slope * (now - mean_t)
+        return (angle, slope, math.sqrt(residual * (1.0 / w + (now - mean_t) ** 2 / var_t)),
+                math.sqrt(residual / var_t))
 
     def _model_friction(x) -> Friction | None:
         """The controller's friction as a Friction (None when zero, the common case),
@@ -420,41 +483,60 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                            f"{off_dq:.2g} rad/s", 0.0)
 
     def _recover(x, t, measured) -> ReplanEvent | None:
-        """A re-plan when the passive joint is off its planned motion, else None.
+        """A re-plan when the passive joint at rest is off the target or drifts, else None.
 
-        During a motion the estimate is compared with the planned passive angle and
-        velocity, with a wide tolerance; at rest, the angle with the target (not for the
-        Acrobot, whose q1 at rest the arm decides) and the drift, measured over the
-        window of checks, with the fine one. A deviation counts only beyond
-        _SIGNIFICANCE standard deviations of the estimate.
+        z, where the passive joint stops with the active one on target (not for the
+        Acrobot, whose q1 at rest the arm decides), and its drift are those of the line
+        fitted at rest, and the re-plan starts from it; when the observer's estimate has
+        left the line (a push), from the estimate. A deviation
+        counts only beyond _SIGNIFICANCE standard deviations. None during a motion: a
+        check against the planned passive motion there tripped on a late sensor in motions
+        that would have landed (sim1_pp's robustness delay score 0.24 at ten times the
+        tolerance, against 0.43 without recovery; at 25 times, a 6 ms delay still trips
+        it). None also before _REST_SPAN of rest, and when the recovery could not end by
+        ``settle_by``.
         """
-        q_now = float(measured[passive])
-        x[window] = np.roll(x[window], -1)
-        x[window][-1] = q_now
-        if t < x[next_check] or x[recoveries] >= settings.max_recoveries:
+        if t < x[next_check] or x[recoveries] >= settings.max_recoveries or (
+                settings.settle_by is not None and
+                t + settings.recovery_time > settings.settle_by):
             return None
-        start, length = float(seg(x, "start")[0]), float(seg(x, "tf")[0])
-        spread = _spread(x)
-        tol_q, tol_dq = settings.tolerance
-        if t < start + length - 0.5 * dt:
-            off_q, off_dq = _off_motion(x, t, measured)
-            tol_q, tol_dq = _MOVING_FACTOR * tol_q, _MOVING_FACTOR * tol_dq
-            floor_dq = spread[2 + passive]
+        line = _rest_line(x, t)
+        if line is None:
+            return None                         # moving, or not yet a line at rest
+        angle, drift, sigma_q, sigma_dq = line
+        k, spread = float(x[coupling]), _spread(x)
+        estimate_q = _z(x, measured)
+        estimate_dq = float(measured[2 + passive]) + k * float(measured[2 + active])
+        spread_q = math.hypot(spread[passive], k * spread[active])
+        spread_dq = math.hypot(spread[2 + passive], k * spread[2 + active])
+        if _significant(abs(estimate_q - angle), abs(estimate_dq - drift), 0.0, 0.0,
+                        math.hypot(sigma_q, spread_q), math.hypot(sigma_dq, spread_dq)):
+            # The joint has left the line (a push): the observer follows it at once, the
+            # line only after its memory. Judge by the estimate; fit anew.
+            x[rest] = 0.0
+            angle, drift, sigma_q, sigma_dq = estimate_q, estimate_dq, spread_q, spread_dq
         else:
-            span = (_WINDOW - 1) * check_steps * dt
-            if t - (start + length) < span or not np.all(np.isfinite(x[window])):
-                return None                     # not yet a window at rest
-            off_q = 0.0 if system is System.ACROBOT else \
-                abs(q_now - float(seg(x, "q_pd")[0]))
-            off_dq = abs(x[window][-1] - x[window][0]) / span
-            floor_dq = math.sqrt(2.0) * spread[passive] / span
-        if not _significant(off_q, off_dq, tol_q, tol_dq, spread[passive], floor_dq):
+            # The passive joint where the line puts it, given the active joint's estimate.
+            measured = list(measured)
+            measured[passive] = float(seg(x, "q_pd")[0]) + angle - k * (
+                float(measured[active]) - target[active])
+            measured[2 + passive] = drift - k * float(measured[2 + active])
+        off_q = 0.0 if system is System.ACROBOT else abs(angle)
+        if not _significant(off_q, abs(drift), *settings.tolerance, sigma_q, sigma_dq):
             return None
-        event = _replan(x, t, measured, max(start + length, t + settings.recovery_time))
+        event = _replan(x, t, measured, t + settings.recovery_time)
+        longer = t + _LONGER_RECOVERY * settings.recovery_time
+        if not event.accepted and (settings.settle_by is None or
+                                   longer <= settings.settle_by):
+            # At rest the arm can wait for a second search.
+            retry = _replan(x, t, measured, longer)
+            spent = event.compute_s + retry.compute_s
+            event = retry if retry.accepted else event
+            event.compute_s = spent
         x[recoveries] += 1
         x[next_check] = t + (_HOLD_OFF if event.accepted else _HOLD_OFF_REFUSED)
-        event.reason = (f"passive joint off by {off_q:.2g} rad, {off_dq:.2g} rad/s: "
-                        + event.reason)
+        event.reason = (f"passive joint off by {off_q:.2g} rad, drifting {abs(drift):.2g} "
+                        f"rad/s: " + event.reason)
         return event
 
     def _replan(x, t, measured, t_end: float) -> ReplanEvent:
@@ -530,6 +612,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         seg(x, "n")[0] = n
         seg(x, "p")[:] = 0.0
         seg(x, "p")[:n] = plan.p
+        x[rest] = 0.0                           # a new motion: a new rest to fit
         _plan_passive(x, moving, plan.p)
         return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
                            predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),

@@ -185,16 +185,16 @@ def test_a_bad_imperfection_exits_2_naming_it(tmp_path, capsys):
 
 def test_a_push_at_rest_is_recovered_from():
     """A push on the passive joint at rest, after the landing (0.05 N m, sigma 0.05 s at
-    4 s): without recovery the passive joint coasts away (0.24 rad off at 8 s); with it,
-    the checks at rest see it leave the target and plan new motions from the moving state
-    (measured: 1.6e-3 rad and 1.9e-3 rad/s at 8 s)."""
+    5.6 s): without recovery the passive joint coasts away (0.14 rad off at 8 s); with it,
+    the check at rest sees the observer's estimate leave the line fitted at rest and plans
+    a new motion from the moving state (measured: 1.6e-4 rad, 3.2e-4 rad/s at 8 s)."""
     from ptlum.plant.imperfect import Imperfections, Pulse
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
     settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
-                     imperfections=Imperfections(pulses=(Pulse(2, 4.0, 0.05, 0.05),)))
+                     imperfections=Imperfections(pulses=(Pulse(2, 5.6, 0.05, 0.05),)))
     target = np.array(plan.qd)
     missed = simulate(replace(config, replan=settings), plan)
     assert np.abs(missed.state[-1, :2] - target).max() > 0.1
@@ -206,8 +206,33 @@ def test_a_push_at_rest_is_recovered_from():
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
 
 
+def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
+    """sim1_pp under sensor noise of 2.5 mrad and 0.025 rad/s (a level of the robustness
+    benchmark): the last scheduled re-plan leaves the passive joint coasting at 2e-2
+    rad/s, 0.11 rad off at 8 s. With recovery, the line fitted at rest gives the drift to
+    about 1e-3 rad/s where one sample's noise is 0.025, and the two recoveries started
+    from it land (measured: 2.2e-3 rad, 4.3e-4 rad/s at 8 s). None starts after
+    8 - recovery_time = 6.5 s (the run's duration is its settle_by)."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     imperfections=Imperfections(q_noise=2.5e-3, dq_noise=0.025, seed=3))
+    target = np.array(plan.qd)
+    coasting = simulate(replace(config, replan=settings), plan)
+    assert np.abs(coasting.state[-1, :2] - target).max() > 3e-2
+    recovered = simulate(replace(config, replan=replace(settings, recovery=True)), plan)
+    events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
+    assert events and all(e["t"] <= 8.0 - settings.recovery_time + 1e-9 for e in events)
+    assert np.abs(recovered.state[-1, :2] - target).max() < 5e-3
+    assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
+
+
 @pytest.mark.parametrize(("change", "culprit"), [
     ({"max_recoveries": -1}, "max_recoveries"), ({"check_every": 0.0}, "check_every"),
+    ({"settle_by": 0.0}, "settle_by"), ({"settle_by": float("inf")}, "settle_by"),
     ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
     ({"search_starts": 0}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
 ])

@@ -224,10 +224,11 @@ class ControllerSection(_Section):
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
         "instead of using the raw measurement"))] = True
     recovery: Annotated[bool, msgspec.Meta(description=(
-        "replan: re-plan also when the passive joint strays from its motion after the "
-        "last re-plan time, or from the target at rest"))] = False
+        "replan: re-plan also when the passive joint at rest, after the last re-plan "
+        "time, is off the target or drifts"))] = False
     recovery_time: Annotated[float, msgspec.Meta(gt=0, description=(
-        "replan: the shortest time a recovery motion is given (s)"))] = 1.5
+        "replan: the time a recovery motion is given (s; 4/3 of it when none lands "
+        "in it)"))] = 1.5
     skip_on_track: Annotated[bool, msgspec.Meta(description=(
         "replan: keep the motion at a re-plan time when the passive joint follows it "
         "within the tolerance"))] = False

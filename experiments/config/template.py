@@ -95,7 +95,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
 # observer = true              # replan: estimate the state with the model-based observer
 # recovery = false             # replan: re-plan when the passive joint strays, also at rest
-# recovery_time = 1.5          # replan: the shortest recovery motion (s)
+# recovery_time = 1.5          # replan: the time a recovery motion is given (s)
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
 
 # [model]                      # what the planner and controller believe; default [plant]
