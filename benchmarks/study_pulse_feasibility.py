@@ -1,0 +1,72 @@
+"""How late the robustness benchmark's pulses come, and whether a re-plan can still land
+after one (docs/replanning.md, "Not yet done", Robustness).
+
+Prints, for the benchmark's 50 pulse profiles of a case, when the last pulse is centred
+and how many leave the passive joint under 2 s after its own last pulse, with that
+pulse's impulse; then whether the re-plans' search (their family, the case's tau_max)
+lands a motion from the target at rest with the passive joint moving at dq, given T s:
+
+    .venv/bin/python benchmarks/study_pulse_feasibility.py [--case sim1_pp]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+
+def main(argv=None) -> int:
+    from ptlum.experiments.paper import paper_case
+    from ptlum.experiments.robustness import DURATION
+    from ptlum.planner import PlanningError, Task, plan_task
+    from ptlum.plant.dynamics import inertia_coefficients
+    from ptlum.plant.imperfect import random_pulses
+    from ptlum.smc.replan import REPLAN_FAMILY
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", default="sim1_pp")
+    parser.add_argument("--speeds", default="0.1,0.3,0.6,1.2,2.0")
+    parser.add_argument("--times", default="1.0,1.5,2.0,3.0")
+    args = parser.parse_args(argv)
+    paper = paper_case(args.case)
+    config, tau_bound = paper.config, paper.tau_bound
+    passive = config.system.passive
+    last, ends, impulses = [], [], []
+    for profile in range(50):       # the benchmark's profiles: seeds 0..49, in [0, 7 s]
+        pulses = random_pulses(profile, tau_bound, 7.0)
+        last.append(max(p.center for p in pulses))
+        own = max((p for p in pulses if p.joint == passive + 1), key=lambda p: p.center)
+        ends.append(own.center + 2 * own.sigma)
+        impulses.append(abs(own.amplitude) * own.sigma * math.sqrt(2 * math.pi))
+    inertia = inertia_coefficients(config.params)[2 if passive == 1 else 0]
+    late = int(np.sum(np.array(ends) > DURATION - 2.0))
+    print(f"{args.case}: last pulse centred at {min(last):.2f} s or later (median "
+          f"{np.median(last):.2f} s); the passive joint's last pulse ends with under 2 s "
+          f"left in {late} of 50, its impulse {np.median(impulses):.3f} N m s at the "
+          f"median (a jump of {np.median(impulses) / inertia:.2f} rad/s at rest)")
+    times = [float(v) for v in args.times.split(",")]
+    print("\n| dq_passive at the start | " + " | ".join(f"{t:g} s" for t in times) + " |")
+    print("|---|" + "---|" * len(times))
+    for speed in (float(v) for v in args.speeds.split(",")):
+        cells = []
+        for horizon in times:
+            dq0 = [0.0, 0.0]
+            dq0[passive] = speed
+            task = Task(config.system, config.params, config.qd, config.qd, horizon,
+                        dq0=tuple(dq0))
+            try:
+                plan = plan_task(task, tau_max=tau_bound, family=REPLAN_FAMILY)
+                cells.append(f"{plan.peak_abs_tau_a:.2f} N m")
+            except PlanningError as exc:
+                cells.append("no" if exc.plan is None else f"no (h {exc.plan.fitness:.2g})")
+            except ValueError as exc:    # a horizon shorter than the family's motions
+                cells.append(f"no ({str(exc).splitlines()[0][:30]})")
+        print(f"| {speed:g} rad/s | " + " | ".join(cells) + " |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
