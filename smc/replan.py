@@ -11,6 +11,10 @@ re-plans from the measured state with the identified model
 the plan must keep ``tau_max`` as predicted by the identified model, or the current motion
 is kept. Its outputs are the active joint's reference, the planned passive motion (for
 logs) and the model the controller is to use (the estimate once identified).
+
+It is long because the supervisor is one system: its state layout, the scheduled
+re-plans, the recovery check at rest (a line fitted to the passive joint's coasting) and
+the re-plan itself all read and write the same state vector, so they live in one closure.
 """
 
 from __future__ import annotations
@@ -118,12 +122,12 @@ class ReplanSettings:
         or drifts: checked every ``check_every`` s after the last scheduled time, a
         re-plan is triggered when its angle or drift is off by more than ``tolerance``
         (rad, rad/s). The angle and the drift are those of a line fitted to the measured
-        passive angle (at rest the joint coasts at constant velocity), and the re-plan
-        starts from that line, unless the observer's estimate has left it (a push). It
-        plans to reach the target in ``recovery_time`` (in 4/3 of it when no motion lands
-        in it): a push, or a landing the true arm missed, gets a new motion from the
-        moving state. Not during a motion (a late
-        sensor trips such a check in motions that would land).
+        z = q_p + (M_pa / M_pp) q_a, which moves at a constant rate at rest (the passive
+        joint's momentum keeps its value), and the re-plan starts from that line, unless
+        the observer's estimate has left it (a push). It plans to reach the target in
+        ``recovery_time`` (in 4/3 of it when no motion lands in it): a push, or a landing
+        the true arm missed, gets a new motion from the moving state. Not during a motion
+        (a late sensor trips such a check in motions that would land).
     check_every, recovery_time : float, default 0.1, 1.5
         In seconds.
     tolerance : (float, float), default (2e-3, 2e-3)
@@ -409,7 +413,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _fit_rest(x, t, measured) -> None:
         """Add z of the raw measurement to the line fitted at rest (the identifier's reason
         holds here too: the observer's estimate leans on the model)."""
-        end = float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
+        end = _motion_end(x)
         if t < end - 0.5 * dt:
             return
         if x[rest][0] == 0.0:                   # a new rest: the coupling on target
@@ -420,6 +424,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         tau, z = t - end, _z(x, measured)
         x[rest] = forget * x[rest] + [1.0, tau, z, tau * tau, tau * z, z * z]
 
+    def _motion_end(x) -> float:
+        """When the tracked motion ends (s): the arm is at rest from then on."""
+        return float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
+
     def _z(x, state) -> float:
         """z of a state (angles from the target): where the passive joint stops when the
         active joint is brought to its target at rest."""
@@ -429,19 +437,18 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _rest_line(x, t) -> tuple[float, float, float, float] | None:
         """The line at rest at t: (z, its drift, and the standard errors of both), or None
         before _REST_SPAN of samples."""
-        end = float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
-        w, s_t, s_q, s_tt, s_tq, s_qq = (float(v) for v in x[rest])
+        w, s_t, s_z, s_tt, s_tz, s_zz = (float(v) for v in x[rest])
         if w < enough_rest - 0.5:
             return None
-        mean_t, mean_q = s_t / w, s_q / w
-        var_t, cov, var_q = s_tt - s_t * mean_t, s_tq - s_t * mean_q, s_qq - s_q * mean_q
+        mean_t, mean_z = s_t / w, s_z / w
+        var_t, cov, var_z = s_tt - s_t * mean_t, s_tz - s_t * mean_z, s_zz - s_z * mean_z
         if var_t <= 0.0:
             return None
         slope = cov / var_t
-        residual = max(var_q - slope * cov, 0.0) / (w - 2.0)
-        now = t - end
-        angle = mean_q + slope * (now - mean_t)
-        return (angle, slope, math.sqrt(residual * (1.0 / w + (now - mean_t) ** 2 / var_t)),
+        residual = max(var_z - slope * cov, 0.0) / (w - 2.0)
+        now = t - _motion_end(x)
+        z = mean_z + slope * (now - mean_t)
+        return (z, slope, math.sqrt(residual * (1.0 / w + (now - mean_t) ** 2 / var_t)),
                 math.sqrt(residual / var_t))
 
     def _model_friction(x) -> Friction | None:
@@ -488,13 +495,12 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         z, where the passive joint stops with the active one on target (not for the
         Acrobot, whose q1 at rest the arm decides), and its drift are those of the line
         fitted at rest, and the re-plan starts from it; when the observer's estimate has
-        left the line (a push), from the estimate. A deviation
-        counts only beyond _SIGNIFICANCE standard deviations. None during a motion: a
-        check against the planned passive motion there tripped on a late sensor in motions
-        that would have landed (sim1_pp's robustness delay score 0.24 at ten times the
-        tolerance, against 0.43 without recovery; at 25 times, a 6 ms delay still trips
-        it). None also before _REST_SPAN of rest, and when the recovery could not end by
-        ``settle_by``.
+        left the line (a push), from the estimate. A deviation counts only beyond
+        _SIGNIFICANCE standard deviations. None during a motion: a check against the
+        planned passive motion there tripped on a late sensor in motions that would have
+        landed (sim1_pp's robustness delay score 0.24 at ten times the tolerance, against
+        0.43 without recovery; at 25 times, a 6 ms delay still trips it). None also before
+        _REST_SPAN of rest, and when the recovery could not end by ``settle_by``.
         """
         if t < x[next_check] or x[recoveries] >= settings.max_recoveries or (
                 settings.settle_by is not None and
@@ -503,26 +509,26 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         line = _rest_line(x, t)
         if line is None:
             return None                         # moving, or not yet a line at rest
-        angle, drift, sigma_q, sigma_dq = line
+        z, drift, sigma_z, sigma_drift = line
         k, spread = float(x[coupling]), _spread(x)
-        estimate_q = _z(x, measured)
-        estimate_dq = float(measured[2 + passive]) + k * float(measured[2 + active])
-        spread_q = math.hypot(spread[passive], k * spread[active])
-        spread_dq = math.hypot(spread[2 + passive], k * spread[2 + active])
-        if _significant(abs(estimate_q - angle), abs(estimate_dq - drift), 0.0, 0.0,
-                        math.hypot(sigma_q, spread_q), math.hypot(sigma_dq, spread_dq)):
+        estimate_z = _z(x, measured)
+        estimate_drift = float(measured[2 + passive]) + k * float(measured[2 + active])
+        spread_z = math.hypot(spread[passive], k * spread[active])
+        spread_drift = math.hypot(spread[2 + passive], k * spread[2 + active])
+        if _significant(abs(estimate_z - z), abs(estimate_drift - drift), 0.0, 0.0,
+                        math.hypot(sigma_z, spread_z), math.hypot(sigma_drift, spread_drift)):
             # The joint has left the line (a push): the observer follows it at once, the
             # line only after its memory. Judge by the estimate; fit anew.
             x[rest] = 0.0
-            angle, drift, sigma_q, sigma_dq = estimate_q, estimate_dq, spread_q, spread_dq
+            z, drift, sigma_z, sigma_drift = estimate_z, estimate_drift, spread_z, spread_drift
         else:
             # The passive joint where the line puts it, given the active joint's estimate.
             measured = list(measured)
-            measured[passive] = float(seg(x, "q_pd")[0]) + angle - k * (
+            measured[passive] = float(seg(x, "q_pd")[0]) + z - k * (
                 float(measured[active]) - target[active])
             measured[2 + passive] = drift - k * float(measured[2 + active])
-        off_q = 0.0 if system is System.ACROBOT else abs(angle)
-        if not _significant(off_q, abs(drift), *settings.tolerance, sigma_q, sigma_dq):
+        off_q = 0.0 if system is System.ACROBOT else abs(z)
+        if not _significant(off_q, abs(drift), *settings.tolerance, sigma_z, sigma_drift):
             return None
         event = _replan(x, t, measured, t + settings.recovery_time)
         longer = t + _LONGER_RECOVERY * settings.recovery_time

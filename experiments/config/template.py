@@ -94,7 +94,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # passive = "open-loop"        # open-loop (the paper's) | replan (docs/replanning.md)
 # replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
 # observer = true              # replan: estimate the state with the model-based observer
-# recovery = false             # replan: re-plan when the passive joint strays, also at rest
+# recovery = false             # replan: re-plan when the passive joint at rest drifts
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
 
