@@ -35,10 +35,11 @@ from __future__ import annotations
 import math
 
 import control
+import numba
 import numpy as np
 
 from .friction import Friction
-from .stepper import _derivative_single
+from .stepper import _friction_array, single_acceleration
 
 __all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE",
            "SECOND_DIFFERENCE_VARIANCE"]
@@ -104,6 +105,13 @@ class _LAYOUT:
     changed = slice(44, 46)    # per joint, the count at its last level change
     inverse = slice(46, 52)    # per joint the innovation covariance's inverse (3 entries)
     size = 52
+
+
+# The offsets the compiled step reads (numba takes module globals as constants).
+_ESTIMATE, _BIAS, _VARIANCE = _LAYOUT.estimate.start, _LAYOUT.bias.start, _LAYOUT.variance.start
+_HISTORY, _GAINS, _POSTERIOR = _LAYOUT.history.start, _LAYOUT.gains.start, \
+    _LAYOUT.posterior.start
+_COUNT, _NIS, _INVERSE = _LAYOUT.count, _LAYOUT.nis.start, _LAYOUT.inverse.start
 
 
 class KalmanObserver:
@@ -239,20 +247,13 @@ class KalmanObserver:
         turns with the velocity (sim1_pp with cf1 = 0.03 N m identified, 8 s: 2.6e-2 rad
         off at the end without it in the prediction, 1.3e-4 rad with it)."""
         s = np.array(state, dtype=float)
-        y = [float(v) for v in measured]
+        y = np.array(measured, dtype=float)
         count = int(s[_LAYOUT.count])
         L = _LAYOUT
-        if count == 0:
-            posterior, bias = y, [0.0, 0.0]
-        else:
-            prior = s[L.estimate].tolist()
-            bias = s[L.bias].tolist()
-            if count >= 2:
-                older, old = s[L.history][:4], s[L.history][4:]
-                second = np.asarray(y) - 2.0 * old + older
-                # The mean of all the squares so far, then a running mean.
-                alpha = max(self._alpha, 1.0 / (count - 1))
-                s[L.variance] += alpha * (second * second - s[L.variance])
+        # The second differences' running mean, taken in the compiled step unless a gain
+        # is solved at this one (the gain needs it first).
+        variance_pending = count >= 2
+        if count > 0:
             refresh = [count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
                        bool(s[L.identified]) != identified] * 2
             if bool(s[L.identified]) != identified:
@@ -266,6 +267,9 @@ class KalmanObserver:
                         refresh[joint] = True
             s[L.identified] = float(identified)
             if any(refresh):
+                if variance_pending:
+                    _update_variance(s, y, self._alpha)
+                    variance_pending = False
                 sigma = self.noise_of(s)
                 for joint in (0, 1):
                     if not refresh[joint]:
@@ -276,39 +280,77 @@ class KalmanObserver:
                     s[L.spread][[joint, 2 + joint]] = spread
                     s[L.inverse][3 * joint: 3 * joint + 3] = (inverse[0, 0], inverse[0, 1],
                                                               inverse[1, 1])
-            posterior = list(prior)
-            inverse, nis = s[L.inverse].tolist(), s[L.nis].tolist()
-            for joint in (0, 1):
-                k = s[L.gains][6 * joint: 6 * joint + 6] if count >= 2 else \
-                    (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
-                r_q, r_dq = y[joint] - prior[joint], y[2 + joint] - prior[2 + joint]
-                if count > 2:
-                    i_qq, i_qd, i_dd = inverse[3 * joint: 3 * joint + 3]
-                    square = 0.5 * (i_qq * r_q * r_q + 2.0 * i_qd * r_q * r_dq +
-                                    i_dd * r_dq * r_dq)
-                    nis[joint] += self._nis_alpha * (square - nis[joint])
-                posterior[joint] = prior[joint] + k[0] * r_q + k[1] * r_dq
-                posterior[2 + joint] = prior[2 + joint] + k[2] * r_q + k[3] * r_dq
-                bias[joint] += k[4] * r_q + k[5] * r_dq
-        s[L.history][:4] = s[L.history][4:]
-        s[L.history][4:] = y
-        s[L.count] = count + 1
-        dt = self.dt
-        # The acceleration at the step's midpoint (a second-order step): at its start it
-        # would lag the motion by half a step, which the long memory of an identified
-        # model's gain turns into a velocity error.
-        start = _derivative_single(theta, posterior, torque, friction)[2:]
-        half = [posterior[0] + 0.5 * dt * posterior[2], posterior[1] + 0.5 * dt * posterior[3],
-                posterior[2] + 0.5 * dt * (start[0] + bias[0]),
-                posterior[3] + 0.5 * dt * (start[1] + bias[1])]
-        acceleration = _derivative_single(theta, half, torque, friction)[2:]
-        for joint in (0, 1):
-            a = acceleration[joint] + bias[joint]
-            q, dq = posterior[joint], posterior[2 + joint]
-            s[L.estimate.start + joint] = q + dt * dq + 0.5 * dt * dt * a
-            s[L.estimate.start + 2 + joint] = dq + dt * a
-        s[L.bias] = bias
-        if count > 2:
-            s[L.nis] = nis
-        s[L.posterior] = posterior
+        _correct_and_predict(s, y, float(torque[0]), float(torque[1]),
+                             np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
+                             self._nis_alpha, self._alpha, variance_pending)
         return s
+
+
+# Compiled (numba), because the closed loop corrects and predicts at every control step:
+# on Python floats it cost about 50 us of the supervisor's 220 us per step. The model's
+# acceleration is the native stepper's compiled one, not a second copy of the formulas.
+
+
+@numba.njit(cache=True)
+def _update_variance(s, y, alpha_floor):
+    """The running mean square of the measurements' second differences, in place (from
+    the third measurement on: the mean of all the squares so far, then a running mean)."""
+    count = int(s[_COUNT])
+    alpha = max(alpha_floor, 1.0 / (count - 1))
+    for i in range(4):
+        second = y[i] - 2.0 * s[_HISTORY + 4 + i] + s[_HISTORY + i]
+        s[_VARIANCE + i] += alpha * (second * second - s[_VARIANCE + i])
+
+
+@numba.njit(cache=True)
+def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
+                         update_variance):
+    """The rest of :meth:`KalmanObserver.advanced`, in place: the correction by the
+    measurement ``y`` with the gains in ``s`` (the first measurement taken as it is), the
+    innovations' running NIS, then the prediction to the next step at the step's
+    midpoint acceleration with the bias."""
+    count = int(s[_COUNT])
+    posterior = y.copy()
+    bias = np.zeros(2)
+    if count > 0:
+        bias[0], bias[1] = s[_BIAS], s[_BIAS + 1]
+        if update_variance:
+            _update_variance(s, y, alpha_floor)
+        for joint in range(2):
+            if count >= 2:
+                g = _GAINS + 6 * joint
+                k0, k1, k2, k3, k4, k5 = s[g], s[g + 1], s[g + 2], s[g + 3], s[g + 4], s[g + 5]
+            else:
+                k0, k1, k2, k3, k4, k5 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+            prior_q, prior_dq = s[_ESTIMATE + joint], s[_ESTIMATE + 2 + joint]
+            r_q, r_dq = y[joint] - prior_q, y[2 + joint] - prior_dq
+            if count > 2:
+                i = _INVERSE + 3 * joint
+                square = 0.5 * (s[i] * r_q * r_q + 2.0 * s[i + 1] * r_q * r_dq +
+                                s[i + 2] * r_dq * r_dq)
+                s[_NIS + joint] += nis_alpha * (square - s[_NIS + joint])
+            posterior[joint] = prior_q + k0 * r_q + k1 * r_dq
+            posterior[2 + joint] = prior_dq + k2 * r_q + k3 * r_dq
+            bias[joint] += k4 * r_q + k5 * r_dq
+    for i in range(4):
+        s[_HISTORY + i] = s[_HISTORY + 4 + i]
+        s[_HISTORY + 4 + i] = y[i]
+    s[_COUNT] = count + 1
+    # The acceleration at the step's midpoint (a second-order step): at its start it would
+    # lag the motion by half a step, which the long memory of an identified model's gain
+    # turns into a velocity error.
+    a, b, d = theta[0], theta[1], theta[2]
+    start1, start2 = single_acceleration(a, b, d, posterior[1], posterior[2], posterior[3],
+                                         tau1, tau2, friction)
+    half1 = posterior[1] + 0.5 * dt * posterior[3]
+    half2 = posterior[2] + 0.5 * dt * (start1 + bias[0])
+    half3 = posterior[3] + 0.5 * dt * (start2 + bias[1])
+    acc1, acc2 = single_acceleration(a, b, d, half1, half2, half3, tau1, tau2, friction)
+    for joint in range(2):
+        acc = (acc1 if joint == 0 else acc2) + bias[joint]
+        q, dq = posterior[joint], posterior[2 + joint]
+        s[_ESTIMATE + joint] = q + dt * dq + 0.5 * dt * dt * acc
+        s[_ESTIMATE + 2 + joint] = dq + dt * acc
+    s[_BIAS], s[_BIAS + 1] = bias[0], bias[1]
+    for i in range(4):
+        s[_POSTERIOR + i] = posterior[i]

@@ -9,12 +9,19 @@ Joint friction (:class:`~ptlum.plant.friction.Friction`, the law of
 :mod:`ptlum.plant.friction`) is added to the torque the joints feel inside the
 dynamics, at every RK4 stage and on both joints. Without it (``None`` or all
 coefficients 0) not one operation is added: the arithmetic is the frictionless one.
+
+One state at a time (a co-simulation's step) runs compiled (numba): the formulas are the
+plant's own (:func:`~ptlum.plant.dynamics.model_entries`,
+:func:`~ptlum.plant.friction.joint_friction`, :func:`solve_single`), compiled as they
+are, in the same order, so the numbers are those of Python floats, bit for bit. In
+Python a closed-loop step cost about 28 us in these four RK4 stages, compiled about 1 us.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from .dynamics import forward_dynamics, inertia_coefficients, model_entries
@@ -140,8 +147,9 @@ def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
     dt = h / n
     x = np.array(x, dtype=float, copy=True)
     if x.shape == (4,) and applied.shape == (2,):
-        return np.array(_rk4_single(inertia_coefficients(params), x.tolist(),
-                                    applied.tolist(), dt, n, friction))
+        a, b, d = inertia_coefficients(params)
+        return _rk4_single(a, b, d, x, float(applied[0]), float(applied[1]), dt, n,
+                           _friction_array(friction))
     for _ in range(n):
         k1 = state_derivative(params, x, applied, friction)
         k2 = state_derivative(params, x + 0.5 * dt * k1, applied, friction)
@@ -151,31 +159,70 @@ def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
     return x
 
 
-def _derivative_single(coefficients, x, tau, friction=None):
-    """state_derivative for one state on Python floats (numpy costs ~20x more per sample).
-
-    With friction, in model.c's order: r_i = (tau_i + friction_i) - h_i.
-    """
-    m11, m12, m22, h1, h2 = model_entries(coefficients, x[1], x[2], x[3], math.cos, math.sin)
-    if friction is not None:
-        tau = (tau[0] + joint_friction(x[2], friction.b1, friction.cf1),
-               tau[1] + joint_friction(x[3], friction.b2, friction.cf2))
-    r1, r2 = tau[0] - h1, tau[1] - h2
+def solve_single(m11, m12, m22, h1, h2, tau1, tau2):
+    """(ddq1, ddq2) of one state from M ddq = tau - h, on floats: the one place the
+    single-state solve is written (compiled here and by the observer)."""
+    r1, r2 = tau1 - h1, tau2 - h2
     det = m11 * m22 - m12 * m12
-    return (x[2], x[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
-def _rk4_single(coefficients, x, tau, dt, n, friction=None):
+_entries = numba.njit(cache=True)(model_entries)
+_joint_friction = numba.njit(cache=True)(joint_friction)
+_solve = numba.njit(cache=True)(solve_single)
+#: No friction, for the compiled functions (which take (b1, b2, cf1, cf2) as an array).
+NO_FRICTION_ARRAY = np.zeros(0)
+
+
+def _friction_array(friction: Friction | None) -> np.ndarray:
+    """(b1, b2, cf1, cf2) for the compiled functions; empty for none."""
+    if friction is None:
+        return NO_FRICTION_ARRAY
+    return np.array([friction.b1, friction.b2, friction.cf1, friction.cf2])
+
+
+@numba.njit(cache=True)
+def _cos(x):
+    return math.cos(x)
+
+
+@numba.njit(cache=True)
+def _sin(x):
+    return math.sin(x)
+
+
+@numba.njit(cache=True)
+def single_acceleration(a, b, d, q2, dq1, dq2, tau1, tau2, friction):
+    """(ddq1, ddq2) of one state, compiled: friction (b1, b2, cf1, cf2) added to the
+    torque in model.c's order, r_i = (tau_i + friction_i) - h_i, or none (empty)."""
+    m11, m12, m22, h1, h2 = _entries((a, b, d), q2, dq1, dq2, _cos, _sin)
+    if friction.size:
+        tau1 = tau1 + _joint_friction(dq1, friction[0], friction[2])
+        tau2 = tau2 + _joint_friction(dq2, friction[1], friction[3])
+    return _solve(m11, m12, m22, h1, h2, tau1, tau2)
+
+
+@numba.njit(cache=True)
+def _rk4_single(a, b, d, x, tau1, tau2, dt, n, friction):
     """The RK4 substeps of :func:`rk4_step` for one state, in the FMU's arithmetic order."""
     half = 0.5 * dt
     sixth = dt / 6.0
-    f = friction
+    x = x.copy()
+    k = np.empty((4, 4))
+    stage = np.empty(4)
     for _ in range(n):
-        k1 = _derivative_single(coefficients, x, tau, f)
-        k2 = _derivative_single(coefficients, [x[i] + half * k1[i] for i in range(4)], tau, f)
-        k3 = _derivative_single(coefficients, [x[i] + half * k2[i] for i in range(4)], tau, f)
-        k4 = _derivative_single(coefficients, [x[i] + dt * k3[i] for i in range(4)], tau, f)
-        x = [x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
+        for j in range(4):
+            if j == 0:
+                stage[:] = x
+            else:
+                weight = dt if j == 3 else half
+                for i in range(4):
+                    stage[i] = x[i] + weight * k[j - 1, i]
+            k[j, 0], k[j, 1] = stage[2], stage[3]
+            k[j, 2], k[j, 3] = single_acceleration(a, b, d, stage[1], stage[2], stage[3],
+                                                   tau1, tau2, friction)
+        for i in range(4):
+            x[i] = x[i] + sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
     return x
 
 
