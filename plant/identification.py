@@ -30,10 +30,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 from .dynamics import inertia_coefficients
-from .friction import FRICTION_NAMES, coulomb_shape
+from .friction import COULOMB_VELOCITY, FRICTION_NAMES
 from .observer import SECOND_DIFFERENCE_VARIANCE
 from .params import PlantParams, require_params
 
@@ -284,6 +287,9 @@ class MomentumIdentifier:
             self._slices[name] = slice(offset, offset + size)
             offset += size
         self.state_size = offset
+        self._starts = np.array([self._slices[name].start for name in _KERNEL_FIELDS])
+        self._q01, self._q02 = (float(v) for v in self.q0)
+        self._history = self._slices["dq_history"]
         self.state = self.initial_state()
 
     @property
@@ -308,47 +314,19 @@ class MomentumIdentifier:
         """The memory ``state`` after one more sample (see :meth:`update`); pure."""
         if not (math.isfinite(h) and h > 0):
             raise ValueError(f"h must be a finite number > 0, got {h!r}")
-        q = np.asarray(q, dtype=float)
-        dq = np.asarray(dq, dtype=float)
-        at = self._slices
-        state = np.array(state, dtype=float)
-        torque = state[at["torque"]]
-        torque += h * np.asarray(tau, dtype=float)
+        state = np.asarray(state, dtype=float)
         dq1, dq2 = float(dq[0]), float(dq[1])
-        noise1 = 0.0
+        squares = (0.0, 0.0)
         if self.bias_compensated:
-            # Once per step in closed loop: on floats, a third of the cost of arrays.
-            count = int(state[at["samples"]][0])
-            older1, older2, old1, old2 = state[at["dq_history"]].tolist()
-            second = at["second"].start
-            if count >= 2:
-                state[second] += (dq1 - 2.0 * old1 + older1) ** 2
-                state[second + 1] += (dq2 - 2.0 * old2 + older2) ** 2
-            state[at["dq_history"]] = (old1, old2, dq1, dq2)
-            # sin q2 dq1^2 has the mean sin q2 sigma1^2 on noisy velocities: taken out as
-            # it is integrated, with the noise measured so far (zero before three samples).
-            noise1 = float(self._velocity_noise(state)[0])
-        g = math.sin(q[1]) * (dq1 * dq1 - noise1 + dq1 * dq2)
-        state[at["s"]] += 0.5 * h * (state[at["last_g"]] + g)
-        state[at["last_g"]] = g
-        coulomb = None
-        if self.friction:
-            shape = coulomb_shape(dq)
-            state[at["coulomb"]] += 0.5 * h * (state[at["last_shape"]] + shape)
-            state[at["last_shape"]] = shape
-            coulomb = state[at["coulomb"]]
-        rows = momentum_regressor(q, dq, state[at["s"]][0], self.q0, coulomb) * self._scale
-        state[at["normal"]] += (rows.T @ rows).ravel()
-        state[at["moment"]] += rows.T @ torque
-        state[at["square"]] += float(torque @ torque)
-        state[at["rows"]] += 2
-        state[at["samples"]] += 1
-        if self.bias_compensated:
-            c2 = math.cos(q[1])
-            cos_sums = at["cos_sums"].start
-            state[cos_sums] += c2
-            state[cos_sums + 1] += c2 * c2
-        return state
+            # The squared second differences of the velocities, here: Python's x ** 2 is
+            # libm's pow, which rounds about 1 square in 1300 otherwise than x * x does,
+            # and the compiled code cannot call it (LLVM makes it x * x). So the memory
+            # stays bit for bit what it was, and with it every closed-loop result.
+            older1, older2, old1, old2 = state[self._history].tolist()
+            squares = ((dq1 - 2.0 * old1 + older1) ** 2, (dq2 - 2.0 * old2 + older2) ** 2)
+        return _accumulated(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
+                            float(tau[0]), float(tau[1]), *squares, self._scale, self._q01,
+                            self._q02, self._starts, self.friction, self.bias_compensated)
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
@@ -432,3 +410,82 @@ class MomentumIdentifier:
                         covariance=covariance, relative_error=relative,
                         condition=condition, identified=identified, samples=samples,
                         friction_identified=friction_identified)
+
+
+@intrinsic
+def _fused_multiply_add(typingctx, a, b, c):
+    """a b + c rounded once (LLVM's fma): how numpy's 2-row matrix product sums, which
+    the identifier's memory kept before it was compiled (checked exact on 10^4 samples
+    of 3 and 7 columns; a test holds the compiled memory equal to one built by numpy)."""
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, sig, args):
+        return builder.fma(*args)
+
+    return signature, codegen
+
+
+#: The memory's fields, in the order :func:`_accumulated` takes their offsets.
+_KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "moment",
+                  "square", "rows", "samples", "dq_history", "second", "cos_sums")
+
+
+@numba.njit(cache=True)
+def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
+                 starts, friction, bias_compensated):
+    """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`).
+
+    Why compiled: the closed loop adds a sample at every control step, and on Python
+    floats and small arrays this cost about 50 us of the supervisor's 220 us per step.
+    The arithmetic is that of :func:`momentum_regressor` and the trapezoid rule, in the
+    same order, bit for bit: the normal equations' Y^T Y as numpy's matrix product
+    (OpenBLAS) rounds it, row 1's product fused onto row 0's (:func:`_fused_multiply_add`)."""
+    (torque, s, coulomb, last_g, last_shape, normal, moment, square, rows, samples,
+     history, second, cos_sums) = starts
+    x = state.copy()
+    x[torque] += h * tau1
+    x[torque + 1] += h * tau2
+    noise1 = 0.0
+    if bias_compensated:
+        count = int(x[samples])
+        if count >= 2:                          # (the squares: the caller's comment)
+            x[second] += square1
+            x[second + 1] += square2
+        x[history], x[history + 1] = x[history + 2], x[history + 3]
+        x[history + 2], x[history + 3] = dq1, dq2
+        # sin q2 dq1^2 has the mean sin q2 sigma1^2 on noisy velocities: taken out as it
+        # is integrated, with the noise measured so far (zero before three samples).
+        if count >= 3:
+            noise1 = x[second] / (SECOND_DIFFERENCE_VARIANCE * (count - 2))
+    g = math.sin(q2) * (dq1 * dq1 - noise1 + dq1 * dq2)
+    x[s] += 0.5 * h * (x[last_g] + g)
+    x[last_g] = g
+    c2 = math.cos(q2)
+    n = scale.size
+    first = np.zeros(n)
+    other = np.zeros(n)
+    first[0], first[1], first[2] = dq1, c2 * (2.0 * dq1 + dq2), dq2
+    other[1], other[2] = c2 * dq1 + x[s], dq1 + dq2
+    if friction:
+        for i in range(2):
+            shape = math.tanh((dq1 if i == 0 else dq2) / COULOMB_VELOCITY)
+            x[coulomb + i] += 0.5 * h * (x[last_shape + i] + shape)
+            x[last_shape + i] = shape
+        first[3], first[5] = q1 - q01, x[coulomb]
+        other[4], other[6] = q2 - q02, x[coulomb + 1]
+    t1, t2 = x[torque], x[torque + 1]
+    for i in range(n):
+        first[i] *= scale[i]
+        other[i] *= scale[i]
+    for i in range(n):
+        for j in range(n):
+            x[normal + i * n + j] += _fused_multiply_add(other[i], other[j],
+                                                         first[i] * first[j])
+        x[moment + i] += first[i] * t1 + other[i] * t2
+    x[square] += t1 * t1 + t2 * t2
+    x[rows] += 2.0
+    x[samples] += 1.0
+    if bias_compensated:
+        x[cos_sums] += c2
+        x[cos_sums + 1] += c2 * c2
+    return x

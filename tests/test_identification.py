@@ -139,6 +139,49 @@ def test_with_noise_friction_asked_for_but_undetermined_falls_back_to_the_arm_al
     assert _identify(system, friction=True, rough=False).friction_identified
 
 
+@pytest.mark.parametrize("friction", [False, True])
+def test_the_compiled_memory_is_the_regressors_normal_equations(friction):
+    # The identifier accumulates compiled; here the same sums from momentum_regressor
+    # with numpy, sample by sample (the trapezoid integrals as the identifier takes them:
+    # S with the measured noise taken out). On this machine the two agree bit for bit; the
+    # tolerance leaves room for a BLAS that rounds the 2-row product otherwise (a few
+    # ulps over 2000 samples).
+    rng = np.random.default_rng(5)
+    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction)
+    arm = NativePlant("pendubot", TRUE)
+    arm.reset(Q0)
+    scale = np.array([*inertia_coefficients(NOMINAL), *([1e-2] * 4 if friction else [])])
+    n = scale.size
+    normal, moment, square = np.zeros((n, n)), np.zeros(n), 0.0
+    torque, s, coulomb = np.zeros(2), 0.0, np.zeros(2)
+    last_g, last_shape, seconds, history = 0.0, np.zeros(2), np.zeros(2), []
+    state = identifier.initial_state()
+    for k in range(2000):
+        tau = _torque(0, k * STEP)
+        x = arm.step(STEP, tau)
+        q, dq = x[:2] + 1e-3 * rng.standard_normal(2), x[2:] + 1e-2 * rng.standard_normal(2)
+        state = identifier.advanced(state, STEP, q, dq, tau)
+        torque = torque + STEP * tau
+        if len(history) == 2:
+            seconds = seconds + (dq - 2.0 * history[1] + history[0]) ** 2
+        history = (history + [dq])[-2:]
+        noise = seconds[0] / (6.0 * (k - 2)) if k >= 3 else 0.0
+        g = np.sin(q[1]) * (dq[0] * dq[0] - noise + dq[0] * dq[1])
+        s, last_g = s + 0.5 * STEP * (last_g + g), g
+        shape = coulomb_shape(dq)
+        coulomb, last_shape = coulomb + 0.5 * STEP * (last_shape + shape), shape
+        rows = momentum_regressor(q, dq, s, Q0, coulomb if friction else None) * scale
+        normal += rows.T @ rows
+        moment += rows.T @ torque
+        square += torque @ torque
+    at = identifier._slices                 # the memory's layout
+    assert identifier.estimate_of(state).samples == 2000
+    for name, expected in (("normal", normal.ravel()), ("moment", moment),
+                           ("square", [square])):
+        error = np.abs(state[at[name]] - expected).max()
+        assert error <= 1e-12 * np.abs(expected).max(), name
+
+
 def test_no_motion_keeps_the_nominal_model():
     identifier = MomentumIdentifier(NOMINAL, Q0)
     for _ in range(200):
