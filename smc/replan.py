@@ -364,12 +364,15 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             cache[key] = ({}, active_motion)
         return cache[key]
 
+    # The motion's start time in x, read at every step (seg() builds its slice anew).
+    start_at = base + segment["start"].start
+
     def outfcn(t, x, u, params):
         planned, active_motion = motion(x)
-        k = min(max(round((t - float(seg(x, "start")[0])) / dt), 0), len(active_motion) - 1)
+        k = min(max(round((t - float(x[start_at])) / dt), 0), len(active_motion) - 1)
         q_p, dq_p = planned.get(k, (math.nan, math.nan))
-        state = observer.estimate_of(x[estimated]) if observer else nan_state
-        return [*active_motion[k], q_p, dq_p, *x[model], *state]
+        state = observer.estimate_of(x[estimated]).tolist() if observer else nan_state
+        return [*active_motion[k].tolist(), q_p, dq_p, *x[model].tolist(), *state]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
@@ -454,7 +457,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _model_friction(x) -> Friction | None:
         """The controller's friction as a Friction (None when zero, the common case),
         built once per model refresh, not at every step."""
-        values = tuple(float(v) for v in x[model][3:7])
+        values = tuple(x[model.start + 3: model.start + 7].tolist())
         if not any(values):
             return None
         if values not in friction_cache:
