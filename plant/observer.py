@@ -287,8 +287,9 @@ class KalmanObserver:
 
 
 # Compiled (numba), because the closed loop corrects and predicts at every control step:
-# on Python floats it cost about 50 us of the supervisor's 220 us per step. The model's
-# acceleration is the native stepper's compiled one, not a second copy of the formulas.
+# on Python floats the step cost about 8 times as much (30 us against 4, measured side by
+# side), in the same arithmetic, which this keeps bit for bit. The model's acceleration is
+# the native stepper's compiled one, not a second copy of the formulas.
 
 
 @numba.njit(cache=True)

@@ -13,8 +13,9 @@ coefficients 0) not one operation is added: the arithmetic is the frictionless o
 One state at a time (a co-simulation's step) runs compiled (numba): the formulas are the
 plant's own (:func:`~ptlum.plant.dynamics.model_entries`,
 :func:`~ptlum.plant.friction.joint_friction`, :func:`solve_single`), compiled as they
-are, in the same order, so the numbers are those of Python floats, bit for bit. In
-Python a closed-loop step cost about 28 us in these four RK4 stages, compiled about 1 us.
+are, in the same order, so the numbers are those of Python floats, bit for bit. A 1 ms
+step of :class:`NativePlant` cost about 17 us in Python, compiled about 10 (the compiled
+stages 2.6 us; the rest is the call's checks and conversions).
 """
 
 from __future__ import annotations
@@ -171,13 +172,13 @@ _entries = numba.njit(cache=True)(model_entries)
 _joint_friction = numba.njit(cache=True)(joint_friction)
 _solve = numba.njit(cache=True)(solve_single)
 #: No friction, for the compiled functions (which take (b1, b2, cf1, cf2) as an array).
-NO_FRICTION_ARRAY = np.zeros(0)
+_NO_FRICTION_ARRAY = np.zeros(0)
 
 
 def _friction_array(friction: Friction | None) -> np.ndarray:
     """(b1, b2, cf1, cf2) for the compiled functions; empty for none."""
     if friction is None:
-        return NO_FRICTION_ARRAY
+        return _NO_FRICTION_ARRAY
     return np.array([friction.b1, friction.b2, friction.cf1, friction.cf2])
 
 
