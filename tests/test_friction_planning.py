@@ -26,9 +26,12 @@ def _task(system: str, dq0=(0.0, 0.0), friction=FRICTION) -> Task:
     return Task(system, ARM, (2.8, 1.9), (2.01, 0.94), 3.0, dq0=dq0, friction=friction)
 
 
-def _dop853_end(task: Task, p) -> np.ndarray:
+def _dop853_end(task: Task, p, max_step: float = 5e-3) -> np.ndarray:
+    # max_step keeps DOP853 from stepping over the Coulomb law's turnover: 5e-3 s gives
+    # the ends of 1e-3 s within 1.1e-9 (measured on the four cases below) at a third of
+    # the cost; with viscous friction alone 1e-2 s is within 6e-11 of them.
     solution = solve_ivp(task.constraint_rhs(p), (0.0, task.tf), [task.q_p0, task.dq_p0],
-                         method="DOP853", rtol=1e-12, atol=1e-13, max_step=1e-3)
+                         method="DOP853", rtol=1e-12, atol=1e-13, max_step=max_step)
     return solution.y[:, -1] - [task.q_pd, 0.0]
 
 
@@ -44,7 +47,7 @@ def test_the_kernel_with_friction_matches_dop853(system, dq0):
     # Viscous friction alone adds no stiffness worth a step: within 1e-9.
     viscous = _task(system, dq0, Friction(b1=0.03, b2=0.04))
     assert np.abs(kernel.evaluate_swarm(viscous, TABLE3[None]).residuals[0, 1:]
-                  - _dop853_end(viscous, TABLE3)).max() < 1e-9
+                  - _dop853_end(viscous, TABLE3, max_step=1e-2)).max() < 1e-9
 
 
 def test_friction_changes_the_motion_and_the_torque():
