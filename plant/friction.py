@@ -28,14 +28,30 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 __all__ = ["COULOMB_VELOCITY", "FRICTION_NAMES", "FRICTION_UNITS", "Friction",
-           "NO_FRICTION", "friction_torque", "coulomb_shape", "joint_friction",
+           "NO_FRICTION", "friction_torque", "coulomb_shape", "coulomb_shape_single",
+           "joint_friction",
            "require_friction"]
 
 #: The velocity scale of the smooth Coulomb law (rad/s): tanh(dq / COULOMB_VELOCITY).
 #: ``fmu/src/model.c`` states the same number (a test holds the two equal).
 COULOMB_VELOCITY = 1e-2
 
-_libm_tanh = np.frompyfunc(math.tanh, 1, 1)
+
+
+def coulomb_shape_single(dq: float) -> float:
+    """tanh(dq / COULOMB_VELOCITY) of one velocity, on a Python float (the C library's
+    tanh, as the FMU's): :func:`coulomb_shape` maps it over arrays, and the identifier
+    compiles it (:mod:`ptlum.plant.identification`).
+
+    Examples
+    --------
+    >>> coulomb_shape_single(-1.0)
+    -1.0
+    """
+    return math.tanh(dq / COULOMB_VELOCITY)
+
+
+_each_shape = np.frompyfunc(coulomb_shape_single, 1, 1)
 
 
 def coulomb_shape(dq) -> np.ndarray:
@@ -54,8 +70,7 @@ def coulomb_shape(dq) -> np.ndarray:
     >>> coulomb_shape([0.0, 1.0, -1.0]).round(6).tolist()
     [0.0, 1.0, -1.0]
     """
-    scaled = np.asarray(dq, dtype=float) / COULOMB_VELOCITY
-    return np.asarray(_libm_tanh(scaled), dtype=float)
+    return np.asarray(_each_shape(np.asarray(dq, dtype=float)), dtype=float)
 
 
 def joint_friction(dq: float, b: float, cf: float) -> float:

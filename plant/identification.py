@@ -36,7 +36,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from .dynamics import inertia_coefficients
-from .friction import COULOMB_VELOCITY, FRICTION_NAMES
+from .friction import FRICTION_NAMES, coulomb_shape_single
 from .observer import SECOND_DIFFERENCE_VARIANCE
 from .params import PlantParams, require_params
 
@@ -425,6 +425,7 @@ def _fused_multiply_add(typingctx, a, b, c):
     return signature, codegen
 
 
+_coulomb_shape = numba.njit(cache=True)(coulomb_shape_single)
 #: The memory's fields, in the order :func:`_accumulated` takes their offsets.
 _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "moment",
                   "square", "rows", "samples", "dq_history", "second", "cos_sums")
@@ -468,7 +469,7 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
     other[1], other[2] = c2 * dq1 + x[s], dq1 + dq2
     if friction:
         for i in range(2):
-            shape = math.tanh((dq1 if i == 0 else dq2) / COULOMB_VELOCITY)
+            shape = _coulomb_shape(dq1 if i == 0 else dq2)
             x[coulomb + i] += 0.5 * h * (x[last_shape + i] + shape)
             x[last_shape + i] = shape
         first[3], first[5] = q1 - q01, x[coulomb]
