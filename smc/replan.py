@@ -327,6 +327,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def seg(x, key):
         return x[base + segment[key].start: base + segment[key].stop]
 
+    # Where the motion's start time and length lie in x, read at every step (seg()
+    # builds its slice anew).
+    start_at, tf_at = base + segment["start"].start, base + segment["tf"].start
+
     initial = np.zeros(size)
     nan_state = [math.nan] * 4
     if observer is not None:
@@ -353,7 +357,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             q0[active] = float(seg(x, "q_a0")[0])
             dq0 = [0.0, 0.0]
             dq0[active] = float(seg(x, "dq_a0")[0])
-            moving = Task(system, task.params, tuple(q0), target, float(seg(x, "tf")[0]),
+            moving = Task(system, task.params, tuple(q0), target, float(x[tf_at]),
                           dq0=tuple(dq0), decay=float(seg(x, "decay")[0]))
             # The reference on the control grid, once per motion: a lookup per step.
             steps = int(math.floor(moving.tf / dt + 1e-9))
@@ -363,9 +367,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             cache.clear()
             cache[key] = ({}, active_motion)
         return cache[key]
-
-    # The motion's start time in x, read at every step (seg() builds its slice anew).
-    start_at = base + segment["start"].start
 
     def outfcn(t, x, u, params):
         planned, active_motion = motion(x)
@@ -429,7 +430,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def _motion_end(x) -> float:
         """When the tracked motion ends (s): the arm is at rest from then on."""
-        return float(seg(x, "start")[0]) + float(seg(x, "tf")[0])
+        return float(x[start_at]) + float(x[tf_at])
 
     def _z(x, state) -> float:
         """z of a state (angles from the target): where the passive joint stops when the
@@ -472,7 +473,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _off_motion(x, t, measured) -> tuple[float, float]:
         """How far the passive joint is from its planned angle and velocity at t."""
         planned, _ = motion(x)
-        q_p, dq_p = planned.get(round((t - float(seg(x, "start")[0])) / dt),
+        q_p, dq_p = planned.get(round((t - float(x[start_at])) / dt),
                                 (math.nan, math.nan))
         return abs(float(measured[passive]) - q_p), abs(float(measured[2 + passive]) - dq_p)
 
@@ -635,7 +636,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         another motion on the new, shorter window: from sim1_pp's own state at 2 s its
         polish fails and the pool costs 978 evaluations, the refitted one lands in 22."""
         _, active_motion = motion(x)
-        k = round((t - float(seg(x, "start")[0])) / dt)
+        k = round((t - float(x[start_at])) / dt)
         times = np.arange(0.0, moving.tf, _FIT_STEP)
         # Past its end the tracked motion is at rest: its last row has dq = 0.
         rows = np.minimum(k + np.round(times / dt).astype(int), len(active_motion) - 1)
