@@ -160,6 +160,24 @@ def test_bad_sweep_configs_exit_2_with_one_line(tmp_path, capsys, change, culpri
     assert not (tmp_path / "out").exists()
 
 
+def _worker_start():
+    """What a worker has before its first task: its parent's command line, and whether
+    the planner's kernels are loaded."""
+    from ptlum.planner import kernel
+
+    return (Path(f"/proc/{os.getppid()}/cmdline").read_bytes().replace(b"\0", b" ").decode(),
+            kernel._compile_seconds is not None)
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="reads /proc (Linux)")
+def test_local_workers_are_forked_with_the_simulation_stack_and_kernels_loaded():
+    # A new cluster, so that no task has run on its worker yet.
+    with sweep_client(workers=1) as fresh:
+        [(parent, kernels_loaded)] = fresh.run(_worker_start).values()
+    assert "multiprocessing.forkserver" in parent and "worker_preload" in parent, parent
+    assert kernels_loaded
+
+
 def test_draws_depend_on_seed_and_index_only(tmp_path):
     sweep = load_sweep(write_sweep(tmp_path))
     assert sweep.draw(6) == sweep.draw(6)

@@ -38,6 +38,12 @@ COMMANDS: dict[str, str] = {
 }
 
 
+#: Commands that run on a local Dask cluster unless given ``--scheduler``: the process
+#: their workers are forked from starts importing the simulation stack first thing,
+#: while this one imports the command and plans (``experiments.sweeps.workers``).
+_LOCAL_CLUSTER_COMMANDS = ("sweep", "robustness")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line and exit 2, as for every usage error
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
@@ -73,6 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
+    if command in _LOCAL_CLUSTER_COMMANDS and not any(
+            a in ("-h", "--help") or a.split("=")[0] == "--scheduler" for a in argv):
+        from ..sweeps.workers import prepare_local_workers
+
+        prepare_local_workers()
     try:
         parser = _build_parser(command if command in COMMANDS else None)
         try:

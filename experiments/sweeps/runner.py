@@ -42,6 +42,7 @@ from ptlum.errors import UsageError
 from .config import Sample, SweepConfig
 from .sample import SweepJob, failure_row, make_job, one_line, plan_for, run_sample
 from .table import StreamingTable, read_results, table_header, write_table
+from .workers import default_worker_count, prepare_local_workers
 
 __all__ = ["SweepOutcome", "sweep_client", "run_sweep", "default_out_dir",
            "default_worker_count"]
@@ -50,18 +51,14 @@ __all__ = ["SweepOutcome", "sweep_client", "run_sweep", "default_out_dir",
 # The cluster
 # ---------------------------------------------------------------------------
 
-def default_worker_count() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:       # not on Linux
-        return os.cpu_count() or 1
-
-
 @contextlib.contextmanager
 def sweep_client(workers: int | None = None, scheduler: str | None = None,
                  quiet_logs: bool = True) -> Iterator:
     """A Dask client: on a new LocalCluster, or on an existing scheduler.
+
+    A LocalCluster's workers are forked from a process that has the simulation stack
+    imported and the planner's kernels loaded (:mod:`~.workers`): they start in about
+    0.1 s, not in the 3-4 s of a worker that imports it all itself.
 
     Parameters
     ----------
@@ -86,6 +83,7 @@ def sweep_client(workers: int | None = None, scheduler: str | None = None,
         with sweep_client(workers=1) as client:
             client.submit(sum, [1, 2]).result()     # 3
     """
+    import dask
     from distributed import Client, LocalCluster
 
     if workers is not None and scheduler is not None:
@@ -104,22 +102,26 @@ def sweep_client(workers: int | None = None, scheduler: str | None = None,
     count = default_worker_count() if workers is None else workers
     if count < 1:
         raise UsageError(f"--workers must be >= 1, got {count}")
-    # The preload (this module's dask_setup) imports the simulation stack while the
-    # cluster starts and leaves Ctrl-C to the driver, which shuts the workers down.
+    # The workers are forked from a forkserver that has the simulation stack imported
+    # (.workers); the method stays set while the cluster lives, for restarted workers.
+    # The preload (this module's dask_setup) leaves Ctrl-C to the driver, which shuts
+    # the workers down, and imports the stack where workers are spawned.
     # The scheduler's HTTP server starts even without a dashboard: on a free loopback
     # port, so that a busy 8787 (another cluster) is no warning, and nothing listens
     # beyond this machine.
-    cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                           dashboard_address="127.0.0.1:0", preload=[__name__],
-                           silence_logs=logging.ERROR if quiet_logs else logging.WARNING)
-    try:
-        client = Client(cluster)
+    method = prepare_local_workers()
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                               dashboard_address="127.0.0.1:0", preload=[__name__],
+                               silence_logs=logging.ERROR if quiet_logs else logging.WARNING)
         try:
-            yield client
+            client = Client(cluster)
+            try:
+                yield client
+            finally:
+                client.close()
         finally:
-            client.close()
-    finally:
-        cluster.close()
+            cluster.close()
 
 
 def dask_setup(worker) -> None:
