@@ -30,6 +30,7 @@ import numpy as np
 
 __all__ = [
     "start_term",
+    "with_displacement",
     "N_PARAMS",
     "MIN_TF",
     "BASIS_ORDER",
@@ -349,6 +350,72 @@ def displacement_gradient(p, tf: float) -> np.ndarray:
     gradient[orders:] = 0.5 * (tf / order + p[order - 1])
     gradient[:orders] = 0.5 * np.bincount(order - 1, weights=beta, minlength=orders)
     return gradient
+
+
+def with_displacement(P, tf: float, displacement: float,
+                      family: Family = PAPER_FAMILY) -> tuple[np.ndarray, np.ndarray]:
+    """The points nearest to ``P`` whose bases move the active joint by ``displacement``.
+
+    The displacement, sum_ki beta_ki (tf/k + rho_k) / 2, is linear in the betas once the
+    rhos are fixed, with positive weights w_ki = (tf/k + rho_k) / 2. So the betas nearest
+    to a point's (Euclidean) on that hyperplane within the family's beta bound are
+    ``clip(beta + lam w, -beta_max, beta_max)``, the constrained projection's optimality
+    condition, with ``lam`` the root of a nondecreasing piecewise-linear function of it
+    (found by bisection to the last bit). The rhos are kept.
+
+    Parameters
+    ----------
+    P : array_like, shape (N, n)
+        Parameter vectors of ``family`` (rhos within its bounds).
+    tf : float
+    displacement : float
+        What the bases' sum must move the active joint by (rad).
+    family : Family, default the paper's
+
+    Returns
+    -------
+    points : ndarray, shape (N, n)
+    reached : ndarray of bool, shape (N,)
+        False where no betas within the bound give the displacement with those rhos
+        (the row then has the betas at the bound nearest to it).
+
+    Examples
+    --------
+    >>> points, reached = with_displacement([[1.0, 0.5, 0.1, 0, 0, 0, 0, 0, 0]], 3.0, 2.0)
+    >>> bool(reached[0]), round(float(position(points[0], [3.0], 3.0)[0]), 12)
+    (True, 2.0)
+    """
+    P = check_parameters(np.atleast_2d(P), tf)
+    orders = family.orders
+    if P.shape[1] != family.n_params:
+        raise ValueError(f"points of {P.shape[1]} parameters, the family has "
+                         f"{family.n_params}")
+    order, _ = basis_layout(orders)
+    beta = P[:, orders:]
+    weight = 0.5 * (tf / order + P[:, order - 1])
+    bound = family.beta_max
+
+    def moved(lam):
+        return np.clip(beta + lam[:, None] * weight, -bound, bound)
+
+    def reached_by(lam):
+        return np.sum(weight * moved(lam), axis=1)
+
+    # Between these every beta moves from -bound to +bound.
+    low = np.min((-bound - beta) / weight, axis=1)
+    high = np.max((bound - beta) / weight, axis=1)
+    reached = (reached_by(low) <= displacement) & (displacement <= reached_by(high))
+    for _ in range(_BISECTIONS):
+        middle = 0.5 * (low + high)
+        short = reached_by(middle) < displacement
+        low, high = np.where(short, middle, low), np.where(short, high, middle)
+    points = P.copy()
+    points[:, orders:] = moved(0.5 * (low + high))
+    return points, reached
+
+
+#: Halvings of the bracket of lam: from a bracket of order 10 to below 1e-16 of it.
+_BISECTIONS = 64
 
 
 def start_term(t, velocity: float, decay: float):

@@ -18,6 +18,14 @@ Methods (the ``method`` of a config):
     for, the kernel's forward sensitivities.
 ``pso+polish``, ``cmaes+polish``, ``de+polish``
     The global method, then the polish from its best points.
+``projection``
+    The Acrobot only, whose passive joint lands wherever the active one does when the
+    target is on its reachable curve (``docs/constraint.md``): random points projected
+    onto the active joint's landing condition, linear in the betas
+    (:func:`basis.with_displacement`), evaluated in batches of 64 (one kernel call
+    each) until a batch has a landing point within the limits, at most ``pool``: its
+    landing point of least peak |tau_a|. When none keeps the limits, the polish from the
+    projected points of least excess.
 ``default``
     The combination measured best (benchmarks/bench_planner.py): see :data:`DEFAULT_METHOD`.
 
@@ -26,7 +34,7 @@ Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative
 same excess as extra residuals. Every method is deterministic for a given seed: its
 randomness comes from one ``numpy.random.Generator`` seeded by the seed.
 
-Why the module is long (about 740 lines): every method searches the same problem through
+Why the module is long (about 800 lines): every method searches the same problem through
 one interface (bounds, limits, the kernel's swarm evaluation, the polish that lands,
 progress and the result), and the landed starts of the optimal objectives are that
 polish too; apart, each method would carry its own copy.
@@ -41,6 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ptlum.plant import System
+
 from . import basis, kernel
 from .task import Task
 
@@ -49,6 +59,7 @@ __all__ = [
     "JACOBIANS",
     "DEFAULT_METHOD",
     "DEFAULT_SETTINGS",
+    "INTEGER_SETTINGS",
     "Limits",
     "SearchResult",
     "Objective",
@@ -58,6 +69,7 @@ __all__ = [
     "resolve_method",
     "check_settings",
     "check_jacobian",
+    "check_method_system",
     "default_tolerance",
     "DEFAULT_TOLERANCE",
 ]
@@ -73,6 +85,7 @@ DEFAULT_SETTINGS: dict[str, dict[str, object]] = {
     "de": {"popsize": 10, "iterations": 300, "mutation": 0.7, "recombination": 0.9,
            "h_min": 1e-3},
     "polish": {"starts": 40, "max_nfev": 20, "h_tol": 1e-9, "candidates": 8},
+    "projection": {"pool": 256},
     # Not a method: the search of the optimal objectives (ptlum.planner.optimal), which
     # lands its starts with the polish.
     "optimal": {"landed_starts": 8, "screen_iterations": 25, "refine": 2,
@@ -85,12 +98,14 @@ COMMON_SETTINGS: dict[str, object] = {"search_max_step": 0.03, "tolerance": None
 DEFAULT_TOLERANCE = 1e-6
 
 METHODS = ("default", "pso", "cmaes", "de", "polish", "pso+polish", "cmaes+polish",
-           "de+polish")
+           "de+polish", "projection")
 #: How the polish may get its Jacobian (:func:`optimize`).
 JACOBIANS = ("differences", "sensitivities")
 
-_INTEGER_SETTINGS = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates",
-                     "landed_starts", "screen_iterations", "refine", "local_iterations"}
+#: The settings that are integers (the rest are floats).
+INTEGER_SETTINGS = frozenset({"particles", "iterations", "popsize", "starts", "max_nfev",
+                              "candidates", "landed_starts", "screen_iterations", "refine",
+                              "local_iterations", "pool"})
 #: Ranges the libraries behind a method require: (method part, setting) -> (low, high).
 _RANGES = {("cmaes", "popsize"): (2, math.inf), ("de", "mutation"): (0.0, 2.0),
            ("de", "recombination"): (0.0, 1.0)}
@@ -109,7 +124,7 @@ def resolve_method(method: str) -> tuple[str | None, bool]:
     Returns
     -------
     global_method : str or None
-        "pso", "cmaes", "de" or None (polish only).
+        "pso", "cmaes", "de", "projection" or None (polish only).
     polish : bool
 
     Examples
@@ -123,6 +138,8 @@ def resolve_method(method: str) -> tuple[str | None, bool]:
         method = DEFAULT_METHOD
     if method == "polish":
         return None, True
+    if method == "projection":  # its fallback is the polish
+        return method, True
     head, _, tail = method.partition("+")
     return head, tail == "polish"
 
@@ -195,7 +212,7 @@ def check_settings(method: str, settings: Mapping[str, object],
     for key, value in settings.items():
         if key == "tolerance" and value is None:
             continue
-        if key in _INTEGER_SETTINGS:
+        if key in INTEGER_SETTINGS:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"setting {key!r} must be an integer >= 1, got {value!r}")
         else:
@@ -583,6 +600,7 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         Points the polish tries first (clipped into the family's bounds), before any
         random pool is drawn: a warm start, e.g. a re-plan's previous motion. The pool
         is only drawn if none of them lands, so a landing warm start costs one polish.
+        The projection adds them to its pool.
     jacobian : {"differences", "sensitivities"}, default "differences"
         How the polish gets its Jacobian: forward differences (n + 1 points in one
         kernel call), or the kernel's forward sensitivities (residuals and peaks, about
@@ -606,13 +624,20 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     """
     config = check_settings(method, settings or {})
     check_jacobian(jacobian)
+    check_method_system(method, task.system)
     limits = limits or Limits()
     global_method, polish = resolve_method(method)
     lower, upper = family.bounds(task.tf)
     rng = _generator(seed)
     progress = Progress(callback)
     search = Objective(task, limits, float(config["search_max_step"]), progress)
-    if global_method is not None:
+    fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
+    if global_method == "projection":
+        landed, candidates = _projection(task, fine, rng, lower, upper, config, accept,
+                                         family, initial)
+        if landed is not None:
+            return SearchResult(*landed, progress.evaluations, progress.history)
+    elif global_method is not None:
         _GLOBAL[global_method](search, rng, lower, upper, config)
     if not polish:
         return SearchResult(search.best_p, search.best_score, progress.evaluations,
@@ -622,11 +647,10 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     if global_method is None:
         candidates = _lazy(lambda: _pool_candidates(search, rng, lower, upper, starts,
                                                     int(config["candidates"])))
-    else:
+    elif global_method != "projection":
         candidates = [search.best_p] + list(_random_starts(rng, lower, upper, starts - 1))
     warm = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
     candidates = itertools.chain(warm, candidates)
-    fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
     best_p, best_score = None, math.inf
     for p, score in _polished(candidates, limits, lower, upper, config, search, fine,
                               jacobian):
@@ -638,6 +662,57 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
         best_p, best_score = (fine.best_p, fine.best_score) if fine.best_p is not None \
             else (search.best_p, search.best_score)
     return SearchResult(best_p, best_score, progress.evaluations, progress.history)
+
+
+def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
+                family: basis.Family, initial: Sequence[np.ndarray] = ()):
+    """The ``projection`` method: ``((p, score), [])`` with the landing point of least
+    peak |tau_a| within the limits, from the first batch of random points moved onto
+    the active joint's landing condition that has one, or ``(None, starts)`` with the
+    polish's starts, the projected points of least score.
+
+    For the Acrobot with its target on the reachable curve, p1 stays 0 and q1 follows
+    q2 along the curve (``docs/constraint.md``): once q2 lands at rest, q1 does, so the
+    passive residuals are the kernel's integration error whatever the motion, and only
+    the limits are left to search.
+    """
+    # What the bases must move: the task's displacement less a moving start's term.
+    displacement = task.q_ad - task.q_a0
+    if task.moving:
+        displacement -= float(basis.start_term(np.array([task.tf]), task.dq_a0,
+                                               task.start_decay)[0][0])
+    # Warm starts (clipped into the bounds) join the first batch: a re-plan's current
+    # motion moved onto the new landing condition may keep the limits where random
+    # points do not.
+    batch = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
+    seen, scores = [], []
+    for drawn in range(0, int(config["pool"]), _PROJECTION_BATCH):
+        count = min(_PROJECTION_BATCH, int(config["pool"]) - drawn)
+        pool = np.vstack(batch + [_random_starts(rng, lower, upper, count)])
+        batch = []
+        points, reached = basis.with_displacement(pool, task.tf, displacement, family)
+        points = points[reached]
+        if not points.size:
+            continue
+        result = fine.evaluate(points)
+        score = fine.score(result)
+        # A score above h is a limit's excess.
+        landing = np.flatnonzero((result.h <= float(config["tolerance"]))
+                                 & (score <= result.h))
+        for i in landing[np.argsort(result.peak_abs_tau_a[landing], kind="stable")]:
+            if accept is None or accept(points[i]):
+                return (points[i].copy(), float(score[i])), []
+        seen.append(points)
+        scores.append(score)
+    if not seen:
+        return None, []
+    points, score = np.vstack(seen), np.concatenate(scores)
+    return None, list(points[np.argsort(score, kind="stable")[:int(config["starts"])]])
+
+
+#: Points per kernel call of the projection: 64 find a motion within the torque bound
+#: for most Acrobot re-plans (sim1_pa, sim3_pa), in 15-20 ms.
+_PROJECTION_BATCH = 64
 
 
 def landed_starts(task: Task, count: int, seed: int = 0,
@@ -702,6 +777,19 @@ def landed_starts(task: Task, count: int, seed: int = 0,
 def _lazy(make: Callable[[], list]) -> Iterator:
     """The items of ``make()``, made only when the first is asked for."""
     yield from make()
+
+
+def check_method_system(method: str, system) -> None:
+    """Refuse a method for a system it cannot plan (ValueError): the projection is the
+    Acrobot's only.
+
+    Examples
+    --------
+    >>> check_method_system("projection", "acrobot")
+    """
+    if method == "projection" and System(system) is not System.ACROBOT:
+        raise ValueError("method 'projection' plans the Acrobot only (its passive joint "
+                         "lands with the active one); use 'default' for the Pendubot")
 
 
 def check_jacobian(jacobian: str) -> None:

@@ -20,7 +20,14 @@ from ptlum.errors import SimulationError, UsageError
 
 from . import basis, kernel
 from .optimal import OBJECTIVES, optimal_search
-from .optimize import METHODS, Limits, check_jacobian, check_settings, optimize
+from .optimize import (
+    METHODS,
+    Limits,
+    check_jacobian,
+    check_method_system,
+    check_settings,
+    optimize,
+)
 from .plans import Plan
 from .reachable import SNAP_TOLERANCE, check_reachable, reachable_task
 from .task import Task
@@ -133,6 +140,7 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
                          'timed against')
     try:
         check_jacobian(jacobian)
+        check_method_system(method, task.system)
         checked = check_settings(method, settings or {}, objective)
         limits = Limits(tau_max=tau_max, dq_max=dq_max)
         family.check_tf(task.tf)

@@ -103,6 +103,8 @@ BAD = [
     ("task.tf", _DELETE, "task.tf"),
     ("task.snap_to_reachable", True, "snap_to_reachable"),
     ("planner.method", "annealing", "planner.method"),
+    ("planner.method", "projection", "planner: method 'projection' plans the Acrobot only"),
+    ("planner.pool", 64, "unknown setting 'pool' for method 'default'"),
     ("planner.seed", -1, "planner.seed"),
     ("planner.seed", 1.5, "planner.seed"),
     ("planner.tau_max", 0.0, "planner.tau_max"),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from ptlum.errors import UsageError
 from ptlum.experiments.paper import paper_case
 from ptlum.planner import basis, kernel, plan_task
 from ptlum.planner.reachable import UnreachableTargetError
@@ -75,3 +76,47 @@ def test_bad_moving_starts_name_the_culprit(kwargs, culprit):
     arm = paper_case("sim1_pp").params
     with pytest.raises(ValueError, match=culprit):
         Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0, **kwargs)
+
+
+def test_moving_the_betas_onto_a_displacement_is_the_nearest_point_within_the_bounds():
+    family = basis.Family(orders=3, min_ramp=0.1)
+    lower, upper = family.bounds(2.0)
+    rng = np.random.default_rng(4)
+    pool = lower + (upper - lower) * rng.random((200, lower.size))
+    points, reached = basis.with_displacement(pool, 2.0, 1.3, family)
+    ends = np.array([basis.position(p, [2.0], 2.0)[0] for p in points[reached]])
+    assert reached.mean() > 0.9 and np.abs(ends - 1.3).max() < 1e-12
+    assert np.all(points >= lower) and np.all(points <= upper)
+    assert np.array_equal(points[:, :3], pool[:, :3])          # the rhos are kept
+    # Nearest: no other point of the same rhos on the hyperplane within the bounds is
+    # closer (random such points, made by moving random betas onto it).
+    for i in np.flatnonzero(reached)[:20]:
+        others = np.repeat(pool[i:i + 1], 50, axis=0)
+        others[:, 3:] = lower[3:] + (upper[3:] - lower[3:]) * rng.random((50, 6))
+        others, ok = basis.with_displacement(others, 2.0, 1.3, family)
+        nearest = np.linalg.norm(points[i] - pool[i])
+        assert np.all(np.linalg.norm(others[ok] - pool[i], axis=1) >= nearest - 1e-12)
+    # Beyond what the betas can reach with those rhos: flagged.
+    _, beyond = basis.with_displacement(pool[:5], 2.0, 100.0, family)
+    assert not beyond.any()
+
+
+def test_the_acrobot_projection_lands_a_moving_start_within_the_bound():
+    moving, paper = _midway("sim1_pa")
+    snapped = dict(snap_to_reachable=True, snap_tolerance=np.inf,
+                   family=basis.Family(orders=3, min_ramp=0.1))
+    bound = 0.85 * paper.tau_bound
+    plan = plan_task(moving, method="projection", tau_max=bound, **snapped)
+    assert plan.converged and plan.fitness <= 1e-6 and plan.peak_abs_tau_a <= bound
+    # Any motion that lands q2 lands q1 on the curve: the first batch of 64 random
+    # points sufficed, where the polish spends hundreds of evaluations.
+    assert plan.evaluations <= 64
+    assert plan_task(moving, tau_max=bound, **snapped).evaluations > 64
+    motion = replay(replace(moving, qd=tuple(plan.qd)), plan.p)
+    assert motion.h < 1e-6 and motion.peak_abs_tau_a <= bound * (1 + 1e-3)
+
+
+def test_the_projection_refuses_the_pendubot():
+    moving, paper = _midway("sim1_pp")
+    with pytest.raises(UsageError, match="Acrobot only"):
+        plan_task(moving, method="projection", tau_max=paper.tau_bound)

@@ -22,7 +22,12 @@ from ptlum.errors import UsageError
 from ptlum.fmu.foreign import MODES, PLANT_IMPLEMENTATIONS
 from ptlum.planner.basis import MIN_RAMP
 from ptlum.planner.optimal import OBJECTIVES
-from ptlum.planner.optimize import COMMON_SETTINGS, DEFAULT_SETTINGS, METHODS
+from ptlum.planner.optimize import (
+    COMMON_SETTINGS,
+    DEFAULT_SETTINGS,
+    INTEGER_SETTINGS,
+    METHODS,
+)
 from ptlum.planner.reachable import SNAP_TOLERANCE
 from ptlum.plant.friction import FRICTION_NAMES
 
@@ -152,6 +157,7 @@ _SETTING_HELP = {
     "starts": "starting points of the polish", "max_nfev": "residual evaluations per polish",
     "h_tol": "the polish stops once h is below this",
     "candidates": "random points drawn per polish start",
+    "pool": "projection (the Acrobot): random points moved onto the landing condition",
     "search_max_step": "largest kernel step of the search (s)",
     "landed_starts": "optimal objectives: landed plans the multistart begins from",
     "screen_iterations": "optimal objectives: SLSQP iterations of each start's screening",
@@ -160,12 +166,10 @@ _SETTING_HELP = {
     "tolerance": "h a plan must reach to count as landed (default: 1e-6 after a polish, "
                  "else the method's h_min)",
 }
-_INTEGER = {"particles", "iterations", "popsize", "starts", "max_nfev", "candidates",
-            "landed_starts", "screen_iterations", "refine", "local_iterations"}
 
 
 def _setting_type(name: str):
-    kind = int if name in _INTEGER else float
+    kind = int if name in INTEGER_SETTINGS else float
     return Annotated[kind | None, msgspec.Meta(description=_SETTING_HELP[name])]
 
 
@@ -336,7 +340,7 @@ class ExperimentFile(_Section):
 
     def _check_planner(self) -> None:
         from ptlum.planner.basis import RHO_MIN, Family
-        from ptlum.planner.optimize import check_settings
+        from ptlum.planner.optimize import check_method_system, check_settings
 
         planner, tf = self.planner, self.task.tf
         if planner.objective == "time" and planner.tau_max is None:
@@ -355,6 +359,7 @@ class ExperimentFile(_Section):
                 f"shorter min_ramp")
         try:
             check_settings(planner.method, planner.settings(), planner.objective)
+            check_method_system(planner.method, self.system)
         except ValueError as exc:
             raise ValueError(f"planner: {exc}") from None
 
