@@ -40,20 +40,22 @@ from .reference import PLANNED_PASSIVE_NAMES
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
-           "PENDUBOT_SEARCH_STARTS"]
+           "REPLAN_SEARCH_STARTS"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
 REPLAN_FAMILY = Family(orders=3, min_ramp=0.1)
 #: The default re-plan times, as fractions of tf (README, "Choosing the re-plan times").
 DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
-#: The Pendubot re-plans' search: at most this many random starts after the warm ones.
-#: Measured on 40 noisy draws per case (+-10 %, 1 mrad, 0.01 rad/s): with the planner's
+#: The re-plans' search: at most this many random starts after the warm ones. Measured
+#: on 40 noisy Pendubot draws per case (+-10 %, 1 mrad, 0.01 rad/s): with the planner's
 #: 40, 4-8 of the 160 re-plans took over 200 ms (up to 0.4-0.7 s, drawing the pool of 320
 #: when no warm start landed); with 8 none did (worst 166-180 ms on sim2_pp and sim3_pp,
 #: 174-265 ms on sim1_pp across runs), success unchanged (37, 39, 39 of 40); with 4
-#: sim1_pp fell to 28 of 40. Not the Acrobot's: with 8 sim1_pa fell to 29 of 40 (40).
-PENDUBOT_SEARCH_STARTS = 8
+#: sim1_pp fell to 28 of 40. The Acrobot's projection polishes this many of its points
+#: when none keeps the torque bound: sim2_pa (40 draws, +-10 %) 713 ms worst against 2135
+#: with 40, every run landing within the bound either way.
+REPLAN_SEARCH_STARTS = 8
 #: At rest the passive joint's momentum p_p = M_pp dq_p + M_pa dq_a stays what it was
 #: (no torque on it; its change is of second order in the small velocities), so
 #: z = q_p + (M_pa / M_pp) q_a moves at the constant rate p_p / M_pp however the held
@@ -144,9 +146,9 @@ class ReplanSettings:
         would have corrected (sim2_pp, 16 draws: 75 % success against 94 %).
     search_starts : int, optional
         The most random starting points a re-plan's search polishes after its warm
-        starts (the polish's ``starts``). None: PENDUBOT_SEARCH_STARTS for the Pendubot,
-        the planner's default (40) for the Acrobot. It bounds a re-plan's compute when no
-        warm start lands (module constant's comment).
+        starts (the polish's ``starts``; for the Acrobot the projected points its
+        fallback polishes). None: REPLAN_SEARCH_STARTS. It bounds a re-plan's compute
+        when no warm start lands (module constant's comment).
     settle_by : float, optional
         No recovery starts later than ``settle_by - recovery_time`` (s): a recovery still
         moving when the run ends leaves the arm worse off than the small drift that
@@ -582,11 +584,16 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             settings.tau_max
         # The Pendubot's search: warm starts (a landing one saves the random pool) and the
         # sensitivity Jacobian, 31-41 ms median per re-plan (200 draws per case) against
-        # 77-103 ms with neither. Not the Acrobot's: with 1 mrad of noise its plans
-        # landed 96 % of runs against 100 % with the differenced Jacobian (sim1_pa,
-        # +-10 %, 100 draws), and the warm start saved it nothing.
+        # 77-103 ms with neither. The Acrobot's: the projection (its passive joint lands
+        # with the active one on the identified arm's curve, so any motion that lands q2
+        # lands; planner.optimize), the same warm starts in its pool (the current motion
+        # often keeps the torque bound where random ones do not: sim2_pa), and a fallback
+        # polish that keeps the differenced Jacobian: with the
+        # sensitivities and 1 mrad of noise its polished plans landed 96 % of runs against
+        # 100 % (sim1_pa, +-10 %, 100 draws).
         current = seg(x, "p")[:int(seg(x, "n")[0])]
-        fast = system is System.PENDUBOT and current.size == settings.family.n_params
+        warm = current.size == settings.family.n_params
+        fast = system is System.PENDUBOT and warm
         reason = "planned"
         try:
             moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
@@ -594,11 +601,12 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
             # the true arm's curve lies from the model's.
-            plan = plan_task(moving, tau_max=bound, dq_max=settings.dq_max,
+            plan = plan_task(moving, method="projection" if system is System.ACROBOT
+                             else "default", tau_max=bound, dq_max=settings.dq_max,
                              family=settings.family, settings=search,
                              snap_to_reachable=system is System.ACROBOT,
                              snap_tolerance=math.inf,
-                             initial=[_continuation(x, t, moving), current] if fast else [],
+                             initial=[_continuation(x, t, moving), current] if warm else [],
                              jacobian="sensitivities" if fast else "differences")
         except PlanningError as exc:
             if exc.plan is None or not exc.plan.converged or not unmargined.within(
@@ -656,8 +664,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                                strict=True), strict=True))
 
     starts = settings.search_starts if settings.search_starts is not None else \
-        PENDUBOT_SEARCH_STARTS if system is System.PENDUBOT else None
-    search = None if starts is None else {"starts": starts}
+        REPLAN_SEARCH_STARTS
+    search = {"starts": starts}
     # The bounds themselves, which a plan beyond the torque margin must still keep.
     unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.

@@ -16,7 +16,7 @@ from ptlum.planner import acrobot_passive_at_rest
 from ptlum.plant import PlantParams
 from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.smc.replan import (
-    PENDUBOT_SEARCH_STARTS,
+    REPLAN_SEARCH_STARTS,
     SUPERVISOR_OUTPUTS,
     ReplanSettings,
     supervisor_system,
@@ -296,12 +296,12 @@ def test_a_plan_beyond_the_margin_is_taken_only_within_tau_max(monkeypatch, peak
 
 
 @pytest.mark.parametrize(("case", "given", "expected"), [
-    ("sim1_pp", None, PENDUBOT_SEARCH_STARTS), ("sim1_pp", 3, 3), ("sim1_pa", None, None)])
+    ("sim1_pp", None, REPLAN_SEARCH_STARTS), ("sim1_pp", 3, 3),
+    ("sim1_pa", None, REPLAN_SEARCH_STARTS)])
 def test_a_replans_search_is_bounded(monkeypatch, case, given, expected):
-    """The Pendubot's re-plans polish at most PENDUBOT_SEARCH_STARTS random starts after
-    their warm ones (what bounds a re-plan's compute), or the configured number; the
-    Acrobot's keep the planner's default. With the defaults every re-plan lands on this
-    arm."""
+    """Re-plans polish at most REPLAN_SEARCH_STARTS random starts after their warm ones
+    (what bounds a re-plan's compute; the Acrobot's, of its projected points), or the
+    configured number. With the defaults every re-plan lands on this arm."""
     import ptlum.smc.replan as replan_module
 
     real, handed = replan_module.plan_task, []
@@ -318,7 +318,7 @@ def test_a_replans_search_is_bounded(monkeypatch, case, given, expected):
     arm = PlantParams(n.m1 * 1.05, n.m2 * 0.95, n.L1, n.L2 * 1.03, n.J1, n.J2 * 0.95)
     run = simulate(replace(config, replan=settings), plan_experiment(config),
                    plant_params=arm)
-    assert handed == [None if expected is None else {"starts": expected}] * 2
+    assert handed == [{"starts": expected}] * 2
     if given is None:
         assert all(e["accepted"] for e in run.replans)
     else:
