@@ -24,8 +24,8 @@ Methods (the ``method`` of a config):
     onto the active joint's landing condition, linear in the betas
     (:func:`basis.with_displacement`), evaluated in batches of 64 (one kernel call
     each) until a batch has a landing point within the limits, at most ``pool``: its
-    landing point of least peak |tau_a|. When none keeps the limits, the polish from the
-    projected points of least excess.
+    landing point of least effort (the integral of tau_a^2). When none keeps the limits,
+    the polish from the projected points of least excess.
 ``default``
     The combination measured best (benchmarks/bench_planner.py): see :data:`DEFAULT_METHOD`.
 
@@ -667,14 +667,17 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
                 family: basis.Family, initial: Sequence[np.ndarray] = ()):
     """The ``projection`` method: ``((p, score), [])`` with the landing point of least
-    peak |tau_a| within the limits, from the first batch of random points moved onto
+    effort within the limits, from the first batch of random points moved onto
     the active joint's landing condition that has one, or ``(None, starts)`` with the
     polish's starts, the projected points of least score.
 
     For the Acrobot with its target on the reachable curve, p1 stays 0 and q1 follows
     q2 along the curve (``docs/constraint.md``): once q2 lands at rest, q1 does, so the
     passive residuals are the kernel's integration error whatever the motion, and only
-    the limits are left to search.
+    the limits are left to search. Of the landing points the least effort (the integral
+    of tau_a^2): on sim1_pa's delay levels its re-plans landed 18 of 21 against 6 for
+    the least peak |tau_a| (which keeps more torque in hand but moves harder) and 10-11
+    for the polish.
     """
     # What the bases must move: the task's displacement less a moving start's term.
     displacement = task.q_ad - task.q_a0
@@ -699,7 +702,7 @@ def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
         # A score above h is a limit's excess.
         landing = np.flatnonzero((result.h <= float(config["tolerance"]))
                                  & (score <= result.h))
-        for i in landing[np.argsort(result.peak_abs_tau_a[landing], kind="stable")]:
+        for i in landing[np.argsort(result.effort[landing], kind="stable")]:
             if accept is None or accept(points[i]):
                 return (points[i].copy(), float(score[i])), []
         seen.append(points)

@@ -53,8 +53,8 @@ DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
 #: when no warm start landed); with 8 none did (worst 166-180 ms on sim2_pp and sim3_pp,
 #: 174-265 ms on sim1_pp across runs), success unchanged (37, 39, 39 of 40); with 4
 #: sim1_pp fell to 28 of 40. The Acrobot's projection polishes this many of its points
-#: when none keeps the torque bound: sim2_pa (40 draws, +-10 %) 713 ms worst against 2135
-#: with 40, every run landing within the bound either way.
+#: when none keeps the torque bound: sim2_pa (40 draws, +-10 %, picking the least peak)
+#: 713 ms worst against 2135 with 40, every run landing within the bound either way.
 REPLAN_SEARCH_STARTS = 8
 #: At rest the passive joint's momentum p_p = M_pp dq_p + M_pa dq_a stays what it was
 #: (no torque on it; its change is of second order in the small velocities), so
