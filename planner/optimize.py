@@ -34,10 +34,10 @@ Limits (peak |tau_a|, peak |dq|) enter every method as a penalty on the relative
 same excess as extra residuals. Every method is deterministic for a given seed: its
 randomness comes from one ``numpy.random.Generator`` seeded by the seed.
 
-Why the module is long (about 800 lines): every method searches the same problem through
+Why the module is long (about 830 lines): every method searches the same problem through
 one interface (bounds, limits, the kernel's swarm evaluation, the polish that lands,
-progress and the result), and the landed starts of the optimal objectives are that
-polish too; apart, each method would carry its own copy.
+progress and the result), and the landed starts of the optimal objectives and the
+projection's fallback are that polish too; apart, each method would carry its own copy.
 """
 
 from __future__ import annotations
@@ -632,9 +632,10 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
     progress = Progress(callback)
     search = Objective(task, limits, float(config["search_max_step"]), progress)
     fine = Objective(task, limits, kernel.DEFAULT_MAX_STEP, progress)
+    warm = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
     if global_method == "projection":
         landed, candidates = _projection(task, fine, rng, lower, upper, config, accept,
-                                         family, initial)
+                                         family, warm)
         if landed is not None:
             return SearchResult(*landed, progress.evaluations, progress.history)
     elif global_method is not None:
@@ -649,7 +650,6 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
                                                     int(config["candidates"])))
     elif global_method != "projection":
         candidates = [search.best_p] + list(_random_starts(rng, lower, upper, starts - 1))
-    warm = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
     candidates = itertools.chain(warm, candidates)
     best_p, best_score = None, math.inf
     for p, score in _polished(candidates, limits, lower, upper, config, search, fine,
@@ -665,7 +665,7 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
 
 
 def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
-                family: basis.Family, initial: Sequence[np.ndarray] = ()):
+                family: basis.Family, warm: Sequence[np.ndarray] = ()):
     """The ``projection`` method: ``((p, score), [])`` with the landing point of least
     effort within the limits, from the first batch of random points moved onto
     the active joint's landing condition that has one, or ``(None, starts)`` with the
@@ -684,10 +684,10 @@ def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
     if task.moving:
         displacement -= float(basis.start_term(np.array([task.tf]), task.dq_a0,
                                                task.start_decay)[0][0])
-    # Warm starts (clipped into the bounds) join the first batch: a re-plan's current
+    # Warm starts (already within the bounds) join the first batch: a re-plan's current
     # motion moved onto the new landing condition may keep the limits where random
     # points do not.
-    batch = [np.clip(np.asarray(x, dtype=float), lower, upper) for x in initial]
+    batch = list(warm)
     seen, scores = [], []
     for drawn in range(0, int(config["pool"]), _PROJECTION_BATCH):
         count = min(_PROJECTION_BATCH, int(config["pool"]) - drawn)
