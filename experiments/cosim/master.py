@@ -105,6 +105,30 @@ def communication_points(step: float, duration: float) -> np.ndarray:
     return np.arange(n + 1) * step
 
 
+def _evaluators(system: control.NonlinearIOSystem):
+    """A system's output and update as ``f(t, x, u)``, for a loop that calls them at every
+    step.
+
+    For a plain ``control.NonlinearIOSystem`` these call its own ``outfcn`` and ``updfcn``
+    with its parameters, as its ``output()`` and ``dynamics()`` do, without what those
+    add per call for a caller that may pass new parameters and inputs of any shape (a
+    copy of the parameter dict and two reshapes: about 6 us of a replan run's 145 us per
+    step, for three calls). Any other system (an interconnection, a subclass) keeps its
+    public methods."""
+    if type(system) is not control.NonlinearIOSystem or system.outfcn is None:
+        return system.output, system.dynamics
+    outfcn, updfcn = system.outfcn, system.updfcn
+    params = dict(system.params)        # what output() would copy at each call
+
+    def output(t, x, u):
+        return np.asarray(outfcn(t, x, u, params)).reshape(-1)
+
+    def dynamics(t, x, u):
+        return np.asarray(updfcn(t, x, u, params)).reshape(-1)
+
+    return output, (system.dynamics if updfcn is None else dynamics)
+
+
 def _raise_non_finite(values, what: str, k: int, t: float):
     raise SimulationError(f"non-finite {what} at t = {t:.6g} s (step {k}): "
                           f"{[float(v) for v in values]}")
@@ -206,7 +230,8 @@ class CoSimulation:
         time, states, outputs = self.time, self._states, self._outputs
         references, disturbance = self._references, self._disturbance
         has_disturbance = bool(np.any(disturbance))
-        plant, output, step = self._plant, self._controller.output, self.step
+        plant, step = self._plant, self.step
+        output, _ = _evaluators(self._controller)
         truth, supervisor = self._truth, self._supervisor
         last = len(time) - 1
         first, stop = self.done, min(until, last + 1)
@@ -219,6 +244,7 @@ class CoSimulation:
         estimated = None
         if supervisor is not None:
             xs, fed = self._supervisor_state, np.empty(6)
+            supervisor_output, supervisor_update = _evaluators(supervisor)
             estimated = self._estimated
             signals = [self._reference[name] for name in REFERENCE_SIGNALS]
         started = wallclock.perf_counter()
@@ -227,13 +253,13 @@ class CoSimulation:
             # inf - inf makes the NaN that the test looks for, so numpy need not warn.
             with np.errstate(invalid="ignore", over="ignore"):
                 for k in range(first, stop):
-                    t = time[k]
+                    t = float(time[k])   # a Python float: the per-step code is faster on it
                     if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
                         _raise_non_finite(x, "plant state", k, t)
                     if supervisor is None:
                         measured[:3] = references[k]
                     else:
-                        ys = supervisor.output(t, xs, fed)
+                        ys = supervisor_output(t, xs, fed)
                         for i, values in enumerate(signals):
                             values[k] = ys[i]
                         measured[:3] = ys[:3]
@@ -251,7 +277,7 @@ class CoSimulation:
                     if supervisor is not None:
                         fed[:4] = x
                         fed[4:] = y[:2]
-                        xs = supervisor.dynamics(t, xs, fed)
+                        xs = supervisor_update(t, xs, fed)
                     if k < last:
                         x = plant.step(step, y[:2],
                                        disturbance[k] if has_disturbance else None)
