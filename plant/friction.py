@@ -23,7 +23,7 @@ functions could equal the FMU's. ``math.tanh`` is the very ``tanh`` of ``math.h`
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -199,7 +199,9 @@ class Friction:
 
     def as_dict(self) -> dict[str, float]:
         """The four values keyed by name (b1, b2, cf1, cf2)."""
-        return asdict(self)
+        # Not dataclasses.asdict, which deep-copies: the supervisor asks at every model
+        # refresh (every 10 ms), and asdict took 40 of its 60 us.
+        return {name: getattr(self, name) for name in FRICTION_NAMES}
 
     @classmethod
     def from_dict(cls, values: dict) -> Friction:

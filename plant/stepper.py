@@ -273,6 +273,27 @@ class NativePlant:
         self.max_step = float(max_step)
         self._x = np.zeros(4)
         self._t = 0.0
+        self._prepared = None
+
+    def _single_step_constants(self, h: float) -> tuple:
+        """What :func:`rk4_step` derives from the plant and ``h`` at every call, once:
+        (params, friction, h, max_step) as the key, then the arguments of _rk4_single."""
+        prepared = self._prepared
+        if prepared is None or prepared[0] is not self.params or \
+                prepared[1] is not self.friction or prepared[2] != h or \
+                prepared[3] != self.max_step:
+            key = (self.params, self.friction, h, self.max_step)
+            if not (h > 0.0 and math.isfinite(h)):
+                raise ValueError(f"communication interval h must be finite and > 0, got "
+                                 f"{h!r}")
+            if not (self.max_step > 0.0 and math.isfinite(self.max_step)):
+                raise ValueError(f"max_step must be finite and > 0, got {self.max_step!r}")
+            n = substeps(h, self.max_step)
+            friction = None if self.friction is None or self.friction.is_zero else \
+                self.friction
+            prepared = self._prepared = (*key, inertia_coefficients(self.params), h / n, n,
+                                         _friction_array(friction))
+        return prepared
 
     def reset(self, q0, dq0=(0.0, 0.0), t0: float = 0.0) -> None:
         """Set the initial state (angles in rad, velocities in rad/s) and time."""
@@ -284,8 +305,16 @@ class NativePlant:
 
     def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
         """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state."""
-        self._x = rk4_step(self.system, self.params, self._x, tau, h, self.max_step, tau_dist,
-                           self.friction)
+        applied = actuated_torque(self.system, tau, tau_dist)
+        if applied.shape == (2,):
+            # rk4_step's own path for one state, with what it would derive at every call
+            # derived once: at 1 ms steps that was 10 of the 18 us a step cost.
+            *_, (a, b, d), dt, n, friction = self._single_step_constants(h)
+            self._x = _rk4_single(a, b, d, self._x, float(applied[0]), float(applied[1]),
+                                  dt, n, friction)
+        else:
+            self._x = rk4_step(self.system, self.params, self._x, tau, h, self.max_step,
+                               tau_dist, self.friction)
         self._t += h
         return self._x.copy()
 

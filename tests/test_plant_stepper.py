@@ -96,6 +96,30 @@ def test_native_plant_interface_and_errors():
         NativePlant(case.system, case.params, max_step=-1.0)
 
 
+def test_native_plant_steps_exactly_as_rk4_step_when_its_attributes_change():
+    """NativePlant.step derives the model's constants once per (params, friction, h,
+    max_step): bit for bit rk4_step's result, and derived anew when any of them changes."""
+    from dataclasses import replace
+
+    from ptlum.plant.friction import Friction
+
+    case = paper_case("sim1_pp")
+    arm = NativePlant(case.system, case.params)
+    arm.reset(case.q0)
+    x = np.array([*case.q0, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    settings = [(case.params, None, 1e-3), (case.params, Friction(0.02, 0.01, 0.03, 0.0), 1e-3),
+                (replace(case.params, m2=0.6), None, 1e-3), (case.params, None, 2.5e-3)]
+    for params, friction, h in settings:
+        arm.params, arm.friction = params, friction if friction is not None else Friction()
+        for _ in range(50):
+            tau, push = rng.normal(size=2), rng.normal(size=2) * 0.1
+            x = rk4_step(case.system, params, x, tau, h, arm.max_step, push, friction)
+            assert np.array_equal(arm.step(h, tau, push), x)
+    with pytest.raises(ValueError, match="communication interval"):
+        arm.step(float("nan"), [0.0, 0.0])
+
+
 def test_nlsys_matches_stepper_and_has_prefixed_parameters():
     case = paper_case("sim1_pp")
     arm = plant_system(case.system, case.params)
