@@ -105,7 +105,7 @@ def main(argv=None) -> int:
         timers = _Timers()
         timers.wrap(ImperfectPlant, "step", "plant step")
         timers.wrap(KalmanObserver, "advanced", "observer")
-        timers.wrap(KalmanObserver, "_solved", "  of which gains (dlqe)")
+        timers.wrap(KalmanObserver, "_solved", "  of which gains (Riccati equation, scipy)")
         timers.wrap(MomentumIdentifier, "advanced", "identifier sample")
         timers.wrap(MomentumIdentifier, "estimate_of", "identifier estimate")
         timers.wrap(replan, "plan_task", "re-plan searches")

@@ -270,6 +270,9 @@ class MomentumIdentifier:
         scales = list(self._theta0) + (list(_FRICTION_SCALES) if self.friction else [])
         self._scale = np.array(scales)
         self.n = n = self._scale.size
+        # The scales' outer products, for the leading 3 unknowns and for all n: the
+        # estimate is taken every 10 ms of a closed loop, and these cost a tenth of it.
+        self._outer_scales = {m: np.outer(self._scale[:m], self._scale[:m]) for m in {3, n}}
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running
         # integrals since the start (of the applied torque, exact under a zero-order
@@ -350,8 +353,7 @@ class MomentumIdentifier:
             [var1 * samples, 2.0 * var1 * c_sum, 0.0],
             [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
             [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
-        scale = self._scale[:3]
-        return block * np.outer(scale, scale)
+        return block * self._outer_scales[3]
 
     def estimate_of(self, state: np.ndarray) -> Estimate:
         """The estimate from the memory ``state``; pure."""
@@ -388,6 +390,7 @@ class MomentumIdentifier:
         squares), not out of the residual, which the noise does scatter."""
         m = moment.size
         scale = self._scale[:m]
+        outer = self._outer_scales[m]
         raw, normal = normal, normal - noise
         eigenvalues = np.linalg.eigvalsh(normal)
         condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
@@ -400,8 +403,7 @@ class MomentumIdentifier:
         covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
         relative = np.sqrt(np.diag(covariance_scaled))
         identified = bool(np.all(relative <= self.max_relative_error))
-        return (x * scale, covariance_scaled * np.outer(scale, scale), relative, condition,
-                identified)
+        return (x * scale, covariance_scaled * outer, relative, condition, identified)
 
     def _result(self, values, covariance, relative, condition, identified, samples,
                 friction_identified: bool = False) -> Estimate:

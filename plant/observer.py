@@ -11,12 +11,12 @@ per joint, a disturbance observer.
 Per joint i the filter's state is z = (q_i, dq_i, b_i), with ddq_i = a_i(x, tau) + b_i
 where a is the model's forward dynamics (:func:`ptlum.plant.dynamics.model_entries`).
 Between steps z is predicted with a constant acceleration over the step; each
-measurement corrects it with a steady-state Kalman gain (``control.dlqe``) for
-white acceleration noise, a random-walk bias and the sensors' noise. The sensors' noise
-is not configured but measured: the second difference of a measured signal over three
-1 ms samples is almost only noise (6 sigma^2 of variance), so a running mean of its square
-gives sigma to about 10 %. With noise-free sensors the gain is close to one and the
-estimate is the measurement.
+measurement corrects it with a steady-state Kalman gain (the discrete Riccati equation
+of ``control.dlqe``, solved by scipy) for white acceleration noise, a random-walk bias
+and the sensors' noise. The sensors' noise is not configured but measured: the second
+difference of a measured signal over three 1 ms samples is almost only noise (6 sigma^2
+of variance), so a running mean of its square gives sigma to about 10 %. With noise-free
+sensors the gain is close to one and the estimate is the measurement.
 
 With an identified model the process noise is much smaller (a long memory), which is
 right while the model is all that drives the arm and wrong when something it lacks does
@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import math
 
-import control
 import numba
 import numpy as np
+import scipy.linalg
 
 from .friction import Friction
 from .stepper import _friction_array, single_acceleration
@@ -208,8 +208,13 @@ class KalmanObserver:
         the process noise ``scale`` times the default's."""
         noise = np.diag([max(sigma_q, _NOISE_FLOOR[0]) ** 2,
                          max(sigma_dq, _NOISE_FLOOR[1]) ** 2])
-        _, prior, _ = control.dlqe(self._transition, self._noise_input, self._measured,
-                                   self._process * scale, noise)
+        # The prior covariance of control.dlqe (which hands this same equation to scipy
+        # when slycot is absent), from scipy directly: dlqe's checks and the gain and
+        # eigenvalues it computes besides cost a quarter of a solve, re-solved about 95
+        # times in an 8 s replan run.
+        prior = scipy.linalg.solve_discrete_are(
+            np.array(self._transition.T), np.array(self._measured.T),
+            self._noise_input @ (self._process * scale) @ self._noise_input.T, noise)
         innovation = self._measured @ prior @ self._measured.T + noise
         inverse = np.linalg.inv(innovation)
         gain = prior @ self._measured.T @ inverse
@@ -253,10 +258,16 @@ class KalmanObserver:
         # The second differences' running mean, taken in the compiled step unless a gain
         # is solved at this one (the gain needs it first).
         variance_pending = count >= 2
-        if count > 0:
+        was_identified = bool(s[L.identified])
+        # Most steps solve nothing and change no level: those go straight to the
+        # compiled step (the checks below cost a fifth of the observer's Python).
+        quiet = not (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
+                     was_identified != identified or
+                     (identified and self.adaptive and count % _ADAPT_EVERY == 0))
+        if count > 0 and not quiet:
             refresh = [count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
-                       bool(s[L.identified]) != identified] * 2
-            if bool(s[L.identified]) != identified:
+                       was_identified != identified] * 2
+            if was_identified != identified:
                 s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
             if identified and self.adaptive and count % _ADAPT_EVERY == 0:
                 for joint in (0, 1):
