@@ -12,8 +12,9 @@ calls. Usage::
 CONFIG is a paper config (default sim1_pp); replan is switched on for it. The table:
 mean seconds per run by category, replan against open loop; then the parts, as a share
 of the replan time and in microseconds per step. ``ptlum robustness`` on 2 workers takes
-about (runs x mean) / 2 / 0.78: two simulations sharing this 2-core machine each run
-slower than one alone (sim1_pp: 540 s measured for 722 runs at 1.16 s alone).
+about (runs x mean) / 2 / 0.78-0.87: two simulations sharing this 2-core machine each
+run slower than one alone (sim1_pp: 540 s measured for 722 runs at 1.16 s alone, 391 s
+at 0.94 s).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ class _Timers:
 
     def __init__(self):
         self.seconds = collections.Counter()
+        self.labels = []                        # in the order wrapped: the table's
         self._patched = []
 
     def wrap(self, owner, name: str, label: str) -> None:
@@ -61,6 +63,7 @@ class _Timers:
                 seconds[label] += time.perf_counter() - started
 
         setattr(owner, name, timed)
+        self.labels.append(label)
         self._patched.append((owner, name, original))
 
     def restore(self) -> None:
@@ -137,13 +140,14 @@ def main(argv=None) -> int:
           f"{mean_closed / mean_open:.1f} |")
     print("\n| part of a replan run | share | us per step |")
     print("|---|---|---|")
-    parts = dict(timers.seconds)
+    parts = {label: timers.seconds[label] for label in timers.labels}
     parts["rest (supervisor and controller in Python, the loop)"] = replan_total - sum(
         v for k, v in parts.items() if not k.startswith(" "))
     for label, seconds in parts.items():
         print(f"| {label} | {seconds / replan_total:.0%} | {seconds / steps * 1e6:.1f} |")
-    estimate = len(runs) * mean_closed / 2 / 0.78
-    print(f"\nAll {len(runs)} runs on 2 workers: about {estimate:.0f} s (target 300 s).")
+    ideal = len(runs) * mean_closed / 2
+    print(f"\nAll {len(runs)} runs on 2 workers: {ideal:.0f} s if two ran as fast as one, "
+          f"about {ideal / 0.87:.0f}-{ideal / 0.78:.0f} s as measured (target 300 s).")
     return 0
 
 
