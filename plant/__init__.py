@@ -7,6 +7,12 @@ the names of its signals (:mod:`ptlum.plant.signals`), joint friction
 (:class:`NativePlant`) that the FMU twins, and the model as a python-control
 system (:func:`plant_system`). Factories take ``(system, params, ...)``.
 
+python-control is imported where a system is built (:func:`plant_system` here, the
+controller, reference, identifier, supervisor and loop factories of :mod:`ptlum.smc`, the
+co-simulation), not when a package loads: its import takes about 2.4 s on a 2-core
+machine (scipy.signal, matplotlib), which a command that only plans or checks its input
+need not pay (``ptlum plan`` 2.0-2.4 s against 3.7-4.8 s).
+
 Examples
 --------
 >>> from ptlum.plant import NativePlant, PlantParams, System

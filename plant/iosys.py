@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .params import PlantParams, require_params
 from .signals import PARAMETER_NAMES, STATE_NAMES, TORQUE_NAMES
 from .stepper import actuated_torque, state_derivative
 from .system import System, require_system
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["plant_system"]
 
@@ -65,6 +69,8 @@ def plant_system(system: System | str | None, params: PlantParams, *, name: str 
 
     def outfcn(t, x, u, p):
         return np.asarray(x, dtype=float)
+
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
 
     return control.nlsys(
         updfcn, outfcn, name=name, inputs=list(TORQUE_NAMES), outputs=list(STATE_NAMES),

@@ -9,7 +9,8 @@ pure update, so that the system and the class cannot disagree.
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, PlantParams, require_params
@@ -18,6 +19,9 @@ from ptlum.plant.identification import (
     FRICTION_PARAMETER_NAMES,
     MomentumIdentifier,
 )
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["identifier_system", "identifier_output_names"]
 
@@ -99,6 +103,8 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
         estimate = identifier.estimate_of(np.asarray(x[memory], dtype=float))
         friction_values = [] if estimate.friction is None else list(estimate.friction)
         return [*estimate.theta, *friction_values, float(estimate.identified)]
+
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
 
     return control.nlsys(
         updfcn, outfcn, name=name, dt=dt, states=size + 3,

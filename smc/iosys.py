@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import math
-
-import control
+from typing import TYPE_CHECKING
 
 from ptlum.plant import (
     PARAMETER_NAMES,
@@ -19,6 +18,9 @@ from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.plant.identification import FRICTION_PARAMETER_NAMES
 
 from .law import SMCGains, sliding_mode_terms
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
            "GAIN_NAMES", "MODEL_INPUT_NAMES", "FRICTION_INPUT_NAMES"]
@@ -129,5 +131,7 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
                                                         strict=True)})
     inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ()) \
         + (FRICTION_INPUT_NAMES if friction_inputs else ())
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
+
     return control.nlsys(None, outfcn, name=name, inputs=list(inputs),
                          outputs=list(OUTPUT_NAMES), params=params)

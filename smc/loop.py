@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
 
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES
 
 from .iosys import OUTPUT_NAMES, REFERENCE_NAMES
 from .reference import Reference, reference_system
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["closed_loop_system"]
 
@@ -64,6 +67,8 @@ def closed_loop_system(plant: control.NonlinearIOSystem,
     connections += [[f"{c}.{n}", f"{p}.{n}"] for n in STATE_NAMES]
     connections += [[f"{p}.{n}", f"{c}.{n}"] for n in TORQUE_NAMES]
     outlist = [f"{p}.{n}" for n in STATE_NAMES] + [f"{c}.{n}" for n in OUTPUT_NAMES]
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
+
     return control.interconnect(
         [reference, controller, plant], connections=connections, inplist=[],
         outlist=outlist, outputs=list(STATE_NAMES + OUTPUT_NAMES), name=name)

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ptlum.planner import Plan, basis
 from ptlum.plant import System, require_system
 
 from .iosys import REFERENCE_NAMES
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["Reference", "reference_system", "reference_from_plan", "PLANNED_PASSIVE_NAMES",
            "REFERENCE_SIGNALS"]
@@ -107,6 +110,8 @@ def reference_system(reference: Reference, name: str = "reference") -> control.N
             last.clear()
             last[t] = np.array([v[0] for v in reference.active(t)])
         return last[t]
+
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
 
     return control.nlsys(None, outfcn, name=name, inputs=0, outputs=list(REFERENCE_NAMES))
 

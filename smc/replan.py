@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 import time as wallclock
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ptlum.errors import UsageError
@@ -36,6 +36,9 @@ from ptlum.plant.observer import KalmanObserver
 
 from .iosys import FRICTION_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .reference import PLANNED_PASSIVE_NAMES
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
@@ -669,6 +672,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.
     _plan_passive(initial, task, p)
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
+
     sup = control.nlsys(updfcn, outfcn, name=name, dt=dt, states=size,
                         inputs=list(STATE_NAMES + TORQUE_NAMES),
                         outputs=list(SUPERVISOR_OUTPUTS))

@@ -117,3 +117,20 @@ def test_the_bottom_imports_no_layer():
     for path in (ROOT / "ptlum").glob("*.py"):
         if path.name != "__main__.py":
             assert not _imported_layers(path, ""), path.name
+
+
+def test_python_control_loads_only_where_a_system_is_built():
+    """Importing python-control takes seconds (scipy.signal, matplotlib); a command that
+    only reads a config, plans or checks its input must not pay for it. Building a
+    system loads it."""
+    script = ("import sys\n"
+              "import ptlum.experiments.cli, ptlum.experiments.config, "
+              "ptlum.experiments.planning, ptlum.planner, ptlum.plant, ptlum.smc, "
+              "ptlum.smc.replan, ptlum.experiments.cosim\n"
+              "assert 'control' not in sys.modules, 'imported at start'\n"
+              "from ptlum.plant import PlantParams, plant_system\n"
+              "plant_system('pendubot', PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267))\n"
+              "assert 'control' in sys.modules\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr

@@ -7,11 +7,15 @@ solver; the difference to the co-simulation is the hold's first-order error.
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ptlum.plant import PlantParams, System, plant_system
 from ptlum.smc import Reference, closed_loop_system
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["continuous_response"]
 
@@ -42,6 +46,8 @@ def continuous_response(system: System, params: PlantParams,
     """
     loop = closed_loop_system(plant_system(system, params), controller, reference)
     x0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
+
     response = control.input_output_response(
         loop, time, 0.0, x0, solve_ivp_method="DOP853",
         solve_ivp_kwargs={"rtol": rtol, "atol": atol})

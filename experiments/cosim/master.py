@@ -14,13 +14,16 @@ from __future__ import annotations
 import math
 import time as wallclock
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
 from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS, Reference
 from ptlum.smc.replan import CONTROLLER_MODEL_OUTPUTS, ESTIMATE_NAMES
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["CosimResult", "CoSimulation", "cosimulate", "communication_points", "STEP_LIMIT"]
 
@@ -115,6 +118,8 @@ def _evaluators(system: control.NonlinearIOSystem):
     copy of the parameter dict and two reshapes: about 6 us of a replan run's 145 us per
     step, for three calls). Any other system (an interconnection, a subclass) keeps its
     public methods."""
+    import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
+
     if type(system) is not control.NonlinearIOSystem or system.outfcn is None:
         return system.output, system.dynamics
     outfcn, updfcn = system.outfcn, system.updfcn
