@@ -308,7 +308,7 @@ class NativePlant:
         applied = actuated_torque(self.system, tau, tau_dist)
         if applied.shape == (2,):
             # rk4_step's own path for one state, with what it would derive at every call
-            # derived once: at 1 ms steps that was 10 of the 18 us a step cost.
+            # derived once: 4.1 against 6.6 us a step at 1 ms.
             *_, (a, b, d), dt, n, friction = self._single_step_constants(h)
             self._x = _rk4_single(a, b, d, self._x, float(applied[0]), float(applied[1]),
                                   dt, n, friction)

@@ -115,8 +115,8 @@ def _evaluators(system: control.NonlinearIOSystem):
     For a plain ``control.NonlinearIOSystem`` these call its own ``outfcn`` and ``updfcn``
     with its parameters, as its ``output()`` and ``dynamics()`` do, without what those
     add per call for a caller that may pass new parameters and inputs of any shape (a
-    copy of the parameter dict and two reshapes: about 6 us of a replan run's 145 us per
-    step, for three calls). Any other system (an interconnection, a subclass) keeps its
+    copy of the parameter dict and two reshapes: 5.5 against 4.1 us a call, three calls
+    per step of a replan run). Any other system (an interconnection, a subclass) keeps its
     public methods."""
     import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
 
