@@ -271,7 +271,7 @@ class MomentumIdentifier:
         self._scale = np.array(scales)
         self.n = n = self._scale.size
         # The scales' outer products, for the leading 3 unknowns and for all n: the
-        # estimate is taken every 10 ms of a closed loop, and these cost a tenth of it.
+        # estimate is taken every 10 ms of a closed loop, and these cost a sixth of it.
         self._outer_scales = {m: np.outer(self._scale[:m], self._scale[:m]) for m in {3, n}}
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running

@@ -210,8 +210,8 @@ class KalmanObserver:
                          max(sigma_dq, _NOISE_FLOOR[1]) ** 2])
         # The prior covariance of control.dlqe (which hands this same equation to scipy
         # when slycot is absent), from scipy directly: dlqe's checks and the gain and
-        # eigenvalues it computes besides cost a quarter of a solve, re-solved about 95
-        # times in an 8 s replan run.
+        # eigenvalues it computes besides cost a sixth of a solve, re-solved 40-190 times
+        # in an 8 s replan run.
         prior = scipy.linalg.solve_discrete_are(
             np.array(self._transition.T), np.array(self._measured.T),
             self._noise_input @ (self._process * scale) @ self._noise_input.T, noise)

@@ -147,3 +147,24 @@ def test_the_identified_memory_gives_way_to_what_the_model_lacks(torque_noise):
                                                                SIGMA_DQ]
     observer, state, _ = _observe(theta, measured, run.tau, identified_from=200)
     assert np.all(observer.process_scale_of(state) == IDENTIFIED_SCALE)
+
+
+@pytest.mark.parametrize("identified", [False, True])
+def test_the_gain_is_control_dlqe_s_steady_state_filter(identified):
+    """The gains solve dlqe's Riccati equation with scipy directly: the same gain and spread
+    as python-control's own dlqe (its scipy method) gives, to the last bit."""
+    import control
+
+    observer = KalmanObserver(1e-3)
+    for sigma_q, sigma_dq in [(1e-7, 1e-6), (1e-3, 1e-2), (5e-3, 5e-2), (2e-5, 3e-3)]:
+        gain, spread = observer.gain(sigma_q, sigma_dq, identified)
+        noise = np.diag([sigma_q ** 2, sigma_dq ** 2])
+        scale = IDENTIFIED_SCALE if identified else 1.0
+        _, prior, _ = control.dlqe(observer._transition, observer._noise_input,
+                                   observer._measured, observer._process * scale, noise,
+                                   method="scipy")
+        c = observer._measured
+        expected = prior @ c.T @ np.linalg.inv(c @ prior @ c.T + noise)
+        posterior = prior - expected @ c @ prior
+        assert np.array_equal(gain, expected)
+        assert np.array_equal(spread, np.sqrt(np.diag(posterior)[:2]))
