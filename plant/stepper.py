@@ -110,6 +110,22 @@ def state_derivative(params: PlantParams, x, tau, friction: Friction | None = No
     return np.concatenate([dq, forward_dynamics(params, q, dq, tau)], axis=-1)
 
 
+def _substep_plan(h: float, max_step: float) -> tuple[int, float]:
+    """(n, h / n) of :func:`substeps`, with ``h`` and ``max_step`` checked."""
+    if not (h > 0.0 and math.isfinite(h)):
+        raise ValueError(f"communication interval h must be finite and > 0, got {h!r}")
+    if not (max_step > 0.0 and math.isfinite(max_step)):
+        raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    n = substeps(h, max_step)
+    return n, h / n
+
+
+def _felt_friction(friction: Friction | None) -> Friction | None:
+    """None for no friction or an all-zero one: the frictionless arithmetic, not a
+    friction of +-0."""
+    return None if friction is None or friction.is_zero else friction
+
+
 def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
              max_step: float, tau_dist=None, friction: Friction | None = None) -> np.ndarray:
     """Advance the state by one communication interval with the torque held.
@@ -137,15 +153,10 @@ def rk4_step(system: System | None, params: PlantParams, x, tau, h: float,
     ndarray, shape (..., 4)
         State at the end of the interval.
     """
-    if not (h > 0.0 and math.isfinite(h)):
-        raise ValueError(f"communication interval h must be finite and > 0, got {h!r}")
-    if not (max_step > 0.0 and math.isfinite(max_step)):
-        raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
-    if friction is not None and require_friction(friction, "rk4_step").is_zero:
-        friction = None     # the frictionless arithmetic, not a friction of +-0
+    n, dt = _substep_plan(h, max_step)
+    if friction is not None:
+        friction = _felt_friction(require_friction(friction, "rk4_step"))
     applied = actuated_torque(system, tau, tau_dist)
-    n = substeps(h, max_step)
-    dt = h / n
     x = np.array(x, dtype=float, copy=True)
     if x.shape == (4,) and applied.shape == (2,):
         a, b, d = inertia_coefficients(params)
@@ -282,17 +293,10 @@ class NativePlant:
         if prepared is None or prepared[0] is not self.params or \
                 prepared[1] is not self.friction or prepared[2] != h or \
                 prepared[3] != self.max_step:
-            key = (self.params, self.friction, h, self.max_step)
-            if not (h > 0.0 and math.isfinite(h)):
-                raise ValueError(f"communication interval h must be finite and > 0, got "
-                                 f"{h!r}")
-            if not (self.max_step > 0.0 and math.isfinite(self.max_step)):
-                raise ValueError(f"max_step must be finite and > 0, got {self.max_step!r}")
-            n = substeps(h, self.max_step)
-            friction = None if self.friction is None or self.friction.is_zero else \
-                self.friction
-            prepared = self._prepared = (*key, inertia_coefficients(self.params), h / n, n,
-                                         _friction_array(friction))
+            n, dt = _substep_plan(h, self.max_step)
+            prepared = self._prepared = (
+                self.params, self.friction, h, self.max_step, inertia_coefficients(self.params),
+                dt, n, _friction_array(_felt_friction(self.friction)))
         return prepared
 
     def reset(self, q0, dq0=(0.0, 0.0), t0: float = 0.0) -> None:
@@ -305,11 +309,12 @@ class NativePlant:
 
     def step(self, h: float, tau, tau_dist=None) -> np.ndarray:
         """Advance by ``h`` with ``tau`` (and an optional disturbance) held; return the state."""
+        # rk4_step's own path for one state, with what it would derive at every call
+        # derived once: 4.1 against 6.6 us a step at 1 ms. (Checked first, as rk4_step
+        # checks h before the torque.)
+        *_, (a, b, d), dt, n, friction = self._single_step_constants(h)
         applied = actuated_torque(self.system, tau, tau_dist)
         if applied.shape == (2,):
-            # rk4_step's own path for one state, with what it would derive at every call
-            # derived once: 4.1 against 6.6 us a step at 1 ms.
-            *_, (a, b, d), dt, n, friction = self._single_step_constants(h)
             self._x = _rk4_single(a, b, d, self._x, float(applied[0]), float(applied[1]),
                                   dt, n, friction)
         else:
