@@ -259,17 +259,16 @@ class KalmanObserver:
         # is solved at this one (the gain needs it first).
         variance_pending = count >= 2
         was_identified = bool(s[L.identified])
+        scheduled = (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
+                     was_identified != identified)
+        adapting = identified and self.adaptive and count % _ADAPT_EVERY == 0
         # Most steps solve nothing and change no level: those go straight to the
         # compiled step (the checks below cost a fifth of the observer's Python).
-        quiet = not (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
-                     was_identified != identified or
-                     (identified and self.adaptive and count % _ADAPT_EVERY == 0))
-        if count > 0 and not quiet:
-            refresh = [count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
-                       was_identified != identified] * 2
+        if count > 0 and (scheduled or adapting):
+            refresh = [scheduled] * 2
             if was_identified != identified:
                 s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
-            if identified and self.adaptive and count % _ADAPT_EVERY == 0:
+            if adapting:
                 for joint in (0, 1):
                     step = self._adapted_level(s, joint, count)
                     if step:
