@@ -41,7 +41,7 @@ DURATION = 8.0
 
 def _fixed_effects(q, dq, tau, h, q0, window: float) -> np.ndarray:
     """theta from the identities with an offset per window (module docstring)."""
-    from ptlum.plant.identification import momentum_regressor
+    from ptlum.plant.identification import momentum_regressor, velocity_noise_normal
     from ptlum.plant.observer import SECOND_DIFFERENCE_VARIANCE
 
     second = np.diff(dq, n=2, axis=0)
@@ -62,11 +62,8 @@ def _fixed_effects(q, dq, tau, h, q0, window: float) -> np.ndarray:
         b = (torque[block] - torque[block].mean(axis=0)).reshape(-1)
         normal += a.T @ a
         moment += a.T @ b
-        c1, c2 = c[block].sum(), (c[block] ** 2).sum()
-        noise += (1.0 - 1.0 / count) * np.array([
-            [v1 * count, 2 * v1 * c1, 0.0],
-            [2 * v1 * c1, (5 * v1 + v2) * c2, (v1 + v2) * c1],
-            [0.0, (v1 + v2) * c1, (v1 + 2 * v2) * count]])
+        noise += (1.0 - 1.0 / count) * velocity_noise_normal(
+            v1, v2, count, c[block].sum(), (c[block] ** 2).sum())
     return np.linalg.solve(normal - noise, moment)
 
 

@@ -41,7 +41,8 @@ from .observer import SECOND_DIFFERENCE_VARIANCE
 from .params import PlantParams, require_params
 
 __all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
-           "MomentumIdentifier", "momentum_regressor", "equivalent_params"]
+           "MomentumIdentifier", "momentum_regressor", "equivalent_params",
+           "velocity_noise_normal"]
 
 #: The base parameters (kg m^2), in the order of ``Estimate.theta``.
 BASE_PARAMETER_NAMES = ("a", "b", "d")
@@ -99,6 +100,34 @@ def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
     if scalar:
         return np.array(rows)
     return np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in rows], -2)
+
+
+def velocity_noise_normal(var1: float, var2: float, samples: float, c_sum: float,
+                          c2_sum: float) -> np.ndarray:
+    """What white noise on the measured velocities adds to the normal equations of the
+    (a, b, d) columns, in expectation (``docs/identification.md``): the sum of E[N^T N]
+    over ``samples`` samples, N the noise part of the rows [n1, c (2 n1 + n2), n2] and
+    [0, c n1, n1 + n2], with c = cos q2 summed to ``c_sum`` and c^2 to ``c2_sum``.
+
+    Parameters
+    ----------
+    var1, var2 : float
+        The velocities' noise variances (rad^2/s^2).
+    samples, c_sum, c2_sum : float
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+
+    Examples
+    --------
+    >>> velocity_noise_normal(1.0, 0.0, 1.0, 1.0, 1.0).tolist()
+    [[1.0, 2.0, 0.0], [2.0, 5.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+    return np.array([
+        [var1 * samples, 2.0 * var1 * c_sum, 0.0],
+        [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
+        [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
 
 
 def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
@@ -349,11 +378,8 @@ class MomentumIdentifier:
         var1, var2 = self._velocity_noise(state)
         samples = state[at["samples"]][0]
         c_sum, c2_sum = state[at["cos_sums"]]
-        block = np.array([
-            [var1 * samples, 2.0 * var1 * c_sum, 0.0],
-            [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
-            [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
-        return block * self._outer_scales[3]
+        return velocity_noise_normal(var1, var2, samples, c_sum, c2_sum) * \
+            self._outer_scales[3]
 
     def estimate_of(self, state: np.ndarray) -> Estimate:
         """The estimate from the memory ``state``; pure."""
