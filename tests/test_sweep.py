@@ -163,23 +163,28 @@ def test_bad_sweep_configs_exit_2_with_one_line(tmp_path, capsys, change, culpri
 def _worker_start():
     """What a worker has before its first task: its parent's command line and the
     environment that parent started with (numpy loaded its BLAS there), and whether the
-    planner's kernels are loaded."""
+    planner's kernels and python-control are loaded."""
     from ptlum.planner import kernel
 
     parent = Path(f"/proc/{os.getppid()}")
     environment = dict(entry.split(b"=", 1) for entry in
                        (parent / "environ").read_bytes().split(b"\0") if b"=" in entry)
     return ((parent / "cmdline").read_bytes().replace(b"\0", b" ").decode(),
-            environment.get(b"OPENBLAS_NUM_THREADS"), kernel._compile_seconds is not None)
+            environment.get(b"OPENBLAS_NUM_THREADS"), kernel._compile_seconds is not None,
+            "control" in sys.modules)
 
 
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="reads /proc (Linux)")
 def test_local_workers_are_forked_with_the_simulation_stack_and_kernels_loaded():
     # A new cluster, so that no task has run on its worker yet.
     with sweep_client(workers=1) as fresh:
-        [(parent, blas_threads, kernels_loaded)] = fresh.run(_worker_start).values()
+        [(parent, blas_threads, kernels_loaded, control_loaded)] = \
+            fresh.run(_worker_start).values()
     assert "multiprocessing.forkserver" in parent and "worker_preload" in parent, parent
     assert kernels_loaded
+    # Every sample builds python-control systems: imported before the fork, not by
+    # each worker on its first sample.
+    assert control_loaded
     # Dask's pre-spawn environment reached the forkserver before numpy loaded: one BLAS
     # thread per worker, as a spawned worker has (two threads each made two workers on
     # two cores contend: 2.3 times as long a robustness run).
