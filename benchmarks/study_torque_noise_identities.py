@@ -10,12 +10,13 @@ whole 8 s two ways:
 
 - ``start``: the product's identifier itself, fed sample by sample as the supervisor
   feeds it (bias-compensated least squares, rows from the start);
-- ``window W``: the same rows with an unknown offset per identity and per window of W
-  seconds (fixed effects: each window's rows and right-hand sides taken from their own
-  mean), the velocity noise's share compensated as the identifier does, scaled by
-  1 - 1/K for a window of K samples. A numpy prototype, not in the library.
+- ``window W``: the same identifier with ``window = W`` (``identity_window`` in a
+  config), its fit with an unknown offset per identity and per window of W seconds
+  (fixed effects), whether or not the estimate would take it; a ``*`` marks where it
+  would (the two fits disagree).
 
-It prints the worst relative error of (a, b, d) per run. Usage::
+It prints the worst relative error of (a, b, d) per run, and of the ratio b / d, all that
+the Pendubot's passive joint depends on. Usage::
 
     .venv/bin/python benchmarks/study_torque_noise_identities.py [--case sim3_pp]
         [--torque 0.25,1.5] [--sensor 0.2,1.0] [--windows 0.25,0.5,1,2] [--repeats 2]
@@ -39,38 +40,13 @@ ROOT = Path(__file__).resolve().parents[1]
 DURATION = 8.0
 
 
-def _fixed_effects(q, dq, tau, h, q0, window: float) -> np.ndarray:
-    """theta from the identities with an offset per window (module docstring)."""
-    from ptlum.plant.identification import momentum_regressor, velocity_noise_normal
-    from ptlum.plant.observer import SECOND_DIFFERENCE_VARIANCE
-
-    second = np.diff(dq, n=2, axis=0)
-    v1, v2 = (second ** 2).mean(axis=0) / SECOND_DIFFERENCE_VARIANCE
-    g = np.sin(q[:, 1]) * (dq[:, 0] ** 2 - v1 + dq[:, 0] * dq[:, 1])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * h * (g[1:] + g[:-1]))])
-    torque = np.vstack([np.zeros(2), np.cumsum(h * tau[:-1], axis=0)])
-    rows = momentum_regressor(q, dq, s, q0)
-    c = np.cos(q[:, 1])
-    k = max(2, round(window / h))
-    normal, moment, noise = np.zeros((3, 3)), np.zeros(3), np.zeros((3, 3))
-    for start in range(1, len(q), k):
-        block = slice(start, min(start + k, len(q)))
-        count = block.stop - block.start
-        if count < 2:
-            continue
-        a = (rows[block] - rows[block].mean(axis=0)).reshape(-1, 3)
-        b = (torque[block] - torque[block].mean(axis=0)).reshape(-1)
-        normal += a.T @ a
-        moment += a.T @ b
-        noise += (1.0 - 1.0 / count) * velocity_noise_normal(
-            v1, v2, count, c[block].sum(), (c[block] ** 2).sum())
-    return np.linalg.solve(normal - noise, moment)
-
-
 def _error(theta, true, identified: bool) -> str:
+    """The worst relative error of (a, b, d), then that of b / d."""
     if not identified:
         return "nominal"
-    return f"{np.abs(np.asarray(theta) / true - 1.0).max():.2%}"
+    theta = np.asarray(theta)
+    ratio = theta[1] / theta[2] / (true[1] / true[2]) - 1.0
+    return f"{np.abs(theta / true - 1.0).max():.2%} ({abs(ratio):.2%})"
 
 
 def main(argv=None) -> int:
@@ -123,17 +99,22 @@ def main(argv=None) -> int:
                 state += sigma * np.random.default_rng(100 + repeat).standard_normal(
                     state.shape)
             q, dq, tau = state[:, :2], state[:, 2:], result.tau
-            identifier = MomentumIdentifier(config.params, config.q0)
+            identifiers = [MomentumIdentifier(config.params, config.q0)] + [
+                MomentumIdentifier(config.params, config.q0, window=w) for w in windows]
             for k in range(1, len(q)):
-                identifier.update(h, q[k], dq[k], tau[k - 1])
-            estimate = identifier.estimate()
-            fits = [_fixed_effects(q, dq, tau, h, config.q0, w) for w in windows]
+                for identifier in identifiers:
+                    identifier.update(h, q[k], dq[k], tau[k - 1])
+            estimate = identifiers[0].estimate()
             cells = [_error(result.estimate["theta"], true, result.estimate["identified"]),
                      _error(estimate.theta, true, estimate.identified)]
-            cells += [_error(theta, true, True) for theta in fits]
+            for identifier in identifiers[1:]:
+                _, windowed = identifier.fits_of(identifier.state)
+                taken = "*" if identifier.estimate().windowed else ""
+                cells.append(_error(windowed.theta, true, windowed.identified) + taken)
             label = f"{level:g} N m" if kind == "torque" else f"sensors x{level:g}"
             print(f"| {label} | {repeat} | " + " | ".join(cells) + " |", flush=True)
-    print("\n(nominal: not identified, the model kept; here the model is the true arm)")
+    print("\n(nominal: not identified, the model kept; here the model is the true arm; in "
+          "brackets the error of b / d; * the estimate takes the windowed fit)")
     return 0
 
 

@@ -23,6 +23,15 @@ sample (recursive least squares, O(n^2) per sample, with the velocity noise's bi
 taken out) and returns an :class:`Estimate` with its covariance. Until the data
 determine every parameter to ``max_relative_error`` (no motion yet, or too little), the
 estimate is the nominal model, flagged ``identified = False``.
+
+With a ``window`` it also fits the same rows with an unknown offset per identity and per
+window (fixed effects), from sums of each window's rows shifted by its first, and takes
+that fit when the two disagree: torque the actuator adds unseen is in every row from the
+start, and in the windowed fit only where it happened (``docs/identification.md``,
+"Torque the identities do not see").
+
+Why one long module: the regressor, the memory's layout, its compiled update and the
+fits read one another's rows and offsets; split, each would restate the layout.
 """
 
 from __future__ import annotations
@@ -219,6 +228,9 @@ class Estimate:
         With friction: the friction's relative errors within ``max_relative_error`` too.
         When the seven parameters are not determined (noise, little motion) but (a, b, d)
         alone are, ``theta`` is their fit without friction and this is False.
+    windowed : bool
+        The estimate is the fit with an offset per window, taken because the fit from the
+        start disagreed with it (``MomentumIdentifier``'s ``window``).
     """
 
     theta: np.ndarray
@@ -229,6 +241,7 @@ class Estimate:
     identified: bool
     samples: int
     friction_identified: bool = False
+    windowed: bool = False
 
     def params(self, nominal: PlantParams) -> PlantParams:
         """The estimate as an arm (:func:`equivalent_params`); the nominal arm itself while
@@ -260,6 +273,17 @@ class MomentumIdentifier:
         least squares, ``docs/identification.md``), with the noise measured from the
         velocities' second differences; False is plain least squares, which noise on dq
         pulls towards zero (-0.9 to -1.8 % on the Pendubot at 0.01 rad/s).
+    window : float, default 0.0
+        Also fit the identities with an unknown offset per identity and per window of
+        this many seconds (fixed effects: each window's mean taken out of its rows and
+        right-hand sides), and take that fit when the two disagree. Torque the actuator
+        adds unseen (noise, a push) is in every row from the start, but only in the
+        windows it falls in. 0: the fit from the start only.
+    consistency : float, default 0.02
+        With a window: the largest relative gap between the two fits' (a, b, d) (or 3 of
+        the windowed fit's relative standard deviations, if more) at which the fit from
+        the start is kept; beyond it, or when only the windowed fit determines theta,
+        the estimate is the windowed fit, flagged ``Estimate.windowed``.
 
     Examples
     --------
@@ -282,7 +306,8 @@ class MomentumIdentifier:
 
     def __init__(self, nominal: PlantParams, q0, friction: bool = False,
                  max_relative_error: float = 0.01, max_condition: float = 1e8,
-                 bias_compensated: bool = True):
+                 bias_compensated: bool = True, window: float = 0.0,
+                 consistency: float = 0.02):
         self.nominal = require_params(nominal, "MomentumIdentifier", "nominal")
         self.q0 = np.array(q0, dtype=float)
         if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
@@ -291,6 +316,11 @@ class MomentumIdentifier:
                             ("max_condition", max_condition)):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name, value in (("window", window), ("consistency", consistency)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self.window = float(window)
+        self.consistency = float(consistency)
         self.friction = bool(friction)
         self.bias_compensated = bool(bias_compensated)
         self.max_relative_error = float(max_relative_error)
@@ -311,9 +341,18 @@ class MomentumIdentifier:
         # Then what the velocity noise's bias needs (kept only when bias_compensated): the
         # last two measured velocities, the sum of their squared second differences, and
         # the sums of cos q2 and cos^2 q2 over the samples.
+        # With a window, the windowed fit's memory last (empty without one): the current
+        # window's first rows and right-hand sides, then its sums of the rows shifted by
+        # them (shifted, so that taking the window's mean out loses no digits), and the
+        # folded normal equations of the windows done (module docstring).
+        w, on = (n, 1) if self.window > 0 else (0, 0)
         names = [("torque", 2), ("s", 1), ("coulomb", 2), ("last_g", 1), ("last_shape", 2),
                  ("normal", n * n), ("moment", n), ("square", 1), ("rows", 1),
-                 ("samples", 1), ("dq_history", 4), ("second", 2), ("cos_sums", 2)]
+                 ("samples", 1), ("dq_history", 4), ("second", 2), ("cos_sums", 2),
+                 ("w_first", 2 * w + 2 * on), ("w_sum", 2 * w + 2 * on),
+                 ("w_normal", w * w), ("w_moment", w), ("w_square", on), ("w_count", on),
+                 ("w_time", on), ("w_cos", 2 * on), ("fe_normal", w * w), ("fe_moment", w),
+                 ("fe_square", on), ("fe_rows", on), ("fe_noise", 3 * on)]
         self._slices, offset = {}, 0
         for name, size in names:
             self._slices[name] = slice(offset, offset + size)
@@ -358,7 +397,8 @@ class MomentumIdentifier:
             squares = ((dq1 - 2.0 * old1 + older1) ** 2, (dq2 - 2.0 * old2 + older2) ** 2)
         return _accumulated(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
                             float(tau[0]), float(tau[1]), *squares, self._scale, self._q01,
-                            self._q02, self._starts, self.friction, self.bias_compensated)
+                            self._q02, self._starts, self.friction, self.bias_compensated,
+                            self.window)
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
@@ -383,13 +423,51 @@ class MomentumIdentifier:
 
     def estimate_of(self, state: np.ndarray) -> Estimate:
         """The estimate from the memory ``state``; pure."""
+        start, windowed = self.fits_of(state)
+        if windowed is None or not windowed.identified:
+            return start
+        if start.identified:
+            # Sensor noise scatters the windowed fit more than the start's: a gap within
+            # 3 of its standard deviations is no evidence of unseen torque either.
+            gap = np.abs(start.theta - windowed.theta) / self._theta0
+            spread = 3.0 * float(np.max(windowed.relative_error[:3]))
+            if float(np.max(gap)) <= max(self.consistency, spread):
+                return start
+        return replace(windowed, windowed=True)
+
+    def fits_of(self, state: np.ndarray) -> tuple[Estimate, Estimate | None]:
+        """Both fits of the memory ``state``: the rows from the start, and with a
+        ``window`` the windowed fit (None without one); pure. :meth:`estimate_of` chooses
+        between them."""
         n, at = self.n, self._slices
-        normal = state[at["normal"]].reshape(n, n)
-        noise = np.zeros((n, n))
+        samples = int(state[at["samples"]][0])
+        noise = self._noise_normal(state) if self.bias_compensated else None
+        start = self._estimate_from(state[at["normal"]].reshape(n, n), state[at["moment"]],
+                                    float(state[at["square"]][0]), int(state[at["rows"]][0]),
+                                    noise, samples)
+        if self.window <= 0:
+            return start, None
+        # The windows done and the current one, which the estimate may be asked for
+        # half-way through.
+        normal, moment, square, rows, shares = _window_block(state, self._starts, n)
+        normal = normal + state[at["fe_normal"]].reshape(n, n)
+        moment = moment + state[at["fe_moment"]]
+        square += float(state[at["fe_square"]][0])
+        rows += float(state[at["fe_rows"]][0])
+        noise = None
         if self.bias_compensated:
-            noise[:3, :3] = self._noise_normal(state)
-        moment, square = state[at["moment"]], float(state[at["square"]][0])
-        rows, samples = int(state[at["rows"]][0]), int(state[at["samples"]][0])
+            var1, var2 = self._velocity_noise(state)
+            total = shares + state[at["fe_noise"]]
+            noise = velocity_noise_normal(var1, var2, *total) * self._outer_scales[3]
+        return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
+
+    def _estimate_from(self, normal, moment, square, rows, noise3, samples) -> Estimate:
+        """The estimate from normal equations (of the scaled unknowns) and the velocity
+        noise's share of their (a, b, d) block (None: none taken out)."""
+        n = self.n
+        noise = np.zeros((n, n))
+        if noise3 is not None:
+            noise[:3, :3] = noise3
         nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
         values, covariance, relative, condition, identified = self._fit(
             normal, moment, square, rows, noise)
@@ -456,12 +534,15 @@ def _fused_multiply_add(typingctx, a, b, c):
 _coulomb_shape = numba.njit(cache=True)(coulomb_shape_single)
 #: The memory's fields, in the order :func:`_accumulated` takes their offsets.
 _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "moment",
-                  "square", "rows", "samples", "dq_history", "second", "cos_sums")
+                  "square", "rows", "samples", "dq_history", "second", "cos_sums",
+                  "w_first", "w_sum", "w_normal", "w_moment", "w_square", "w_count",
+                  "w_time", "w_cos", "fe_normal", "fe_moment", "fe_square", "fe_rows",
+                  "fe_noise")
 
 
 @numba.njit(cache=True)
 def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
-                 starts, friction, bias_compensated):
+                 starts, friction, bias_compensated, window):
     """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`).
 
     Why compiled: the closed loop adds a sample at every control step, and on Python
@@ -470,7 +551,7 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
     same order, bit for bit: the normal equations' Y^T Y as numpy's matrix product
     (OpenBLAS) rounds it, row 1's product fused onto row 0's (:func:`_fused_multiply_add`)."""
     (torque, s, coulomb, last_g, last_shape, normal, moment, square, rows, samples,
-     history, second, cos_sums) = starts
+     history, second, cos_sums) = starts[:13]
     x = state.copy()
     x[torque] += h * tau1
     x[torque + 1] += h * tau2
@@ -517,4 +598,79 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
     if bias_compensated:
         x[cos_sums] += c2
         x[cos_sums + 1] += c2 * c2
+    if window > 0.0:
+        _add_to_window(x, starts, first, other, t1, t2, c2, h, window)
     return x
+
+
+@numba.njit(cache=True)
+def _add_to_window(x, starts, first, other, t1, t2, c2, h, window):
+    """One sample's scaled rows into the current window's shifted sums; a window of
+    ``window`` s complete is folded into the windowed fit's normal equations."""
+    (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time, w_cos, fe_normal,
+     fe_moment, fe_square, fe_rows, fe_noise) = starts[13:]
+    n = first.size
+    if x[w_count] == 0.0:
+        for i in range(n):
+            x[w_first + i] = first[i]
+            x[w_first + n + i] = other[i]
+        x[w_first + 2 * n] = t1
+        x[w_first + 2 * n + 1] = t2
+    e0 = t1 - x[w_first + 2 * n]
+    e1 = t2 - x[w_first + 2 * n + 1]
+    d0 = np.empty(n)
+    d1 = np.empty(n)
+    for i in range(n):
+        d0[i] = first[i] - x[w_first + i]
+        d1[i] = other[i] - x[w_first + n + i]
+        x[w_sum + i] += d0[i]
+        x[w_sum + n + i] += d1[i]
+    x[w_sum + 2 * n] += e0
+    x[w_sum + 2 * n + 1] += e1
+    for i in range(n):
+        for j in range(n):
+            x[w_normal + i * n + j] += d0[i] * d0[j] + d1[i] * d1[j]
+        x[w_moment + i] += d0[i] * e0 + d1[i] * e1
+    x[w_square] += e0 * e0 + e1 * e1
+    x[w_count] += 1.0
+    x[w_time] += h
+    x[w_cos] += c2
+    x[w_cos + 1] += c2 * c2
+    if x[w_time] >= window - 0.5 * h:
+        block_normal, block_moment, block_square, block_rows, block_noise = \
+            _window_block(x, starts, n)
+        for i in range(n):
+            for j in range(n):
+                x[fe_normal + i * n + j] += block_normal[i, j]
+            x[fe_moment + i] += block_moment[i]
+        x[fe_square] += block_square
+        x[fe_rows] += block_rows
+        for i in range(3):
+            x[fe_noise + i] += block_noise[i]
+        x[w_first: w_cos + 2] = 0.0
+
+
+@numba.njit(cache=True)
+def _window_block(x, starts, n):
+    """What the current window adds to the windowed fit, its mean taken out of each
+    identity's rows and right-hand side: (normal, moment, square, rows, noise), noise the
+    (samples, sum cos q2, sum cos^2 q2) that scale the velocity noise's share, times
+    1 - 1/K for a window of K samples (the mean takes that much of white noise out)."""
+    (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time, w_cos) = starts[13:21]
+    count = x[w_count]
+    normal = np.zeros((n, n))
+    moment = np.zeros(n)
+    noise = np.zeros(3)
+    if count < 2.0:
+        return normal, moment, 0.0, 0.0, noise
+    s0 = x[w_sum: w_sum + n]
+    s1 = x[w_sum + n: w_sum + 2 * n]
+    e0, e1 = x[w_sum + 2 * n], x[w_sum + 2 * n + 1]
+    for i in range(n):
+        for j in range(n):
+            normal[i, j] = x[w_normal + i * n + j] - (s0[i] * s0[j] + s1[i] * s1[j]) / count
+        moment[i] = x[w_moment + i] - (s0[i] * e0 + s1[i] * e1) / count
+    square = x[w_square] - (e0 * e0 + e1 * e1) / count
+    kept = 1.0 - 1.0 / count
+    noise[0], noise[1], noise[2] = kept * count, kept * x[w_cos], kept * x[w_cos + 1]
+    return normal, moment, square, 2.0 * count - 2.0, noise

@@ -41,6 +41,7 @@ def identifier_output_names(friction: bool = False) -> tuple[str, ...]:
 
 def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = False,
                       max_relative_error: float = 0.01, max_condition: float = 1e8,
+                      window: float = 0.0, consistency: float = 0.02,
                       name: str = "identifier") -> control.NonlinearIOSystem:
     """Build the identifier as a discrete-time ``control.nlsys`` with sample time ``dt``.
 
@@ -61,7 +62,7 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
         The control step (s), > 0.
     friction : bool, default False
         Identify b1, b2, cf1, cf2 too.
-    max_relative_error, max_condition : float
+    max_relative_error, max_condition, window, consistency : float
         As :class:`~ptlum.plant.identification.MomentumIdentifier`.
     name : str, default "identifier"
 
@@ -85,7 +86,8 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
         raise ValueError(f"identifier_system: dt must be a finite number > 0, got {dt!r}")
     identifier = MomentumIdentifier(nominal, q0, friction=friction,
                                     max_relative_error=max_relative_error,
-                                    max_condition=max_condition)
+                                    max_condition=max_condition, window=window,
+                                    consistency=consistency)
     size = identifier.state_size
     # The identifier's memory, then the torque applied since the last step, then 1 once
     # a first step has been taken.

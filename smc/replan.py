@@ -113,6 +113,10 @@ class ReplanSettings:
         (each coefficient clipped at 0).
     max_relative_error : float, default 0.01
         The identifier's threshold (:class:`MomentumIdentifier`).
+    identity_window : float, default 0.0
+        The identifier's ``window`` (s): also fit the identities with an offset per
+        window, and take that fit when the two disagree (torque the identities do not
+        see, :class:`MomentumIdentifier`); 0 fits them from the start only.
     torque_margin : float, default 0.85
         A re-plan's predicted peak torque is held to ``torque_margin x tau_max``: the
         controller needs the rest to reject the error the plan does not know about
@@ -165,6 +169,7 @@ class ReplanSettings:
     family: Family = REPLAN_FAMILY
     friction: bool = False
     max_relative_error: float = 0.01
+    identity_window: float = 0.0
     torque_margin: float = 0.85
     observer: bool = True
     recovery: bool = False
@@ -217,6 +222,7 @@ class ReplanEvent:
     predicted_peak: float | None = None
     h: float | None = None
     identified: bool = False
+    windowed: bool = False
     theta: list = field(default_factory=list)
     target: list | None = None
     friction: list | None = None
@@ -300,7 +306,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                          f"s, got {list(settings.times)}")
     p = np.asarray(p, dtype=float)
     identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
-                                    max_relative_error=settings.max_relative_error)
+                                    max_relative_error=settings.max_relative_error,
+                                    window=settings.identity_window)
     n_max = max(p.size, settings.family.n_params)
     segment = _segment_layout(n_max)
     memory = slice(0, identifier.state_size)
@@ -565,8 +572,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
         def refused(reason: str) -> ReplanEvent:
             return ReplanEvent(t, False, reason, wallclock.perf_counter() - started,
-                               identified=estimate.identified, theta=theta,
-                               friction=friction_values)
+                               identified=estimate.identified, windowed=estimate.windowed,
+                               theta=theta, friction=friction_values)
 
         remaining = t_end - t
         if remaining < settings.family.min_tf:
@@ -636,8 +643,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         _plan_passive(x, moving, plan.p)
         return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
                            predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
-                           identified=estimate.identified, theta=theta,
-                           target=[float(v) for v in plan.qd], friction=friction_values)
+                           identified=estimate.identified, windowed=estimate.windowed,
+                           theta=theta, target=[float(v) for v in plan.qd],
+                           friction=friction_values)
 
     def _continuation(x, t, moving: Task) -> np.ndarray:
         """The rest of the motion being tracked as a vector of the re-plan's family: its

@@ -39,27 +39,35 @@ def _rk4_with_friction(x, tau, b, cf):
 
 
 def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None,
-              bias_compensated=True):
+              bias_compensated=True, window=0.0, unseen_torque=0.0):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
-    identifier each 1 ms sample; return the estimate. ``rough``: whether the true arm has
-    FRICTION (default: when friction is identified)."""
+    identifier each 1 ms sample; return the identifier. ``rough``: whether the true arm has
+    FRICTION (default: when friction is identified); ``unseen_torque``: the sigma (N m) of
+    white noise the actuator adds to the torque the identifier is told of."""
     rough = friction if rough is None else rough
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
     identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction,
-                                    bias_compensated=bias_compensated)
+                                    bias_compensated=bias_compensated, window=window)
     arm = NativePlant(system, TRUE)
     arm.reset(Q0)
     x = np.array([*Q0, 0.0, 0.0])
     for k in range(int(round(seconds / STEP))):
         tau = _torque(active, k * STEP)
-        x = _rk4_with_friction(x, tau, **FRICTION) if rough else arm.step(STEP, tau)
+        applied = tau.copy()
+        if unseen_torque:
+            applied[active] += unseen_torque * rng.standard_normal()
+        x = _rk4_with_friction(x, applied, **FRICTION) if rough else arm.step(STEP, applied)
         q, dq = x[:2], x[2:]
         if noise is not None:
             q = q + noise[0] * rng.standard_normal(2)
             dq = dq + noise[1] * rng.standard_normal(2)
         identifier.update(STEP, q, dq, tau)
-    return identifier.estimate()
+    return identifier
+
+
+def _estimate(system, **kwargs):
+    return _identify(system, **kwargs).estimate()
 
 
 @pytest.mark.parametrize("system", ["pendubot", "acrobot"])
@@ -88,7 +96,7 @@ def test_the_momentum_identities_hold_on_the_true_arm(system):
 @pytest.mark.parametrize("system", ["pendubot", "acrobot"])
 def test_without_noise_the_estimate_is_the_true_arm(system):
     # The only error is the trapezoid rule's on S at 1 ms (measured 2e-7 to 9e-7).
-    estimate = _identify(system)
+    estimate = _estimate(system)
     assert estimate.identified
     assert estimate.theta == pytest.approx(THETA, rel=2e-6)
     arm = estimate.params(NOMINAL)
@@ -99,7 +107,7 @@ def test_without_noise_the_estimate_is_the_true_arm(system):
 def test_friction_is_identified_with_the_arm(system):
     # The Coulomb shape turns over within about 10 ms of a velocity reversal, where the
     # trapezoid rule at 1 ms is least accurate: measured error 1.3e-7 (N m s/rad, N m).
-    estimate = _identify(system, friction=True)
+    estimate = _estimate(system, friction=True)
     assert estimate.identified
     assert estimate.theta == pytest.approx(THETA, rel=2e-6)
     assert estimate.friction == pytest.approx([*FRICTION["b"], *FRICTION["cf"]], abs=1e-6)
@@ -109,7 +117,7 @@ def test_friction_is_identified_with_the_arm(system):
 def test_with_measurement_noise_the_estimate_stays_within_its_bound(system, bound):
     # sigma 1 mrad on q and 0.01 rad/s on dq. Measured over 8 seeds, worst parameter:
     # 0.02-0.65 % (Pendubot), 0.015-0.057 % (Acrobot).
-    estimate = _identify(system, noise=(1e-3, 1e-2), seed=3)
+    estimate = _estimate(system, noise=(1e-3, 1e-2), seed=3)
     assert estimate.identified
     assert np.abs(estimate.theta / THETA - 1.0).max() < bound
 
@@ -118,8 +126,8 @@ def test_the_velocity_noise_bias_is_taken_out():
     # Noise on dq in the rows biases plain least squares towards zero: on the Pendubot,
     # whose passive identity is homogeneous, by -0.9, -1.8, -1.7 % (mean of 8 seeds, a, b,
     # d; 1.2-2.2 % worst). Bias-compensated, the mean is within 0.12 %.
-    plain = _identify("pendubot", noise=(1e-3, 1e-2), seed=3, bias_compensated=False)
-    compensated = _identify("pendubot", noise=(1e-3, 1e-2), seed=3)
+    plain = _estimate("pendubot", noise=(1e-3, 1e-2), seed=3, bias_compensated=False)
+    compensated = _estimate("pendubot", noise=(1e-3, 1e-2), seed=3)
     assert np.all(plain.theta / THETA - 1.0 < -0.008)
     assert np.abs(compensated.theta / THETA - 1.0).max() < 0.004
 
@@ -129,14 +137,14 @@ def test_with_noise_friction_asked_for_but_undetermined_falls_back_to_the_arm_al
     # Under noise the seven parameters stay undetermined for the whole 3 s, but (a, b, d)
     # are: the identifier then fits them alone (the normal equations' leading block),
     # exactly as without friction, instead of keeping the nominal model.
-    estimate = _identify(system, friction=False, noise=(1e-3, 1e-2), seed=3)
-    alone = _identify(system, friction=True, noise=(1e-3, 1e-2), seed=3, rough=False)
+    estimate = _estimate(system, friction=False, noise=(1e-3, 1e-2), seed=3)
+    alone = _estimate(system, friction=True, noise=(1e-3, 1e-2), seed=3, rough=False)
     assert alone.identified and not alone.friction_identified
     assert alone.friction.tolist() == [0.0, 0.0, 0.0, 0.0]
     assert alone.theta == pytest.approx(estimate.theta, rel=1e-12)
     assert np.isinf(alone.covariance[3:, :]).all()
     # Without noise the friction is determined, and says so.
-    assert _identify(system, friction=True, rough=False).friction_identified
+    assert _estimate(system, friction=True, rough=False).friction_identified
 
 
 @pytest.mark.parametrize("friction", [False, True])
@@ -194,7 +202,7 @@ def test_no_motion_keeps_the_nominal_model():
 
 def test_a_short_motion_is_not_yet_enough():
     # 20 ms of motion: the scale is there, the ratios are not yet told apart.
-    estimate = _identify("pendubot", seconds=0.02)
+    estimate = _estimate("pendubot", seconds=0.02)
     assert not estimate.identified
     assert estimate.theta.tolist() == list(inertia_coefficients(NOMINAL))
 
@@ -226,3 +234,76 @@ def test_every_plausible_theta_has_an_equivalent_arm(spread):
 def test_bad_settings_name_the_culprit(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         MomentumIdentifier(NOMINAL, **kwargs)
+
+
+def test_the_windowed_fit_is_the_identities_with_an_offset_per_window():
+    # The same rows as the fit from the start, each window's mean taken out of every
+    # identity's rows and right-hand side (fixed effects), with numpy from the regressor;
+    # the last window half full, as an estimate may find it. Sums of up to 250 shifted
+    # samples: agreement to 1e-9 of the largest entry, measured 5e-13.
+    identifier = MomentumIdentifier(NOMINAL, Q0, window=0.25)
+    arm = NativePlant("pendubot", TRUE)
+    arm.reset(Q0)
+    scale = np.array(inertia_coefficients(NOMINAL))
+    qs, dqs, torques = [], [], []
+    state = identifier.initial_state()
+    for k in range(1125):
+        tau = _torque(0, k * STEP)
+        x = arm.step(STEP, tau)
+        state = identifier.advanced(state, STEP, x[:2], x[2:], tau)
+        qs.append(x[:2])
+        dqs.append(x[2:])
+        torques.append(tau)
+    q, dq, tau = np.array(qs), np.array(dqs), np.array(torques)
+    g = np.sin(q[:, 1]) * (dq[:, 0] ** 2 + dq[:, 0] * dq[:, 1])
+    s = np.cumsum(0.5 * STEP * (g + np.concatenate([[0.0], g[:-1]])))
+    rows = momentum_regressor(q, dq, s, Q0) * scale
+    rhs = np.cumsum(STEP * tau, axis=0)
+    normal, moment = np.zeros((3, 3)), np.zeros(3)
+    for start in range(0, len(q), 250):
+        block = slice(start, start + 250)
+        a = (rows[block] - rows[block].mean(axis=0)).reshape(-1, 3)
+        b = (rhs[block] - rhs[block].mean(axis=0)).reshape(-1)
+        normal += a.T @ a
+        moment += a.T @ b
+    from ptlum.plant.identification import _window_block
+
+    got_normal, got_moment, _, got_rows, _ = _window_block(state, identifier._starts, 3)
+    got_normal = got_normal + state[identifier._slices["fe_normal"]].reshape(3, 3)
+    got_moment = got_moment + state[identifier._slices["fe_moment"]]
+    got_rows += state[identifier._slices["fe_rows"]][0]
+    assert np.abs(got_normal - normal).max() <= 1e-9 * np.abs(normal).max()
+    assert np.abs(got_moment - moment).max() <= 1e-9 * np.abs(moment).max()
+    assert got_rows == 2 * 1125 - 2 * 5           # two offsets per window, five windows
+    start, windowed = identifier.fits_of(state)
+    # Without unmeasured torque both fits find the arm, and agree.
+    assert windowed.identified and windowed.theta == pytest.approx(THETA, rel=1e-5)
+    chosen = identifier.estimate_of(state)
+    assert not chosen.windowed and np.array_equal(chosen.theta, start.theta)
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_under_torque_the_identities_do_not_see_the_windowed_fit_is_taken(system):
+    # The actuator adds white noise of 0.1 N m to the torque the identifier is told of:
+    # its integral, a random walk, is in every row from the start. Measured on seeds 0-2
+    # (start / windows of 0.25 s, worst of a, b, d): Pendubot 1.5-8.3 % / 1.2-2.0 %,
+    # Acrobot 2.7-6.2 % / 0.5-1.6 %; seed 2 here, 5.4 / 2.0 % and 6.2 / 0.7 %.
+    identifier = _identify(system, window=0.25, unseen_torque=0.1, seed=2)
+    start, windowed = identifier.fits_of(identifier.state)
+    estimate = identifier.estimate()
+    assert start.identified and windowed.identified
+    assert np.abs(start.theta / THETA - 1.0).max() > 0.04
+    assert estimate.windowed and np.array_equal(estimate.theta, windowed.theta)
+    assert np.abs(estimate.theta / THETA - 1.0).max() < 0.025
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_under_sensor_noise_the_fit_from_the_start_is_kept(system):
+    # Sensor noise leaves both fits unbiased, and the start's exact reference (the arm at
+    # rest) the more precise: they agree within the 2 % consistency (measured on seeds
+    # 3-5: 0.8-1.1 % on the Pendubot, 0.2-0.3 % on the Acrobot), and the estimate is the
+    # one without a window.
+    noisy = {"noise": (1e-3, 1e-2), "seed": 3}
+    estimate = _estimate(system, window=0.25, **noisy)
+    assert estimate.identified and not estimate.windowed
+    assert np.array_equal(estimate.theta, _estimate(system, **noisy).theta)

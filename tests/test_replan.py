@@ -74,8 +74,8 @@ def test_a_perturbed_arm_is_reached_by_replan_and_missed_open_loop(tmp_path, cap
     from ptlum.experiments.logs import read_run_log
 
     logged = read_run_log(replanned["log"]).replans
-    assert [(r["t"], r["accepted"], r["reason"]) for r in logged] == \
-        [(e["t"], e["accepted"], e["reason"]) for e in events]
+    assert [(r["t"], r["accepted"], r["reason"], r["windowed"]) for r in logged] == \
+        [(e["t"], e["accepted"], e["reason"], False) for e in events]
     assert [r["theta_a"] for r in logged] == [e["theta"][0] for e in events]
     assert read_run_log(open_loop["log"]).replans == []
     # The controller ends with the true arm's base parameters.
@@ -128,6 +128,8 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     ('estimator_error = 0.0', "controller.estimator_error"),
     ('recovery_time = 0.0', "controller.recovery_time"),
     ('observer = "yes"', "controller.observer"),
+    ('identity_window = -0.5', "controller.identity_window"),
+    ('identity_window = inf', "controller.identity_window"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -147,6 +149,9 @@ def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     (lambda text: text.replace('passive = "open-loop"',
                                'passive = "open-loop"\nrecovery = true'),
      'controller.recovery applies to controller.passive = "replan"'),
+    (lambda text: text.replace('passive = "open-loop"',
+                               'passive = "open-loop"\nidentity_window = 0.5'),
+     'controller.identity_window applies to controller.passive = "replan"'),
 ])
 def test_bad_passive_and_model_keys_exit_2_naming_them(tmp_path, capsys, edit, culprit):
     path = tmp_path / "c.toml"
@@ -326,3 +331,30 @@ def test_a_replans_search_is_bounded(monkeypatch, case, given, expected):
         # margin); a re-plan that finds nothing keeps the motion and says why.
         assert all(e["accepted"] or e["reason"].startswith("no plan within")
                    for e in run.replans)
+
+
+def test_under_torque_noise_the_last_replan_takes_the_windowed_fit():
+    """sim3_pp under 0.5 N m of torque noise the identifier is not told of: with
+    identity_window the re-plans take the fit with an offset per window, recorded as
+    windowed, and by the last re-plan it is the nearer one (measured at 2 s on seeds 0-1
+    at 0.5 and 1 N m: 0.8-6.8 % against 4.4-12.1 % from the start). Either way the ratio
+    b / d, all that the Pendubot's passive joint depends on, is within 1.4 %: the passive
+    identity has no actuator in it."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim3_pp").config
+    plan = plan_experiment(config)
+    true = np.array(inertia_coefficients(config.params))
+    config = replace(config, simulation=SimulationSpec(3.0, 1e-3),
+                     imperfections=Imperfections(torque_noise=0.5, seed=0))
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=25.0)
+    errors = {}
+    for window in (0.0, 0.5):
+        run = simulate(replace(config, replan=replace(settings, identity_window=window)),
+                       plan)
+        last = run.replans[-1]
+        assert last["identified"] and last["windowed"] == (window > 0)
+        theta = np.array(last["theta"])
+        errors[window] = np.abs(theta / true - 1.0).max()
+        assert abs(theta[1] / theta[2] / (true[1] / true[2]) - 1.0) < 0.014
+    assert errors[0.5] < 0.7 * errors[0.0]

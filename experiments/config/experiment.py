@@ -257,6 +257,7 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
     return ReplanSettings(times=tuple(times), tau_max=tau_max, dq_max=dq_max,
                           friction=controller.identify_friction,
                           max_relative_error=controller.estimator_error,
+                          identity_window=controller.identity_window,
                           observer=controller.observer, recovery=controller.recovery,
                           recovery_time=controller.recovery_time,
                           skip_on_track=controller.skip_on_track)

@@ -202,8 +202,9 @@ class PlannerSection(PlannerSettings):
 
 
 #: The [controller] keys that apply to passive = "replan" only.
-_REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error", "observer",
-                          "recovery", "recovery_time", "skip_on_track"})
+_REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
+                          "identity_window", "observer", "recovery", "recovery_time",
+                          "skip_on_track"})
 
 
 class ControllerSection(_Section):
@@ -224,6 +225,10 @@ class ControllerSection(_Section):
     estimator_error: Annotated[float, msgspec.Meta(gt=0, lt=1, description=(
         "replan: the largest relative standard error of an estimate the controller "
         "takes; until then it keeps the model"))] = 0.01
+    identity_window: Annotated[float, msgspec.Meta(ge=0, description=(
+        "replan: also fit the momentum identities with an offset per window of this "
+        "many s, taken when it disagrees with the fit from the start (torque the "
+        "identities do not see, docs/identification.md); 0: from the start only"))] = 0.0
     observer: Annotated[bool, msgspec.Meta(description=(
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
         "instead of using the raw measurement"))] = True

@@ -93,6 +93,8 @@ eps = {g.eps!r}                     # reaching law, switching (rad/s^2)
 zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # passive = "open-loop"        # open-loop (the paper's) | replan (docs/replanning.md)
 # replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
+# identity_window = 0.0        # replan: also fit the identities per window (s), taken when
+#                              #   the fits disagree (unseen torque); 0: from the start only
 # observer = true              # replan: estimate the state with the model-based observer
 # recovery = false             # replan: re-plan when the passive joint at rest drifts
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)

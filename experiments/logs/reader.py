@@ -168,7 +168,7 @@ class RunLog:
             for name in names:
                 value = topic[name][i]
                 value = value.item() if hasattr(value, "item") else value
-                if name in ("accepted", "identified"):
+                if name in ("accepted", "identified", "windowed"):
                     value = bool(value)        # tabulated as numbers
                 if not (isinstance(value, float) and value != value):   # NaN: absent
                     row[name] = value
