@@ -17,13 +17,24 @@ and the re-plans' compute time.
 from __future__ import annotations
 
 import argparse
-import statistics
-import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+import os
 
-import numpy as np
+# One BLAS thread per process, set before numpy loads (the pool's workers inherit it, as
+# Dask's workers get it from distributed.nanny.pre-spawn-environ): with OpenBLAS's default
+# of one thread per core, two workers on two cores contend, and the re-plans' compute
+# times read up to 1.6 times what they are (sim1_pp, 30 draws, 2 workers: 47 / 172 ms
+# median / worst against 29-37 / 123-228 ms; the worst of 30 is one re-plan, and
+# scatters).
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor  # noqa: E402
+from dataclasses import replace  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 SUCCESS = 1e-2
 #: The Acrobot's must-show: q2 on target and q1 on the true arm's reachable q1 to this.
