@@ -51,7 +51,7 @@ from .params import PlantParams, require_params
 
 __all__ = ["BASE_PARAMETER_NAMES", "FRICTION_PARAMETER_NAMES", "Estimate",
            "MomentumIdentifier", "momentum_regressor", "equivalent_params",
-           "velocity_noise_normal"]
+           "velocity_noise_normal", "velocity_noise_rows"]
 
 #: The base parameters (kg m^2), in the order of ``Estimate.theta``.
 BASE_PARAMETER_NAMES = ("a", "b", "d")
@@ -133,10 +133,32 @@ def velocity_noise_normal(var1: float, var2: float, samples: float, c_sum: float
     >>> velocity_noise_normal(1.0, 0.0, 1.0, 1.0, 1.0).tolist()
     [[1.0, 2.0, 0.0], [2.0, 5.0, 1.0], [0.0, 1.0, 1.0]]
     """
+    # The sum of velocity_noise_rows' two shares, written out: summed in this order it
+    # rounds as the identifier always has (the closed loop's results bit for bit).
     return np.array([
         [var1 * samples, 2.0 * var1 * c_sum, 0.0],
         [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
         [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
+
+
+def velocity_noise_rows(var1: float, var2: float, samples: float, c_sum: float,
+                        c2_sum: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`velocity_noise_normal` split into its two identities' shares: joint 1's row
+    [n1, c (2 n1 + n2), n2], then joint 2's [0, c n1, n1 + n2].
+
+    Examples
+    --------
+    >>> first, second = velocity_noise_rows(1.0, 0.0, 1.0, 1.0, 1.0)
+    >>> second.tolist()
+    [[0.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+    first = np.array([[var1 * samples, 2.0 * var1 * c_sum, 0.0],
+                      [2.0 * var1 * c_sum, (4.0 * var1 + var2) * c2_sum, var2 * c_sum],
+                      [0.0, var2 * c_sum, var2 * samples]])
+    second = np.array([[0.0, 0.0, 0.0],
+                       [0.0, var1 * c2_sum, var1 * c_sum],
+                       [0.0, var1 * c_sum, (var1 + var2) * samples]])
+    return first, second
 
 
 def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
@@ -284,6 +306,14 @@ class MomentumIdentifier:
         the windowed fit's relative standard deviations, if more) at which the fit from
         the start is kept; beyond it, or when only the windowed fit determines theta,
         the estimate is the windowed fit, flagged ``Estimate.windowed``.
+    passive : {0, 1}, optional
+        The passive joint (0 the shoulder, 1 the elbow). Given, theta's ratios come from
+        the passive joint's identity alone and only its scale (with a for the Pendubot)
+        from the active joint's: no actuator drives the passive joint, so torque the
+        actuator adds unseen (noise, a lag) leaves that identity exact, and the passive
+        joint's motion depends on those ratios alone (``docs/identification.md``). None:
+        both identities fitted together. Either way whether theta is identified, and
+        its covariance, are those of the fit of both.
 
     Examples
     --------
@@ -307,7 +337,7 @@ class MomentumIdentifier:
     def __init__(self, nominal: PlantParams, q0, friction: bool = False,
                  max_relative_error: float = 0.01, max_condition: float = 1e8,
                  bias_compensated: bool = True, window: float = 0.0,
-                 consistency: float = 0.02):
+                 consistency: float = 0.02, passive: int | None = None):
         self.nominal = require_params(nominal, "MomentumIdentifier", "nominal")
         self.q0 = np.array(q0, dtype=float)
         if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
@@ -319,6 +349,9 @@ class MomentumIdentifier:
         for name, value in (("window", window), ("consistency", consistency)):
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if passive not in (None, 0, 1) or isinstance(passive, bool):
+            raise ValueError(f"passive must be 0, 1 or None, got {passive!r}")
+        self.passive = passive
         self.window = float(window)
         self.consistency = float(consistency)
         self.friction = bool(friction)
@@ -352,7 +385,8 @@ class MomentumIdentifier:
                  ("w_first", 2 * w + 2 * on), ("w_sum", 2 * w + 2 * on),
                  ("w_normal", w * w), ("w_moment", w), ("w_square", on), ("w_count", on),
                  ("w_time", on), ("w_cos", 2 * on), ("fe_normal", w * w), ("fe_moment", w),
-                 ("fe_square", on), ("fe_rows", on), ("fe_noise", 3 * on)]
+                 ("fe_square", on), ("fe_rows", on), ("fe_noise", 3 * on),
+                 ("passive_normal", n * n if passive is not None else 0)]
         self._slices, offset = {}, 0
         for name, size in names:
             self._slices[name] = slice(offset, offset + size)
@@ -398,7 +432,7 @@ class MomentumIdentifier:
         return _accumulated(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
                             float(tau[0]), float(tau[1]), *squares, self._scale, self._q01,
                             self._q02, self._starts, self.friction, self.bias_compensated,
-                            self.window)
+                            self.window, -1 if self.passive is None else self.passive)
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
@@ -442,9 +476,18 @@ class MomentumIdentifier:
         n, at = self.n, self._slices
         samples = int(state[at["samples"]][0])
         noise = self._noise_normal(state) if self.bias_compensated else None
+        alone = None
+        if self.passive is not None:
+            share = np.zeros((3, 3))
+            if self.bias_compensated:
+                var1, var2 = self._velocity_noise(state)
+                c_sum, c2_sum = state[at["cos_sums"]]
+                share = velocity_noise_rows(var1, var2, samples, c_sum, c2_sum)[
+                    self.passive] * self._outer_scales[3]
+            alone = (state[at["passive_normal"]].reshape(n, n), share)
         start = self._estimate_from(state[at["normal"]].reshape(n, n), state[at["moment"]],
                                     float(state[at["square"]][0]), int(state[at["rows"]][0]),
-                                    noise, samples)
+                                    noise, samples, alone)
         if self.window <= 0:
             return start, None
         # The windows done and the current one, which the estimate may be asked for
@@ -461,24 +504,31 @@ class MomentumIdentifier:
             noise = velocity_noise_normal(var1, var2, *total) * self._outer_scales[3]
         return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
 
-    def _estimate_from(self, normal, moment, square, rows, noise3, samples) -> Estimate:
+    def _estimate_from(self, normal, moment, square, rows, noise3, samples,
+                       alone=None) -> Estimate:
         """The estimate from normal equations (of the scaled unknowns) and the velocity
-        noise's share of their (a, b, d) block (None: none taken out)."""
+        noise's share of their (a, b, d) block (None: none taken out); ``alone``, the
+        passive identity's own normal equations and noise share, for its ratios."""
         n = self.n
         noise = np.zeros((n, n))
         if noise3 is not None:
             noise[:3, :3] = noise3
+        if alone is not None:
+            alone_noise = np.zeros((n, n))
+            alone_noise[:3, :3] = alone[1]
+            alone = (alone[0], alone_noise)
         nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
         values, covariance, relative, condition, identified = self._fit(
-            normal, moment, square, rows, noise)
+            normal, moment, square, rows, noise, alone)
         if identified and n > 3:
             return self._result(values, covariance, relative, condition, True, samples,
                                 friction_identified=True)
         if n > 3:
             # The seven are not determined: (a, b, d) alone, from the leading block.
-            theta, block, spread, _, alone = self._fit(normal[:3, :3], moment[:3], square,
-                                                       rows, noise[:3, :3])
-            if alone:
+            theta, block, spread, _, determined = self._fit(
+                normal[:3, :3], moment[:3], square, rows, noise[:3, :3],
+                None if alone is None else (alone[0][:3, :3], alone[1][:3, :3]))
+            if determined:
                 covariance = np.full((n, n), np.inf)
                 covariance[:3, :3] = block
                 return self._result(np.concatenate([theta, np.zeros(n - 3)]), covariance,
@@ -487,11 +537,13 @@ class MomentumIdentifier:
         return self._result(values if identified else nominal, covariance, relative,
                             condition, identified, samples)
 
-    def _fit(self, normal, moment, square, rows, noise):
+    def _fit(self, normal, moment, square, rows, noise, alone=None):
         """The least-squares fit of the leading ``len(moment)`` unknowns: (values,
         covariance, relative errors, condition, identified). ``noise`` is what the
         sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
-        squares), not out of the residual, which the noise does scatter."""
+        squares), not out of the residual, which the noise does scatter. With ``alone``
+        (the passive identity's normal equations and noise share) the values are
+        :meth:`_ratio_fit`'s; the rest is the fit of both identities'."""
         m = moment.size
         scale = self._scale[:m]
         outer = self._outer_scales[m]
@@ -507,7 +559,40 @@ class MomentumIdentifier:
         covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
         relative = np.sqrt(np.diag(covariance_scaled))
         identified = bool(np.all(relative <= self.max_relative_error))
+        if alone is not None:
+            ratio = self._ratio_fit(normal, moment, *alone)
+            x = x if ratio is None else ratio
         return (x * scale, covariance_scaled * outer, relative, condition, identified)
+
+    def _ratio_fit(self, normal, moment, alone, alone_noise):
+        """The scaled unknowns with the passive identity's ratios: the direction of its
+        columns that leaves its own rows least (its smallest eigenvector, noise taken
+        out; the identity is homogeneous), then that direction's scale and the other
+        columns from the active identity, whose normal equations are both's less the
+        passive's (``normal`` has the noise taken out already). None when the passive
+        identity does not single out a direction."""
+        m = moment.size
+        if self.passive == 1:            # the elbow's identity: b, d, then b2, cf2
+            columns = [1, 2] + ([4, 6] if m > 3 else [])
+        else:                            # the shoulder's: a, b, d, then b1, cf1
+            columns = [0, 1, 2] + ([3, 5] if m > 3 else [])
+        own = (alone - alone_noise)[np.ix_(columns, columns)]
+        eigenvalues, vectors = np.linalg.eigh(own)
+        if not eigenvalues[1] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[1]:
+            return None
+        direction = vectors[:, 0]
+        inertia = [i for i, column in enumerate(columns) if column < 3]
+        direction = direction * math.copysign(1.0, direction[inertia].sum())
+        others = [column for column in range(m) if column not in columns]
+        basis = np.zeros((m, 1 + len(others)))
+        basis[columns, 0] = direction
+        basis[others, 1 + np.arange(len(others))] = 1.0
+        active = normal - (alone - alone_noise)
+        try:
+            z = np.linalg.solve(basis.T @ active @ basis, basis.T @ moment)
+        except np.linalg.LinAlgError:
+            return None
+        return basis @ z
 
     def _result(self, values, covariance, relative, condition, identified, samples,
                 friction_identified: bool = False) -> Estimate:
@@ -537,12 +622,12 @@ _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "m
                   "square", "rows", "samples", "dq_history", "second", "cos_sums",
                   "w_first", "w_sum", "w_normal", "w_moment", "w_square", "w_count",
                   "w_time", "w_cos", "fe_normal", "fe_moment", "fe_square", "fe_rows",
-                  "fe_noise")
+                  "fe_noise", "passive_normal")
 
 
 @numba.njit(cache=True)
 def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
-                 starts, friction, bias_compensated, window):
+                 starts, friction, bias_compensated, window, passive):
     """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`).
 
     Why compiled: the closed loop adds a sample at every control step, and on Python
@@ -600,6 +685,12 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
         x[cos_sums + 1] += c2 * c2
     if window > 0.0:
         _add_to_window(x, starts, first, other, t1, t2, c2, h, window)
+    if passive >= 0:                  # the passive joint's identity alone, its own sums
+        row = other if passive == 1 else first
+        passive_normal = starts[26]
+        for i in range(n):
+            for j in range(n):
+                x[passive_normal + i * n + j] += row[i] * row[j]
     return x
 
 
@@ -608,7 +699,7 @@ def _add_to_window(x, starts, first, other, t1, t2, c2, h, window):
     """One sample's scaled rows into the current window's shifted sums; a window of
     ``window`` s complete is folded into the windowed fit's normal equations."""
     (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time, w_cos, fe_normal,
-     fe_moment, fe_square, fe_rows, fe_noise) = starts[13:]
+     fe_moment, fe_square, fe_rows, fe_noise) = starts[13:26]
     n = first.size
     if x[w_count] == 0.0:
         for i in range(n):

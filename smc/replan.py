@@ -117,6 +117,11 @@ class ReplanSettings:
         The identifier's ``window`` (s): also fit the identities with an offset per
         window, and take that fit when the two disagree (torque the identities do not
         see, :class:`MomentumIdentifier`); 0 fits them from the start only.
+    ratio_from_passive : bool, default True
+        Take the arm's ratios from the passive joint's identity alone and only the scale
+        from the active joint's (:class:`MomentumIdentifier`'s ``passive``): torque the
+        actuator adds unseen leaves the passive identity exact, and the passive joint's
+        motion depends on those ratios alone. False fits both identities together.
     torque_margin : float, default 0.85
         A re-plan's predicted peak torque is held to ``torque_margin x tau_max``: the
         controller needs the rest to reject the error the plan does not know about
@@ -170,6 +175,7 @@ class ReplanSettings:
     friction: bool = False
     max_relative_error: float = 0.01
     identity_window: float = 0.0
+    ratio_from_passive: bool = True
     torque_margin: float = 0.85
     observer: bool = True
     recovery: bool = False
@@ -307,7 +313,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     p = np.asarray(p, dtype=float)
     identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
                                     max_relative_error=settings.max_relative_error,
-                                    window=settings.identity_window)
+                                    window=settings.identity_window,
+                                    passive=(task.system.passive if settings.ratio_from_passive
+                                             else None))
     n_max = max(p.size, settings.family.n_params)
     segment = _segment_layout(n_max)
     memory = slice(0, identifier.state_size)

@@ -39,7 +39,7 @@ def _rk4_with_friction(x, tau, b, cf):
 
 
 def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None,
-              bias_compensated=True, window=0.0, unseen_torque=0.0):
+              bias_compensated=True, window=0.0, unseen_torque=0.0, passive=None):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
     identifier each 1 ms sample; return the identifier. ``rough``: whether the true arm has
     FRICTION (default: when friction is identified); ``unseen_torque``: the sigma (N m) of
@@ -48,7 +48,8 @@ def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=Non
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
     identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction,
-                                    bias_compensated=bias_compensated, window=window)
+                                    bias_compensated=bias_compensated, window=window,
+                                    passive=passive)
     arm = NativePlant(system, TRUE)
     arm.reset(Q0)
     x = np.array([*Q0, 0.0, 0.0])
@@ -230,7 +231,8 @@ def test_every_plausible_theta_has_an_equivalent_arm(spread):
 @pytest.mark.parametrize(("kwargs", "culprit"), [
     ({"q0": (0.0,)}, "q0"), ({"q0": (np.nan, 0.0)}, "q0"),
     ({"q0": Q0, "max_relative_error": 0.0}, "max_relative_error"),
-    ({"q0": Q0, "max_condition": np.inf}, "max_condition")])
+    ({"q0": Q0, "max_condition": np.inf}, "max_condition"),
+    ({"q0": Q0, "passive": 2}, "passive"), ({"q0": Q0, "passive": True}, "passive")])
 def test_bad_settings_name_the_culprit(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         MomentumIdentifier(NOMINAL, **kwargs)
@@ -307,3 +309,40 @@ def test_under_sensor_noise_the_fit_from_the_start_is_kept(system):
     estimate = _estimate(system, window=0.25, **noisy)
     assert estimate.identified and not estimate.windowed
     assert np.array_equal(estimate.theta, _estimate(system, **noisy).theta)
+
+
+PASSIVE = {"pendubot": 1, "acrobot": 0}
+
+
+def _ratios(theta) -> np.ndarray:
+    """b / d and a / d: all the passive joint's motion depends on (without friction)."""
+    return np.array([theta[1] / theta[2], theta[0] / theta[2]])
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_the_passive_identity_gives_the_ratios_that_unseen_torque_leaves_alone(system):
+    # 0.1 N m of white noise the actuator adds unseen. The fit of both identities mixes
+    # its random walk into the ratios (measured on seeds 0-2: b / d 0.32-0.96 % off on
+    # the Pendubot, 0.07-1.7 % on the Acrobot); the passive identity has no actuator in
+    # it, and its ratios are exact to the trapezoid rule's 1e-6. The scale still carries
+    # the noise (1.5-8 % off), on the Acrobot a / d is exact too (its passive identity
+    # has all three columns).
+    both = _estimate(system, unseen_torque=0.1, seed=2)
+    alone = _estimate(system, unseen_torque=0.1, seed=2, passive=PASSIVE[system])
+    true = _ratios(THETA)
+    assert abs(_ratios(both.theta)[0] / true[0] - 1.0) > 3e-3
+    assert alone.identified
+    assert _ratios(alone.theta)[0] == pytest.approx(true[0], rel=1e-5)
+    if system == "acrobot":
+        assert _ratios(alone.theta)[1] == pytest.approx(true[1], rel=1e-5)
+
+
+@pytest.mark.parametrize(("system", "bound"), [("pendubot", 0.01), ("acrobot", 0.001)])
+def test_the_passive_ratios_are_as_good_under_sensor_noise(system, bound):
+    # Noise-free, the arm exactly; at 1 mrad and 0.01 rad/s the bound of the fit of both
+    # (measured worst parameter on seeds 0-2: 0.05-0.53 % against 0.01-0.56 % on the
+    # Pendubot, 0.01-0.09 % against 0.02-0.07 % on the Acrobot).
+    exact = _estimate(system, passive=PASSIVE[system])
+    assert exact.identified and exact.theta == pytest.approx(THETA, rel=2e-6)
+    noisy = _estimate(system, noise=(1e-3, 1e-2), seed=3, passive=PASSIVE[system])
+    assert noisy.identified and np.abs(noisy.theta / THETA - 1.0).max() < bound

@@ -203,8 +203,8 @@ class PlannerSection(PlannerSettings):
 
 #: The [controller] keys that apply to passive = "replan" only.
 _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
-                          "identity_window", "observer", "recovery", "recovery_time",
-                          "skip_on_track"})
+                          "identity_window", "ratio_from_passive", "observer", "recovery",
+                          "recovery_time", "skip_on_track"})
 
 
 class ControllerSection(_Section):
@@ -229,6 +229,10 @@ class ControllerSection(_Section):
         "replan: also fit the momentum identities with an offset per window of this "
         "many s, taken when it disagrees with the fit from the start (torque the "
         "identities do not see, docs/identification.md); 0: from the start only"))] = 0.0
+    ratio_from_passive: Annotated[bool, msgspec.Meta(description=(
+        "replan: take the arm's ratios from the passive joint's identity alone, which "
+        "the actuator's own torque does not enter, and only the scale from the active "
+        "joint's (docs/identification.md); false: both identities together"))] = True
     observer: Annotated[bool, msgspec.Meta(description=(
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
         "instead of using the raw measurement"))] = True

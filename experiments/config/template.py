@@ -95,6 +95,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
 # identity_window = 0.0        # replan: also fit the identities per window (s), taken when
 #                              #   the fits disagree (unseen torque); 0: from the start only
+# ratio_from_passive = true    # replan: the arm's ratios from the passive joint's identity
 # observer = true              # replan: estimate the state with the model-based observer
 # recovery = false             # replan: re-plan when the passive joint at rest drifts
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
