@@ -9,7 +9,10 @@ and the true state (plus white sensor noise of the given sigma), and fits theta 
 whole 8 s two ways:
 
 - ``start``: the product's identifier itself, fed sample by sample as the supervisor
-  feeds it (bias-compensated least squares, rows from the start);
+  feeds it (bias-compensated least squares, rows from the start, the ratios from the
+  passive joint's identity);
+- ``start, both identities``: the same with ``ratio_from_passive = false``, the ratios
+  too from both identities together;
 - ``window W``: the same identifier with ``window = W`` (``identity_window`` in a
   config), its fit with an unknown offset per identity and per window of W seconds
   (fixed effects), whether or not the estimate would take it; a ``*`` marks where it
@@ -83,9 +86,9 @@ def main(argv=None) -> int:
         [("sensor", float(v)) for v in args.sensor.split(",") if v]
     print(f"{args.case}, replan runs of {DURATION:g} s, theta fitted from all of it: "
           f"worst relative error of (a, b, d)\n")
-    print("| noise | repeat | online estimate | start | " +
+    print("| noise | repeat | online estimate | start | start, both identities | " +
           " | ".join(f"window {w:g} s" for w in windows) + " |")
-    print("|---" * (4 + len(windows)) + "|")
+    print("|---" * (5 + len(windows)) + "|")
     for kind, level in cases:
         for repeat in range(args.repeats):
             imperfections = Imperfections(torque_noise=level, seed=repeat) if kind == "torque" \
@@ -99,15 +102,18 @@ def main(argv=None) -> int:
                 state += sigma * np.random.default_rng(100 + repeat).standard_normal(
                     state.shape)
             q, dq, tau = state[:, :2], state[:, 2:], result.tau
-            identifiers = [MomentumIdentifier(config.params, config.q0)] + [
+            passive = config.system.passive
+            identifiers = [MomentumIdentifier(config.params, config.q0, passive=passive),
+                           MomentumIdentifier(config.params, config.q0)] + [
                 MomentumIdentifier(config.params, config.q0, window=w) for w in windows]
             for k in range(1, len(q)):
                 for identifier in identifiers:
                     identifier.update(h, q[k], dq[k], tau[k - 1])
-            estimate = identifiers[0].estimate()
-            cells = [_error(result.estimate["theta"], true, result.estimate["identified"]),
-                     _error(estimate.theta, true, estimate.identified)]
-            for identifier in identifiers[1:]:
+            cells = [_error(result.estimate["theta"], true, result.estimate["identified"])]
+            for identifier in identifiers[:2]:
+                estimate = identifier.estimate()
+                cells.append(_error(estimate.theta, true, estimate.identified))
+            for identifier in identifiers[2:]:
                 _, windowed = identifier.fits_of(identifier.state)
                 taken = "*" if identifier.estimate().windowed else ""
                 cells.append(_error(windowed.theta, true, windowed.identified) + taken)

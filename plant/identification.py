@@ -16,7 +16,9 @@ with ``T_i`` the integral of the applied torque on joint i, ``S`` the integral o
 ``sin q2 (dq1^2 + dq1 dq2)``, and ``C_i`` the integral of the smooth Coulomb shape
 (:mod:`ptlum.plant.friction`); the friction terms only when friction is identified too.
 The passive joint's identity is homogeneous (its T is zero): it fixes the ratios, the
-active joint's the scale.
+active joint's the scale. Given the passive joint (``passive``), the identifier takes the
+ratios from that identity alone, which no actuator drives, and only what it leaves free
+from the active joint's: torque the actuator adds unseen then cannot reach them.
 
 :class:`MomentumIdentifier` accumulates the normal equations of both identities sample by
 sample (recursive least squares, O(n^2) per sample, with the velocity noise's bias
