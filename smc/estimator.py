@@ -42,6 +42,7 @@ def identifier_output_names(friction: bool = False) -> tuple[str, ...]:
 def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = False,
                       max_relative_error: float = 0.01, max_condition: float = 1e8,
                       window: float = 0.0, consistency: float = 0.02,
+                      passive: int | None = None,
                       name: str = "identifier") -> control.NonlinearIOSystem:
     """Build the identifier as a discrete-time ``control.nlsys`` with sample time ``dt``.
 
@@ -64,6 +65,9 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
         Identify b1, b2, cf1, cf2 too.
     max_relative_error, max_condition, window, consistency : float
         As :class:`~ptlum.plant.identification.MomentumIdentifier`.
+    passive : {0, 1}, optional
+        The passive joint, whose identity alone then gives the arm's ratios (as
+        :class:`~ptlum.plant.identification.MomentumIdentifier`).
     name : str, default "identifier"
 
     Returns
@@ -87,7 +91,7 @@ def identifier_system(nominal: PlantParams, q0, dt: float, *, friction: bool = F
     identifier = MomentumIdentifier(nominal, q0, friction=friction,
                                     max_relative_error=max_relative_error,
                                     max_condition=max_condition, window=window,
-                                    consistency=consistency)
+                                    consistency=consistency, passive=passive)
     size = identifier.state_size
     # The identifier's memory, then the torque applied since the last step, then 1 once
     # a first step has been taken.

@@ -346,3 +346,17 @@ def test_the_passive_ratios_are_as_good_under_sensor_noise(system, bound):
     assert exact.identified and exact.theta == pytest.approx(THETA, rel=2e-6)
     noisy = _estimate(system, noise=(1e-3, 1e-2), seed=3, passive=PASSIVE[system])
     assert noisy.identified and np.abs(noisy.theta / THETA - 1.0).max() < bound
+
+
+def test_the_rows_noise_shares_add_up_to_the_normal_equations_share():
+    # velocity_noise_normal is written out for its rounding; its two rows' shares must
+    # still be its parts.
+    from ptlum.plant.identification import velocity_noise_normal, velocity_noise_rows
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        args = (*rng.uniform(0.0, 1e-3, 2), 2000.0, *rng.uniform(-2000.0, 2000.0, 1),
+                *rng.uniform(0.0, 2000.0, 1))
+        first, second = velocity_noise_rows(*args)
+        total = velocity_noise_normal(*args)
+        assert np.allclose(first + second, total, rtol=1e-14, atol=1e-18)
