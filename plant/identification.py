@@ -313,9 +313,11 @@ class MomentumIdentifier:
         the passive joint's identity alone and only its scale (with a for the Pendubot)
         from the active joint's: no actuator drives the passive joint, so torque the
         actuator adds unseen (noise, a lag) leaves that identity exact, and the passive
-        joint's motion depends on those ratios alone (``docs/identification.md``). None:
-        both identities fitted together. Either way whether theta is identified, and
-        its covariance, are those of the fit of both.
+        joint's motion depends on those ratios alone (``docs/identification.md``). They
+        replace those of the fit of both identities only where the two differ by more
+        than 0.15 % (b / d or a / d): under sensor noise alone they agree, and the fit
+        of both is the less noisy. None: both identities fitted together. Either way
+        whether theta is identified, and its covariance, are those of the fit of both.
 
     Examples
     --------
@@ -563,7 +565,8 @@ class MomentumIdentifier:
         identified = bool(np.all(relative <= self.max_relative_error))
         if alone is not None:
             ratio = self._ratio_fit(normal, moment, *alone)
-            x = x if ratio is None else ratio
+            if ratio is not None and _ratio_gap(ratio, x) > _RATIO_CONSISTENCY:
+                x = ratio
         return (x * scale, covariance_scaled * outer, relative, condition, identified)
 
     def _ratio_fit(self, normal, moment, alone, alone_noise):
@@ -603,6 +606,21 @@ class MomentumIdentifier:
                         covariance=covariance, relative_error=relative,
                         condition=condition, identified=identified, samples=samples,
                         friction_identified=friction_identified)
+
+
+#: How far (relative) the passive identity's ratios b / d and a / d may lie from those of
+#: the fit of both identities before they replace it. Under sensor noise alone the two
+#: agree to about 0.1 % and the fit of both is the less noisy; unseen torque moves the
+#: fit of both's by 0.1-2 %, the passive identity's not at all.
+_RATIO_CONSISTENCY = 1.5e-3
+
+
+def _ratio_gap(x, y) -> float:
+    """The largest relative difference of b / d and a / d between two scaled fits."""
+    if not (x[2] > 0 and y[2] > 0):
+        return math.inf
+    return max(abs((x[i] / x[2]) / (y[i] / y[2]) - 1.0) if y[i] != 0 else math.inf
+               for i in (0, 1))
 
 
 @intrinsic

@@ -338,14 +338,20 @@ def test_the_passive_identity_gives_the_ratios_that_unseen_torque_leaves_alone(s
 
 
 @pytest.mark.parametrize(("system", "bound"), [("pendubot", 0.01), ("acrobot", 0.001)])
-def test_the_passive_ratios_are_as_good_under_sensor_noise(system, bound):
-    # Noise-free, the arm exactly; at 1 mrad and 0.01 rad/s the bound of the fit of both
-    # (measured worst parameter on seeds 0-2: 0.05-0.53 % against 0.01-0.56 % on the
-    # Pendubot, 0.01-0.09 % against 0.02-0.07 % on the Acrobot).
+def test_under_sensor_noise_the_fit_of_both_identities_is_kept(system, bound):
+    # Noise-free, the arm exactly; at 1 mrad and 0.01 rad/s the bound of the fit of both.
+    # (The passive identity's ratios alone would be about as good, measured worst
+    # parameter on seeds 0-2: 0.05-0.53 % against 0.01-0.56 % on the Pendubot, 0.01-0.09 %
+    # against 0.02-0.07 % on the Acrobot, but a little noisier in closed loop: sim1_pp's
+    # and sim3_pp's measurement-noise categories lost 1-2 levels with them.)
     exact = _estimate(system, passive=PASSIVE[system])
     assert exact.identified and exact.theta == pytest.approx(THETA, rel=2e-6)
     noisy = _estimate(system, noise=(1e-3, 1e-2), seed=3, passive=PASSIVE[system])
     assert noisy.identified and np.abs(noisy.theta / THETA - 1.0).max() < bound
+    # There the two fits' ratios agree within the 0.15 % consistency, and the estimate
+    # is the fit of both, the less noisy under sensor noise.
+    both = _estimate(system, noise=(1e-3, 1e-2), seed=3)
+    assert np.array_equal(noisy.theta, both.theta)
 
 
 def test_the_rows_noise_shares_add_up_to_the_normal_equations_share():
