@@ -369,6 +369,18 @@ class MomentumIdentifier:
         # The scales' outer products, for the leading 3 unknowns and for all n: the
         # estimate is taken every 10 ms of a closed loop, and these cost a sixth of it.
         self._outer_scales = {m: np.outer(self._scale[:m], self._scale[:m]) for m in {3, n}}
+        # The passive identity's columns, per count of unknowns (3, or n with friction):
+        # the elbow's b, d (then b2, cf2), the shoulder's a, b, d (then b1, cf1); which of
+        # them are inertia, and the columns it lacks. Built once: the estimate is taken
+        # every 10 ms.
+        self._passive_columns = {}
+        if passive is not None:
+            for m in {3, n}:
+                columns = ([1, 2] + [4, 6] if passive == 1 else [0, 1, 2] + [3, 5])
+                columns = [column for column in columns if column < m]
+                self._passive_columns[m] = (
+                    columns, [i for i, column in enumerate(columns) if column < 3],
+                    [column for column in range(m) if column not in columns])
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running
         # integrals since the start (of the applied torque, exact under a zero-order
@@ -448,17 +460,6 @@ class MomentumIdentifier:
             return np.zeros(2)
         return state[self._slices["second"]] / (SECOND_DIFFERENCE_VARIANCE * (count - 2))
 
-    def _noise_normal(self, state) -> np.ndarray:
-        """What white velocity noise adds to the normal equations' (a, b, d) block, in
-        the scaled unknowns: the sum over the samples of E[N^T N], N the noise part of
-        the two rows [n1, c (2 n1 + n2), n2] and [0, c n1, n1 + n2] (c = cos q2)."""
-        at = self._slices
-        var1, var2 = self._velocity_noise(state)
-        samples = state[at["samples"]][0]
-        c_sum, c2_sum = state[at["cos_sums"]]
-        return velocity_noise_normal(var1, var2, samples, c_sum, c2_sum) * \
-            self._outer_scales[3]
-
     def estimate_of(self, state: np.ndarray) -> Estimate:
         """The estimate from the memory ``state``; pure."""
         start, windowed = self.fits_of(state)
@@ -479,15 +480,21 @@ class MomentumIdentifier:
         between them."""
         n, at = self.n, self._slices
         samples = int(state[at["samples"]][0])
-        noise = self._noise_normal(state) if self.bias_compensated else None
+        # What white velocity noise adds to the (a, b, d) block of the normal equations,
+        # in the scaled unknowns: the sum over the samples of E[N^T N], N the noise part
+        # of the rows (velocity_noise_normal); for the passive identity its row's share.
+        var1, var2 = self._velocity_noise(state)
+        c_sum, c2_sum = state[at["cos_sums"]]
+        outer = self._outer_scales[3]
+        noise = None
+        if self.bias_compensated:
+            noise = velocity_noise_normal(var1, var2, samples, c_sum, c2_sum) * outer
         alone = None
         if self.passive is not None:
             share = np.zeros((3, 3))
             if self.bias_compensated:
-                var1, var2 = self._velocity_noise(state)
-                c_sum, c2_sum = state[at["cos_sums"]]
                 share = velocity_noise_rows(var1, var2, samples, c_sum, c2_sum)[
-                    self.passive] * self._outer_scales[3]
+                    self.passive] * outer
             alone = (state[at["passive_normal"]].reshape(n, n), share)
         start = self._estimate_from(state[at["normal"]].reshape(n, n), state[at["moment"]],
                                     float(state[at["square"]][0]), int(state[at["rows"]][0]),
@@ -503,9 +510,8 @@ class MomentumIdentifier:
         rows += float(state[at["fe_rows"]][0])
         noise = None
         if self.bias_compensated:
-            var1, var2 = self._velocity_noise(state)
             total = shares + state[at["fe_noise"]]
-            noise = velocity_noise_normal(var1, var2, *total) * self._outer_scales[3]
+            noise = velocity_noise_normal(var1, var2, *total) * outer
         return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
 
     def _estimate_from(self, normal, moment, square, rows, noise3, samples,
@@ -577,18 +583,13 @@ class MomentumIdentifier:
         passive's (``normal`` has the noise taken out already). None when the passive
         identity does not single out a direction."""
         m = moment.size
-        if self.passive == 1:            # the elbow's identity: b, d, then b2, cf2
-            columns = [1, 2] + ([4, 6] if m > 3 else [])
-        else:                            # the shoulder's: a, b, d, then b1, cf1
-            columns = [0, 1, 2] + ([3, 5] if m > 3 else [])
+        columns, inertia, others = self._passive_columns[m]
         own = (alone - alone_noise)[np.ix_(columns, columns)]
         eigenvalues, vectors = np.linalg.eigh(own)
         if not eigenvalues[1] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[1]:
             return None
         direction = vectors[:, 0]
-        inertia = [i for i, column in enumerate(columns) if column < 3]
         direction = direction * math.copysign(1.0, direction[inertia].sum())
-        others = [column for column in range(m) if column not in columns]
         basis = np.zeros((m, 1 + len(others)))
         basis[columns, 0] = direction
         basis[others, 1 + np.arange(len(others))] = 1.0
@@ -643,6 +644,11 @@ _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "m
                   "w_first", "w_sum", "w_normal", "w_moment", "w_square", "w_count",
                   "w_time", "w_cos", "fe_normal", "fe_moment", "fe_square", "fe_rows",
                   "fe_noise", "passive_normal")
+#: Where in _KERNEL_FIELDS the windowed fit's fields start, where those of the window in
+#: progress end, and the passive identity's sums (the kernels unpack by these).
+_WINDOW_FIELDS = _KERNEL_FIELDS.index("w_first")
+_WINDOW_DONE_FIELDS = _KERNEL_FIELDS.index("fe_normal")
+_PASSIVE_FIELD = _KERNEL_FIELDS.index("passive_normal")
 
 
 @numba.njit(cache=True)
@@ -656,7 +662,7 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
     same order, bit for bit: the normal equations' Y^T Y as numpy's matrix product
     (OpenBLAS) rounds it, row 1's product fused onto row 0's (:func:`_fused_multiply_add`)."""
     (torque, s, coulomb, last_g, last_shape, normal, moment, square, rows, samples,
-     history, second, cos_sums) = starts[:13]
+     history, second, cos_sums) = starts[:_WINDOW_FIELDS]
     x = state.copy()
     x[torque] += h * tau1
     x[torque + 1] += h * tau2
@@ -707,7 +713,7 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
         _add_to_window(x, starts, first, other, t1, t2, c2, h, window)
     if passive >= 0:                  # the passive joint's identity alone, its own sums
         row = other if passive == 1 else first
-        passive_normal = starts[26]
+        passive_normal = starts[_PASSIVE_FIELD]
         for i in range(n):
             for j in range(n):
                 x[passive_normal + i * n + j] += row[i] * row[j]
@@ -719,7 +725,7 @@ def _add_to_window(x, starts, first, other, t1, t2, c2, h, window):
     """One sample's scaled rows into the current window's shifted sums; a window of
     ``window`` s complete is folded into the windowed fit's normal equations."""
     (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time, w_cos, fe_normal,
-     fe_moment, fe_square, fe_rows, fe_noise) = starts[13:26]
+     fe_moment, fe_square, fe_rows, fe_noise) = starts[_WINDOW_FIELDS:_PASSIVE_FIELD]
     n = first.size
     if x[w_count] == 0.0:
         for i in range(n):
@@ -767,7 +773,8 @@ def _window_block(x, starts, n):
     identity's rows and right-hand side: (normal, moment, square, rows, noise), noise the
     (samples, sum cos q2, sum cos^2 q2) that scale the velocity noise's share, times
     1 - 1/K for a window of K samples (the mean takes that much of white noise out)."""
-    (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time, w_cos) = starts[13:21]
+    (w_first, w_sum, w_normal, w_moment, w_square, w_count, w_time,
+     w_cos) = starts[_WINDOW_FIELDS:_WINDOW_DONE_FIELDS]
     count = x[w_count]
     normal = np.zeros((n, n))
     moment = np.zeros(n)
