@@ -118,10 +118,11 @@ class ReplanSettings:
         window, and take that fit when the two disagree (torque the identities do not
         see, :class:`MomentumIdentifier`); 0 fits them from the start only.
     ratio_from_passive : bool, default True
-        Take the arm's ratios from the passive joint's identity alone and only the scale
-        from the active joint's (:class:`MomentumIdentifier`'s ``passive``): torque the
-        actuator adds unseen leaves the passive identity exact, and the passive joint's
-        motion depends on those ratios alone. False fits both identities together.
+        Where the two differ by more than 0.15 %, take the arm's ratios from the passive
+        joint's identity alone and only the scale from the active joint's
+        (:class:`MomentumIdentifier`'s ``passive``): torque the actuator adds unseen
+        leaves the passive identity exact, and the passive joint's motion depends on
+        those ratios alone. False fits both identities together.
     torque_margin : float, default 0.85
         A re-plan's predicted peak torque is held to ``torque_margin x tau_max``: the
         controller needs the rest to reject the error the plan does not know about

@@ -230,9 +230,10 @@ class ControllerSection(_Section):
         "many s, taken when it disagrees with the fit from the start (torque the "
         "identities do not see, docs/identification.md); 0: from the start only"))] = 0.0
     ratio_from_passive: Annotated[bool, msgspec.Meta(description=(
-        "replan: take the arm's ratios from the passive joint's identity alone, which "
-        "the actuator's own torque does not enter, and only the scale from the active "
-        "joint's (docs/identification.md); false: both identities together"))] = True
+        "replan: where the fits differ by more than 0.15 %, take the arm's ratios from "
+        "the passive joint's identity alone, which the actuator's own torque does not "
+        "enter, and only the scale from the active joint's (docs/identification.md); "
+        "false: both identities together"))] = True
     observer: Annotated[bool, msgspec.Meta(description=(
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
         "instead of using the raw measurement"))] = True
