@@ -341,7 +341,7 @@ class MomentumIdentifier:
     def __init__(self, nominal: PlantParams, q0, friction: bool = False,
                  max_relative_error: float = 0.01, max_condition: float = 1e8,
                  bias_compensated: bool = True, window: float = 0.0,
-                 consistency: float = 0.02, passive: int | None = None):
+                 consistency: float = 0.02, passive: int | None = None, lags: int = 0):
         self.nominal = require_params(nominal, "MomentumIdentifier", "nominal")
         self.q0 = np.array(q0, dtype=float)
         if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
@@ -355,6 +355,9 @@ class MomentumIdentifier:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if passive not in (None, 0, 1) or isinstance(passive, bool):
             raise ValueError(f"passive must be 0, 1 or None, got {passive!r}")
+        if isinstance(lags, bool) or not isinstance(lags, int) or lags < 0:
+            raise ValueError(f"lags must be an integer >= 0, got {lags!r}")
+        self.lags = lags
         self.passive = passive
         self.window = float(window)
         self.consistency = float(consistency)
@@ -394,6 +397,9 @@ class MomentumIdentifier:
         # window's first rows and right-hand sides, then its sums of the rows shifted by
         # them (shifted, so that taking the window's mean out loses no digits), and the
         # folded normal equations of the windows done (module docstring).
+        # With lags, the right-hand sides' last lags + 1 values and, per lag of 1 .. lags
+        # steps, the sums sum Y^T T and sum T^2 with T that many steps older: the rows of
+        # a sensor that late belong to the torque integrals of then (delay_residuals).
         w, on = (n, 1) if self.window > 0 else (0, 0)
         names = [("torque", 2), ("s", 1), ("coulomb", 2), ("last_g", 1), ("last_shape", 2),
                  ("normal", n * n), ("moment", n), ("square", 1), ("rows", 1),
@@ -402,7 +408,9 @@ class MomentumIdentifier:
                  ("w_normal", w * w), ("w_moment", w), ("w_square", on), ("w_count", on),
                  ("w_time", on), ("w_cos", 2 * on), ("fe_normal", w * w), ("fe_moment", w),
                  ("fe_square", on), ("fe_rows", on), ("fe_noise", 3 * on),
-                 ("passive_normal", n * n if passive is not None else 0)]
+                 ("passive_normal", n * n if passive is not None else 0),
+                 ("t_ring", 2 * (lags + 1) if lags else 0), ("lag_moment", n * lags),
+                 ("lag_square", lags)]
         self._slices, offset = {}, 0
         for name, size in names:
             self._slices[name] = slice(offset, offset + size)
@@ -448,7 +456,8 @@ class MomentumIdentifier:
         return _accumulated(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
                             float(tau[0]), float(tau[1]), *squares, self._scale, self._q01,
                             self._q02, self._starts, self.friction, self.bias_compensated,
-                            self.window, -1 if self.passive is None else self.passive)
+                            self.window, -1 if self.passive is None else self.passive,
+                            self.lags)
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
@@ -460,9 +469,11 @@ class MomentumIdentifier:
             return np.zeros(2)
         return state[self._slices["second"]] / (SECOND_DIFFERENCE_VARIANCE * (count - 2))
 
-    def estimate_of(self, state: np.ndarray) -> Estimate:
-        """The estimate from the memory ``state``; pure."""
-        start, windowed = self.fits_of(state)
+    def estimate_of(self, state: np.ndarray, lag: int = 0) -> Estimate:
+        """The estimate from the memory ``state``; pure. ``lag`` (steps, at most
+        ``lags``): the measurements are that many steps late (:meth:`delay_of`), and the
+        fit from the start pairs them with the torque integrals of then."""
+        start, windowed = self.fits_of(state, lag)
         if windowed is None or not windowed.identified:
             return start
         if start.identified:
@@ -474,11 +485,12 @@ class MomentumIdentifier:
                 return start
         return replace(windowed, windowed=True)
 
-    def fits_of(self, state: np.ndarray) -> tuple[Estimate, Estimate | None]:
-        """Both fits of the memory ``state``: the rows from the start, and with a
-        ``window`` the windowed fit (None without one); pure. :meth:`estimate_of` chooses
-        between them."""
+    def fits_of(self, state: np.ndarray, lag: int = 0) -> tuple[Estimate, Estimate | None]:
+        """Both fits of the memory ``state``: the rows from the start (with the torque
+        integrals ``lag`` steps older), and with a ``window`` the windowed fit (None
+        without one); pure. :meth:`estimate_of` chooses between them."""
         n, at = self.n, self._slices
+        moment, square = self._right_hand_side(state, lag)
         samples = int(state[at["samples"]][0])
         # What white velocity noise adds to the (a, b, d) block of the normal equations,
         # in the scaled unknowns: the sum over the samples of E[N^T N], N the noise part
@@ -496,9 +508,8 @@ class MomentumIdentifier:
                 share = velocity_noise_rows(var1, var2, samples, c_sum, c2_sum)[
                     self.passive] * outer
             alone = (state[at["passive_normal"]].reshape(n, n), share)
-        start = self._estimate_from(state[at["normal"]].reshape(n, n), state[at["moment"]],
-                                    float(state[at["square"]][0]), int(state[at["rows"]][0]),
-                                    noise, samples, alone)
+        start = self._estimate_from(state[at["normal"]].reshape(n, n), moment, square,
+                                    int(state[at["rows"]][0]), noise, samples, alone)
         if self.window <= 0:
             return start, None
         # The windows done and the current one, which the estimate may be asked for
@@ -513,6 +524,55 @@ class MomentumIdentifier:
             total = shares + state[at["fe_noise"]]
             noise = velocity_noise_normal(var1, var2, *total) * outer
         return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
+
+    def _right_hand_side(self, state, lag: int) -> tuple[np.ndarray, float]:
+        """sum Y^T T and sum T^2 with the torque integrals ``lag`` steps older."""
+        at, n = self._slices, self.n
+        if isinstance(lag, bool) or not isinstance(lag, int | np.integer) or \
+                not 0 <= lag <= self.lags:
+            raise ValueError(f"lag must be an integer in [0, {self.lags}] (lags), got "
+                             f"{lag!r}")
+        if lag == 0:
+            return state[at["moment"]], float(state[at["square"]][0])
+        moments = state[at["lag_moment"]]
+        return moments[(lag - 1) * n: lag * n], float(state[at["lag_square"]][lag - 1])
+
+    def delay_residuals(self, state: np.ndarray) -> np.ndarray | None:
+        """The fit's residual sum of squares (scaled, the velocity noise's bias taken
+        out of the solve as in the estimate) with the torque integrals 0, 1 .. ``lags``
+        steps older, or None while the data do not determine the unknowns. A sensor
+        ``D`` steps late makes the rows those of ``D`` steps ago, which only the torque
+        integrals of then fit: the residual is least at lag ``D`` (docs/identification.md,
+        "A late sensor").
+
+        A lag counts only once three quarters of the samples have torque integrals that
+        old; before, its residual is inf. Before the start the integrals are zero, and a
+        fit to a right-hand side that is mostly zero is near perfect with theta near zero
+        (sim3_pp under sensor noise, 40-70 samples: lags 30-50 left under 1e-3 of lag 0's
+        residual)."""
+        at, n = self._slices, self.n
+        normal = state[at["normal"]].reshape(n, n)
+        if self.bias_compensated:
+            var1, var2 = self._velocity_noise(state)
+            c_sum, c2_sum = state[at["cos_sums"]]
+            corrected = normal.copy()
+            corrected[:3, :3] -= velocity_noise_normal(
+                var1, var2, int(state[at["samples"]][0]), c_sum, c2_sum) * \
+                self._outer_scales[3]
+        else:
+            corrected = normal
+        eigenvalues = np.linalg.eigvalsh(corrected)
+        if not eigenvalues[0] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[0]:
+            return None
+        moments = np.column_stack([state[at["moment"]],
+                                   state[at["lag_moment"]].reshape(self.lags, n).T]) \
+            if self.lags else state[at["moment"]][:, None]
+        squares = np.concatenate([state[at["square"]], state[at["lag_square"]]])
+        x = np.linalg.solve(corrected, moments)
+        residuals = np.maximum(squares - 2.0 * np.sum(x * moments, axis=0) +
+                               np.sum(x * (normal @ x), axis=0), 0.0)
+        residuals[int(state[at["samples"]][0]) // 4 + 1:] = math.inf
+        return residuals
 
     def _estimate_from(self, normal, moment, square, rows, noise3, samples,
                        alone=None) -> Estimate:
@@ -643,17 +703,18 @@ _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "m
                   "square", "rows", "samples", "dq_history", "second", "cos_sums",
                   "w_first", "w_sum", "w_normal", "w_moment", "w_square", "w_count",
                   "w_time", "w_cos", "fe_normal", "fe_moment", "fe_square", "fe_rows",
-                  "fe_noise", "passive_normal")
+                  "fe_noise", "passive_normal", "t_ring", "lag_moment", "lag_square")
 #: Where in _KERNEL_FIELDS the windowed fit's fields start, where those of the window in
 #: progress end, and the passive identity's sums (the kernels unpack by these).
 _WINDOW_FIELDS = _KERNEL_FIELDS.index("w_first")
 _WINDOW_DONE_FIELDS = _KERNEL_FIELDS.index("fe_normal")
 _PASSIVE_FIELD = _KERNEL_FIELDS.index("passive_normal")
+_LAG_FIELDS = _KERNEL_FIELDS.index("t_ring")
 
 
 @numba.njit(cache=True)
 def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
-                 starts, friction, bias_compensated, window, passive):
+                 starts, friction, bias_compensated, window, passive, lags):
     """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`).
 
     Why compiled: the closed loop adds a sample at every control step, and on Python
@@ -717,6 +778,18 @@ def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale
         for i in range(n):
             for j in range(n):
                 x[passive_normal + i * n + j] += row[i] * row[j]
+    if lags > 0:                      # the sums with the right-hand sides of lags ago
+        t_ring, lag_moment, lag_square = starts[_LAG_FIELDS:]
+        size = lags + 1
+        count = int(x[samples]) - 1   # this sample's index
+        x[t_ring + 2 * (count % size)] = t1
+        x[t_ring + 2 * (count % size) + 1] = t2
+        for lag in range(1, min(lags, count) + 1):
+            at = t_ring + 2 * ((count - lag) % size)
+            old1, old2 = x[at], x[at + 1]
+            for i in range(n):
+                x[lag_moment + (lag - 1) * n + i] += first[i] * old1 + other[i] * old2
+            x[lag_square + lag - 1] += old1 * old1 + old2 * old2
     return x
 
 

@@ -39,27 +39,32 @@ def _rk4_with_friction(x, tau, b, cf):
 
 
 def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None,
-              bias_compensated=True, window=0.0, unseen_torque=0.0, passive=None):
+              bias_compensated=True, window=0.0, unseen_torque=0.0, passive=None, delay=0,
+              lags=0):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
     identifier each 1 ms sample; return the identifier. ``rough``: whether the true arm has
     FRICTION (default: when friction is identified); ``unseen_torque``: the sigma (N m) of
-    white noise the actuator adds to the torque the identifier is told of."""
+    white noise the actuator adds to the torque the identifier is told of; ``delay``: the
+    steps the measurement is late (the start state until then)."""
     rough = friction if rough is None else rough
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
     identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction,
                                     bias_compensated=bias_compensated, window=window,
-                                    passive=passive)
+                                    passive=passive, lags=lags)
     arm = NativePlant(system, TRUE)
     arm.reset(Q0)
     x = np.array([*Q0, 0.0, 0.0])
+    late = [x] * delay
     for k in range(int(round(seconds / STEP))):
         tau = _torque(active, k * STEP)
         applied = tau.copy()
         if unseen_torque:
             applied[active] += unseen_torque * rng.standard_normal()
         x = _rk4_with_friction(x, applied, **FRICTION) if rough else arm.step(STEP, applied)
-        q, dq = x[:2], x[2:]
+        late.append(x)
+        q, dq = late[-1 - delay][:2], late[-1 - delay][2:]
+        del late[:-1 - delay]
         if noise is not None:
             q = q + noise[0] * rng.standard_normal(2)
             dq = dq + noise[1] * rng.standard_normal(2)
@@ -156,12 +161,15 @@ def test_the_compiled_memory_is_the_regressors_normal_equations(friction):
     # tolerance leaves room for a BLAS that rounds the 2-row product otherwise (a few
     # ulps over 2000 samples).
     rng = np.random.default_rng(5)
-    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction)
+    lags = 4
+    identifier = MomentumIdentifier(NOMINAL, Q0, friction=friction, lags=lags)
     arm = NativePlant("pendubot", TRUE)
     arm.reset(Q0)
     scale = np.array([*inertia_coefficients(NOMINAL), *([1e-2] * 4 if friction else [])])
     n = scale.size
     normal, moment, square = np.zeros((n, n)), np.zeros(n), 0.0
+    # With lags, the same right-hand sides with the torque integrals 1 .. lags steps older.
+    lag_moment, lag_square, integrals = np.zeros((lags, n)), np.zeros(lags), []
     torque, s, coulomb = np.zeros(2), 0.0, np.zeros(2)
     last_g, last_shape, seconds, history = 0.0, np.zeros(2), np.zeros(2), []
     state = identifier.initial_state()
@@ -183,10 +191,15 @@ def test_the_compiled_memory_is_the_regressors_normal_equations(friction):
         normal += rows.T @ rows
         moment += rows.T @ torque
         square += torque @ torque
+        integrals.append(torque)
+        for lag in range(1, min(lags, k) + 1):
+            lag_moment[lag - 1] += rows.T @ integrals[-1 - lag]
+            lag_square[lag - 1] += integrals[-1 - lag] @ integrals[-1 - lag]
     at = identifier._slices                 # the memory's layout
     assert identifier.estimate_of(state).samples == 2000
     for name, expected in (("normal", normal.ravel()), ("moment", moment),
-                           ("square", [square])):
+                           ("square", [square]), ("lag_moment", lag_moment.ravel()),
+                           ("lag_square", lag_square)):
         error = np.abs(state[at[name]] - expected).max()
         assert error <= 1e-12 * np.abs(expected).max(), name
 
@@ -232,7 +245,8 @@ def test_every_plausible_theta_has_an_equivalent_arm(spread):
     ({"q0": (0.0,)}, "q0"), ({"q0": (np.nan, 0.0)}, "q0"),
     ({"q0": Q0, "max_relative_error": 0.0}, "max_relative_error"),
     ({"q0": Q0, "max_condition": np.inf}, "max_condition"),
-    ({"q0": Q0, "passive": 2}, "passive"), ({"q0": Q0, "passive": True}, "passive")])
+    ({"q0": Q0, "passive": 2}, "passive"), ({"q0": Q0, "passive": True}, "passive"),
+    ({"q0": Q0, "lags": -1}, "lags"), ({"q0": Q0, "lags": 2.0}, "lags")])
 def test_bad_settings_name_the_culprit(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         MomentumIdentifier(NOMINAL, **kwargs)
@@ -366,3 +380,32 @@ def test_the_rows_noise_shares_add_up_to_the_normal_equations_share():
         first, second = velocity_noise_rows(*args)
         total = velocity_noise_normal(*args)
         assert np.allclose(first + second, total, rtol=1e-14, atol=1e-18)
+
+
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+@pytest.mark.parametrize("delay", [0, 7])
+def test_a_late_sensor_s_delay_is_the_lag_that_fits_the_identities(system, delay):
+    # Rows measured delay steps late are those of the torque integrals of then: at that
+    # lag the identities hold to the plant's integration accuracy (a residual at most 1e-6
+    # of the next lag's; measured 2e-8-1e-7), and the estimate paired with them is the
+    # true arm to 1e-6, as without a delay. At lag 0 a 7 ms delay leaves it 1e-3-7e-3 off.
+    identifier = _identify(system, delay=delay, lags=20)
+    residuals = identifier.delay_residuals(identifier.state)
+    assert residuals.shape == (21,)
+    assert int(np.argmin(residuals)) == delay
+    others = np.delete(residuals, delay)
+    assert residuals[delay] <= 1e-6 * others.min()
+    estimate = identifier.estimate_of(identifier.state, lag=delay)
+    assert estimate.identified
+    assert estimate.theta == pytest.approx(THETA, rel=1e-6)
+    if delay:
+        off = identifier.estimate_of(identifier.state).theta
+        assert np.max(np.abs(off / THETA - 1.0)) > 1e-4
+
+
+def test_delay_residuals_wait_for_motion_and_lags_are_checked():
+    identifier = MomentumIdentifier(NOMINAL, Q0, lags=3)
+    assert identifier.delay_residuals(identifier.state) is None
+    for lag in (-1, 4, 1.0):
+        with pytest.raises(ValueError, match="lag"):
+            identifier.estimate_of(identifier.state, lag=lag)
