@@ -105,6 +105,13 @@ class _LAYOUT:
     changed = slice(44, 46)    # per joint, the count at its last level change
     inverse = slice(46, 52)    # per joint the innovation covariance's inverse (3 entries)
     size = 52
+    # With a measurement delay (``max_delay`` > 0) the filter runs on the measurements'
+    # own, late time; these follow it, and the torque applied since.
+    delay = 52                 # the delay in steps the filter and the prediction use
+    now = slice(53, 57)        # [q1, q2, dq1, dq2] now, predicted from the late posterior
+    ahead = slice(57, 61)      # ... and at the next sample
+    pushed = 61                # torques pushed into the ring
+    ring = 62                  # the torques of the last max_delay steps and this one
 
 
 # The offsets the compiled step reads (numba takes module globals as constants).
@@ -112,6 +119,8 @@ _ESTIMATE, _BIAS, _VARIANCE = _LAYOUT.estimate.start, _LAYOUT.bias.start, _LAYOU
 _HISTORY, _GAINS, _POSTERIOR = _LAYOUT.history.start, _LAYOUT.gains.start, \
     _LAYOUT.posterior.start
 _COUNT, _NIS, _INVERSE = _LAYOUT.count, _LAYOUT.nis.start, _LAYOUT.inverse.start
+_NOW, _AHEAD, _PUSHED, _RING = _LAYOUT.now.start, _LAYOUT.ahead.start, _LAYOUT.pushed, \
+    _LAYOUT.ring
 
 
 class KalmanObserver:
@@ -129,6 +138,11 @@ class KalmanObserver:
         are larger than the filter predicts (and lower it again when they are not), by
         factors of 10 between :data:`IDENTIFIED_SCALE` and the default; False keeps
         :data:`IDENTIFIED_SCALE`.
+    max_delay : float, default 0
+        The longest measurement delay (s) :meth:`advanced` may be given: the state then
+        also holds the torque applied over that long, so that the filter can correct
+        with each late measurement at its own time and predict the state to now with
+        the torque applied since (``docs/replanning.md``, "A late sensor").
 
     Examples
     --------
@@ -142,12 +156,19 @@ class KalmanObserver:
     [1.0, 2.0, 0.0, 0.0]
     """
 
-    state_size = _LAYOUT.size
-
     def __init__(self, dt: float, accel_noise: float = OBSERVER_ACCEL_NOISE,
-                 bias_noise: float = OBSERVER_BIAS_NOISE, adaptive: bool = True):
+                 bias_noise: float = OBSERVER_BIAS_NOISE, adaptive: bool = True,
+                 max_delay: float = 0.0):
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"KalmanObserver: dt must be finite and > 0, got {dt!r}")
+        if not (math.isfinite(max_delay) and max_delay >= 0):
+            raise ValueError(f"KalmanObserver: max_delay must be finite and >= 0, got "
+                             f"{max_delay!r}")
+        #: The longest delay in steps :meth:`advanced` takes; 0: no delay part.
+        self.max_delay_steps = round(max_delay / dt)
+        #: The flat state's length.
+        self.state_size = _LAYOUT.size if self.max_delay_steps == 0 else \
+            _LAYOUT.ring + 2 * (self.max_delay_steps + 1)
         for label, value in (("accel_noise", accel_noise), ("bias_noise", bias_noise)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"KalmanObserver: {label} must be finite and > 0, got "
@@ -165,18 +186,27 @@ class KalmanObserver:
 
     def initial(self) -> np.ndarray:
         """The state before any measurement."""
-        state = np.zeros(_LAYOUT.size)
+        state = np.zeros(self.state_size)
         state[_LAYOUT.spread] = [floor for floor in _NOISE_FLOOR for _ in (0, 1)]
         state[_LAYOUT.nis] = 1.0
         return state
 
     def estimate_of(self, state) -> np.ndarray:
         """[q1, q2, dq1, dq2] at the next sample, from the measurements so far."""
+        if self.delay_of(state):
+            return np.asarray(state[_LAYOUT.ahead], dtype=float)
         return np.asarray(state[_LAYOUT.estimate], dtype=float)
 
     def posterior_of(self, state) -> np.ndarray:
-        """[q1, q2, dq1, dq2] at the last measurement, corrected by it."""
+        """[q1, q2, dq1, dq2] at the last measurement, corrected by it; under a delay,
+        at the time of the last step (the late posterior predicted to it)."""
+        if self.delay_of(state):
+            return np.asarray(state[_LAYOUT.now], dtype=float)
         return np.asarray(state[_LAYOUT.posterior], dtype=float)
+
+    def delay_of(self, state) -> int:
+        """The measurement delay (steps) the last :meth:`advanced` used."""
+        return int(state[_LAYOUT.delay]) if self.max_delay_steps else 0
 
     def spread_of(self, state) -> np.ndarray:
         """The standard deviations of :meth:`posterior_of` in the filter's own model:
@@ -242,10 +272,16 @@ class KalmanObserver:
         return 0
 
     def advanced(self, state, theta, measured, torque, identified: bool = False,
-                 friction: Friction | None = None) -> np.ndarray:
+                 friction: Friction | None = None, delay: int = 0) -> np.ndarray:
         """The state after the measurement at this step (``measured`` = q1, q2, dq1, dq2)
         and the torque applied from it on, with the model ``theta`` (a, b, d),
         ``identified`` or not (:meth:`gain`), and its joint ``friction`` (none if None).
+
+        ``delay`` (steps, at most ``max_delay``): the measurement is of the state that
+        many steps ago. The filter then corrects and predicts on that late time, with the
+        torque applied then, and :meth:`posterior_of` and :meth:`estimate_of` are its
+        posterior predicted to now and to the next sample with the torque applied since.
+        When the delay changes, the late prior restarts from the measurement.
 
         The friction belongs in the prediction, not only in the bias: an identified
         model's gain has a long memory, and the bias cannot follow a Coulomb torque that
@@ -255,6 +291,12 @@ class KalmanObserver:
         y = np.array(measured, dtype=float)
         count = int(s[_LAYOUT.count])
         L = _LAYOUT
+        if delay and not 0 < delay <= self.max_delay_steps:
+            raise ValueError(f"KalmanObserver: delay must be in [0, {self.max_delay_steps}] "
+                             f"steps (max_delay), got {delay!r}")
+        if self.max_delay_steps:
+            torque = _pushed(s, float(torque[0]), float(torque[1]), self.max_delay_steps,
+                             delay, y)
         # The second differences' running mean, taken in the compiled step unless a gain
         # is solved at this one (the gain needs it first).
         variance_pending = count >= 2
@@ -293,7 +335,31 @@ class KalmanObserver:
         _correct_and_predict(s, y, float(torque[0]), float(torque[1]),
                              np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
                              self._nis_alpha, self._alpha, variance_pending)
+        if delay:
+            _predict_to_now(s, np.asarray(theta, dtype=float), _friction_array(friction),
+                            self.dt, self.max_delay_steps, delay)
         return s
+
+
+def _pushed(s, tau1: float, tau2: float, max_steps: int, delay: int, y) -> tuple:
+    """Push this step's torque into the ring; return the torque applied when the
+    measurement ``y`` was taken, ``delay`` steps ago (zero before the start: at rest).
+    A changed delay restarts the late prior from the measurement: it was the state at
+    another time."""
+    size = max_steps + 1
+    pushed = int(s[_LAYOUT.pushed])
+    ring = _LAYOUT.ring
+    s[ring + 2 * (pushed % size)] = tau1
+    s[ring + 2 * (pushed % size) + 1] = tau2
+    s[_LAYOUT.pushed] = pushed + 1
+    if delay != int(s[_LAYOUT.delay]):
+        s[_LAYOUT.delay] = delay
+        if int(s[_LAYOUT.count]) > 0:
+            s[_LAYOUT.estimate] = y
+    if delay > pushed:
+        return (0.0, 0.0)
+    late = ring + 2 * ((pushed - delay) % size)
+    return (s[late], s[late + 1])
 
 
 # Compiled (numba), because the closed loop corrects and predicts at every control step:
@@ -365,3 +431,36 @@ def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha
     s[_BIAS], s[_BIAS + 1] = bias[0], bias[1]
     for i in range(4):
         s[_POSTERIOR + i] = posterior[i]
+
+
+@numba.njit(cache=True)
+def _midpoint_step(x, tau1, tau2, theta, friction, dt, bias0, bias1):
+    """One prediction step of the state x (q1, q2, dq1, dq2) as _correct_and_predict's,
+    at the step's midpoint acceleration with the bias."""
+    a, b, d = theta[0], theta[1], theta[2]
+    start1, start2 = single_acceleration(a, b, d, x[1], x[2], x[3], tau1, tau2, friction)
+    half1 = x[1] + 0.5 * dt * x[3]
+    half2 = x[2] + 0.5 * dt * (start1 + bias0)
+    half3 = x[3] + 0.5 * dt * (start2 + bias1)
+    acc1, acc2 = single_acceleration(a, b, d, half1, half2, half3, tau1, tau2, friction)
+    acc1 += bias0
+    acc2 += bias1
+    return np.array([x[0] + dt * x[2] + 0.5 * dt * dt * acc1,
+                     x[1] + dt * x[3] + 0.5 * dt * dt * acc2,
+                     x[2] + dt * acc1, x[3] + dt * acc2])
+
+
+@numba.njit(cache=True)
+def _predict_to_now(s, theta, friction, dt, max_steps, delay):
+    """The late prior (the state delay - 1 steps ago) predicted to now and to the next
+    sample with the torques of the ring, in place."""
+    size = max_steps + 1
+    pushed = int(s[_PUSHED])
+    x = s[_ESTIMATE: _ESTIMATE + 4].copy()
+    bias0, bias1 = s[_BIAS], s[_BIAS + 1]
+    for back in range(delay - 1, -1, -1):
+        if back == 0:
+            s[_NOW: _NOW + 4] = x
+        slot = _RING + 2 * ((pushed - 1 - back) % size)
+        x = _midpoint_step(x, s[slot], s[slot + 1], theta, friction, dt, bias0, bias1)
+    s[_AHEAD: _AHEAD + 4] = x

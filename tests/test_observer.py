@@ -168,3 +168,37 @@ def test_the_gain_is_control_dlqe_s_steady_state_filter(identified):
         posterior = prior - expected @ c @ prior
         assert np.array_equal(gain, expected)
         assert np.array_equal(spread, np.sqrt(np.diag(posterior)[:2]))
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_a_late_sensor_is_predicted_to_now(motion, noisy):
+    # The measurement 10 steps late: told the delay, the observer corrects at the
+    # measurement's time and predicts to now with the torque applied since, so its
+    # posterior is the arm now, where the late measurement is up to 5e-2 rad and 0.35
+    # rad/s off. Clean: within 1e-5 rad and 1e-4 rad/s (measured 8e-6, 3e-5). Noisy: the
+    # angle as filtered as without a delay (test above: 0.15 SIGMA_Q; measured 0.11), the
+    # velocity a little less, for the 10 steps predicted (0.6 SIGMA_DQ; measured 0.49
+    # against 0.38 without a delay).
+    config, states, torque = motion
+    delay = 10
+    rng = np.random.default_rng(3)
+    late = np.vstack([np.repeat(states[:1], delay, axis=0), states[:-delay]])
+    if noisy:
+        late = late + rng.normal(size=late.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ, SIGMA_DQ]
+    observer = KalmanObserver(1e-3, max_delay=0.02)
+    theta = inertia_coefficients(config.params)
+    state, now = observer.initial(), []
+    for y, tau in zip(late, torque, strict=True):
+        state = observer.advanced(state, theta, y, tau, delay=delay)
+        now.append(observer.posterior_of(state))
+    assert observer.delay_of(state) == delay
+    error = (np.array(now) - states)[200:]
+    assert np.abs(late - states)[200:, :2].max() > 1e-2
+    if noisy:
+        rms_q = np.sqrt((error[:, :2] ** 2).mean())
+        rms_dq = np.sqrt((error[:, 2:] ** 2).mean())
+        assert rms_q < 0.15 * SIGMA_Q and rms_dq < 0.6 * SIGMA_DQ
+    else:
+        assert np.abs(error[:, :2]).max() < 1e-5 and np.abs(error[:, 2:]).max() < 1e-4
+    with pytest.raises(ValueError, match="delay"):
+        observer.advanced(state, theta, late[0], torque[0], delay=21)
