@@ -43,7 +43,7 @@ if TYPE_CHECKING:
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
-           "REPLAN_SEARCH_STARTS"]
+           "REPLAN_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
@@ -83,6 +83,15 @@ _FIT_STEP = 0.01
 _SIGNIFICANCE = 4.0
 #: Steps between refreshes of the model the controller is given (10 ms at 1 ms steps).
 _MODEL_EVERY = 10
+#: A lag of the torque integrals is taken as the sensors' delay only when it leaves at
+#: most this share of the identities' residual at lag 0. A late sensor's own lag leaves
+#: under 5 % of it (0 without sensor noise, 1-5 % at 20 ms under 1 mrad); torque noise,
+#: which the controller answers a few steps later, makes lags of 3-25 steps the least
+#: with 31-95 % of it, as noise on the sensors does early in a motion (offline replays
+#: of sim1_pp, sim3_pp and sim1_pa, 3 s; docs/replanning.md, "A late sensor").
+_DELAY_EVIDENCE = 0.1
+#: The longest sensor delay the supervisor looks for by default (s).
+DEFAULT_MAX_DELAY = 0.05
 #: The observer's estimate of the state, as the supervisor's outputs.
 ESTIMATE_NAMES = tuple(f"{name}_est" for name in STATE_NAMES)
 #: The supervisor's outputs: the active reference, the planned passive motion, the model,
@@ -123,6 +132,14 @@ class ReplanSettings:
         (:class:`MomentumIdentifier`'s ``passive``): torque the actuator adds unseen
         leaves the passive identity exact, and the passive joint's motion depends on
         those ratios alone. False fits both identities together.
+    max_delay : float, default DEFAULT_MAX_DELAY
+        The longest measurement delay (s) to look for: the identifier also fits its
+        identities with the torque integrals of up to this long ago, and once a lag
+        explains all but a tenth of the residual at lag 0 it is taken as the sensors'
+        delay: the identifier pairs the rows with the torque of then, and the observer
+        corrects with each late measurement at its own time and predicts the state to
+        now with the torque applied since (docs/replanning.md, "A late sensor"). 0 does
+        not look. Needs ``observer`` for the prediction.
     torque_margin : float, default 0.85
         A re-plan's predicted peak torque is held to ``torque_margin x tau_max``: the
         controller needs the rest to reject the error the plan does not know about
@@ -177,6 +194,7 @@ class ReplanSettings:
     max_relative_error: float = 0.01
     identity_window: float = 0.0
     ratio_from_passive: bool = True
+    max_delay: float = DEFAULT_MAX_DELAY
     torque_margin: float = 0.85
     observer: bool = True
     recovery: bool = False
@@ -197,6 +215,8 @@ class ReplanSettings:
             raise ValueError(f"re-plan times must be finite, > 0 and increasing, got "
                              f"{list(self.times)}")
         object.__setattr__(self, "times", times)
+        if not (math.isfinite(self.max_delay) and self.max_delay >= 0):
+            raise ValueError(f"max_delay must be finite and >= 0, got {self.max_delay!r}")
         for label in ("check_every", "recovery_time"):
             value = getattr(self, label)
             if not (math.isfinite(value) and value > 0):
@@ -230,6 +250,7 @@ class ReplanEvent:
     h: float | None = None
     identified: bool = False
     windowed: bool = False
+    delay: float = 0.0
     theta: list = field(default_factory=list)
     target: list | None = None
     friction: list | None = None
@@ -312,11 +333,13 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         raise UsageError(f"re-plan times must lie inside the motion (0, tf = {task.tf:g}) "
                          f"s, got {list(settings.times)}")
     p = np.asarray(p, dtype=float)
+    # The sensors' delay is looked for only where the observer can predict across it.
+    lags = round(settings.max_delay / dt) if settings.observer else 0
     identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
                                     max_relative_error=settings.max_relative_error,
                                     window=settings.identity_window,
                                     passive=(task.system.passive if settings.ratio_from_passive
-                                             else None))
+                                             else None), lags=lags)
     n_max = max(p.size, settings.family.n_params)
     segment = _segment_layout(n_max)
     memory = slice(0, identifier.state_size)
@@ -327,7 +350,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # every _MODEL_EVERY steps (solving the estimate at every step would double the loop's
     # cost).
     model = slice(next_replan + 1, next_replan + 9)
-    observer = KalmanObserver(dt) if settings.observer else None
+    observer = KalmanObserver(dt, max_delay=lags * dt) if settings.observer else None
     estimated = slice(model.stop, model.stop + (observer.state_size if observer else 0))
     # The recovery check: when it may next run, the sums of the line fitted to z at rest
     # (weights, tau, z, tau^2, tau z, z^2; tau from the motion's end, z from its value on
@@ -336,10 +359,12 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     rest = slice(next_check + 1, next_check + 7)
     coupling = rest.stop
     recoveries = coupling + 1
+    # The sensors' delay taken (steps; 0 until a lag explains the identities).
+    delay = recoveries + 1
     forget = math.exp(-dt / _REST_MEMORY)
     # The weight of _REST_SPAN of samples: the line is fitted from that much on.
     enough_rest = (1.0 - math.exp(-_REST_SPAN / _REST_MEMORY)) / (1.0 - forget)
-    base = recoveries + 1
+    base = delay + 1
     size = base + segment["p"].stop
     system, target = task.system, task.qd
     active, passive = system.active, system.passive
@@ -410,13 +435,21 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # What a re-plan and the recovery check take as measured: the estimate at
             # t_k.
             x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6],
-                                             bool(x[model][-1]), _model_friction(x))
+                                             bool(x[model][-1]), _model_friction(x),
+                                             int(x[delay]))
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
         x[torque] = u[4:6]
         x[primed] = 1.0
         step = round(t / dt)
         if step % _MODEL_EVERY == 0:
-            estimate = identifier.estimate_of(x[memory])
+            estimate = identifier.estimate_of(x[memory], int(x[delay]))
+            late = _sensor_delay(x) if lags else 0
+            if late != int(x[delay]):
+                # Taken once the fit paired with it determines the arm: a sensor that late
+                # leaves the fit at lag 0 too scattered to count as identified.
+                paired = identifier.estimate_of(x[memory], late)
+                if paired.identified and _is_arm(paired.theta):
+                    x[delay], estimate = late, paired
             # Only an arm's: an estimate no arm has (M not positive definite at some
             # q2) would give the controller, and the observer, infinite accelerations.
             arm = estimate.identified and _is_arm(estimate.theta)
@@ -434,6 +467,21 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if event is not None and events is not None:
             events.append(event)
         return x
+
+    def _sensor_delay(x) -> int:
+        """The sensors' delay (steps) the identities point to: the lag whose torque
+        integrals leave the least of their residual, if it leaves at most
+        _DELAY_EVIDENCE of lag 0's and is not the last; else the delay taken so far (no
+        evidence either way keeps it)."""
+        residuals = identifier.delay_residuals(x[memory])
+        if residuals is None:
+            return int(x[delay])
+        best = int(np.argmin(residuals))
+        # The last lag says only "at least this late": a sensor later than max_delay, or
+        # a residual that falls with the lag for another reason; not a delay.
+        if best < lags and residuals[best] <= _DELAY_EVIDENCE * residuals[0]:
+            return best
+        return int(x[delay])
 
     def _fit_rest(x, t, measured) -> None:
         """Add z of the raw measurement to the line fitted at rest (the identifier's reason
@@ -573,7 +621,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _replan(x, t, measured, t_end: float) -> ReplanEvent:
         """Plan from the measured state to arrive at t_end; keep the motion in ``x``."""
         started = wallclock.perf_counter()
-        estimate = identifier.estimate_of(x[memory])
+        estimate = identifier.estimate_of(x[memory], int(x[delay]))
+        late = float(x[delay]) * dt
         theta = [float(v) for v in estimate.theta]
 
         friction = _friction_of(estimate)
@@ -582,7 +631,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         def refused(reason: str) -> ReplanEvent:
             return ReplanEvent(t, False, reason, wallclock.perf_counter() - started,
                                identified=estimate.identified, windowed=estimate.windowed,
-                               theta=theta, friction=friction_values)
+                               delay=late, theta=theta, friction=friction_values)
 
         remaining = t_end - t
         if remaining < settings.family.min_tf:
@@ -653,7 +702,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
                            predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
                            identified=estimate.identified, windowed=estimate.windowed,
-                           theta=theta, target=[float(v) for v in plan.qd],
+                           delay=late, theta=theta, target=[float(v) for v in plan.qd],
                            friction=friction_values)
 
     def _continuation(x, t, moving: Task) -> np.ndarray:

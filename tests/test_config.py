@@ -203,3 +203,19 @@ def test_optimiser_settings_pass_through():
     data["planner"].update(method="pso", particles=20, w=0.7)
     config = config_from_dict(data)
     assert dict(config.planner.settings) == {"particles": 20, "w": 0.7}
+
+
+def test_a_replan_config_s_defaults_are_the_supervisor_s():
+    # The schema states each replan key's default for the config file, ReplanSettings
+    # for Python: a config that names none of them gets ReplanSettings' own defaults.
+    import dataclasses
+
+    from ptlum.smc.replan import ReplanSettings
+
+    data = _base()
+    data["controller"]["passive"] = "replan"
+    settings = config_from_dict(data).replan
+    given = {"times", "tau_max", "dq_max"}        # from the task and the planner
+    for field in dataclasses.fields(ReplanSettings):
+        if field.name not in given:
+            assert getattr(settings, field.name) == field.default, field.name

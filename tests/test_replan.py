@@ -77,6 +77,7 @@ def test_a_perturbed_arm_is_reached_by_replan_and_missed_open_loop(tmp_path, cap
     assert [(r["t"], r["accepted"], r["reason"], r["windowed"]) for r in logged] == \
         [(e["t"], e["accepted"], e["reason"], False) for e in events]
     assert [r["theta_a"] for r in logged] == [e["theta"][0] for e in events]
+    assert [r["delay"] for r in logged] == [e["delay"] for e in events] == [0.0] * 4
     assert read_run_log(open_loop["log"]).replans == []
     # The controller ends with the true arm's base parameters.
     true = inertia_coefficients(PlantParams(**TRUE_ARM))
@@ -130,6 +131,7 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     ('observer = "yes"', "controller.observer"),
     ('identity_window = -0.5', "controller.identity_window"),
     ('identity_window = inf', "controller.identity_window"),
+    ('max_delay = -0.01', "controller.max_delay"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -197,7 +199,7 @@ def test_a_push_at_rest_is_recovered_from():
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
-    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, recovery=False)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
                      imperfections=Imperfections(pulses=(Pulse(2, 5.6, 0.05, 0.05),)))
     target = np.array(plan.qd)
@@ -222,7 +224,7 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
-    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, recovery=False)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
                      imperfections=Imperfections(q_noise=2.5e-3, dq_noise=0.025, seed=3))
     target = np.array(plan.qd)
@@ -287,7 +289,7 @@ def test_a_plan_beyond_the_margin_is_taken_only_within_tau_max(monkeypatch, peak
 
     monkeypatch.setattr(replan_module, "plan_task", beyond_the_margin)
     config = paper_case("sim1_pp").config
-    settings = ReplanSettings(times=(1.0,), tau_max=3.0)
+    settings = ReplanSettings(times=(1.0,), tau_max=3.0, recovery=False)
     run = simulate(replace(config, replan=settings), plan_experiment(config),
                    plant_params=PlantParams(**TRUE_ARM))
     (event,) = run.replans
@@ -358,3 +360,50 @@ def test_under_torque_noise_the_last_replan_takes_the_windowed_fit():
         errors[window] = np.abs(theta / true - 1.0).max()
         assert abs(theta[1] / theta[2] / (true[1] / true[2]) - 1.0) < 0.014
     assert errors[0.5] < 0.7 * errors[0.0]
+
+
+def test_a_late_sensor_s_delay_is_found_and_predicted_across():
+    """sim3_pp with its sensors 10 ms late (a level of the robustness benchmark, 8 s):
+    without looking for the delay (max_delay = 0) the re-plans start from states 10 ms
+    old and the passive joint coasts off at 5e-3 rad/s, 3e-2 rad off at 8 s. By default
+    the identifier finds the 10 steps as the lag of the torque integrals that fits its
+    identities, every re-plan records it, and the observer predicts across it: the arm
+    lands (measured 7.4e-4 rad, 1.3e-4 rad/s) and the estimate is the true arm to 1e-4
+    (measured 2e-6) where, paired with the torque of now, it is 2 % off."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim3_pp").config
+    plan = plan_experiment(config)
+    true = np.array(inertia_coefficients(config.params))
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     imperfections=Imperfections(delay=0.01))
+    # Without recovery, which would correct some of the blind run's drift at rest.
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=25.0, recovery=False)
+    target = np.array(plan.qd)
+    blind = simulate(replace(config, replan=replace(settings, max_delay=0.0)), plan)
+    assert np.abs(blind.state[-1, :2] - target).max() > 1e-2
+    assert all(e["delay"] == 0.0 for e in blind.replans)
+    found = simulate(replace(config, replan=settings), plan)
+    assert [e["delay"] for e in found.replans] == pytest.approx([0.01] * 4)
+    assert np.abs(found.state[-1, :2] - target).max() < 2e-3
+    assert np.abs(found.state[-1, 2:]).max() < 1e-3
+    assert np.abs(np.array(found.replans[-1]["theta"]) / true - 1.0).max() < 1e-4
+
+
+@pytest.mark.parametrize("category", ["measurement_noise", "torque_noise"])
+def test_noise_is_not_taken_for_a_delay(category):
+    """Under the robustness benchmark's worst sensor noise (5 mrad, 0.05 rad/s) or
+    torque noise (0.2 tau_b), with no delay: lags of 3-25 steps can fit the identities
+    best, but none explains nine tenths of the residual at lag 0, so no delay is taken."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    imperfections = (Imperfections(q_noise=5e-3, dq_noise=5e-2, seed=0)
+                     if category == "measurement_noise" else
+                     Imperfections(torque_noise=0.6, seed=0))
+    config = replace(config, simulation=SimulationSpec(3.0, 1e-3),
+                     imperfections=imperfections)
+    run = simulate(replace(config, replan=ReplanSettings(times=(0.5, 1.0, 1.5, 2.0),
+                                                         tau_max=3.0)), plan)
+    assert [e["delay"] for e in run.replans] == [0.0] * 4

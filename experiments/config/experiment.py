@@ -259,7 +259,8 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                           max_relative_error=controller.estimator_error,
                           identity_window=controller.identity_window,
                           ratio_from_passive=controller.ratio_from_passive,
-                          observer=controller.observer, recovery=controller.recovery,
+                          max_delay=controller.max_delay, observer=controller.observer,
+                          recovery=controller.recovery,
                           recovery_time=controller.recovery_time,
                           skip_on_track=controller.skip_on_track)
 

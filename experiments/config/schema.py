@@ -203,8 +203,8 @@ class PlannerSection(PlannerSettings):
 
 #: The [controller] keys that apply to passive = "replan" only.
 _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
-                          "identity_window", "ratio_from_passive", "observer", "recovery",
-                          "recovery_time", "skip_on_track"})
+                          "identity_window", "ratio_from_passive", "max_delay", "observer",
+                          "recovery", "recovery_time", "skip_on_track"})
 
 
 class ControllerSection(_Section):
@@ -234,6 +234,10 @@ class ControllerSection(_Section):
         "the passive joint's identity alone, which the actuator's own torque does not "
         "enter, and only the scale from the active joint's (docs/identification.md); "
         "false: both identities together"))] = True
+    max_delay: Annotated[float, msgspec.Meta(ge=0, description=(
+        "replan: the longest sensor delay to look for (s): a lag of the torque that "
+        "explains the momentum identities is taken as the sensors' delay, and the "
+        "observer predicts the state across it (docs/replanning.md); 0: none"))] = 0.05
     observer: Annotated[bool, msgspec.Meta(description=(
         "replan: estimate the state with the model-based observer (docs/replanning.md) "
         "instead of using the raw measurement"))] = True

@@ -96,6 +96,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # identity_window = 0.0        # replan: also fit the identities per window (s), taken when
 #                              #   the fits disagree (unseen torque); 0: from the start only
 # ratio_from_passive = true    # replan: the arm's ratios from the passive joint's identity
+# max_delay = 0.05             # replan: the longest sensor delay to find and predict across (s)
 # observer = true              # replan: estimate the state with the model-based observer
 # recovery = false             # replan: re-plan when the passive joint at rest drifts
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)

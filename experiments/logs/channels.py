@@ -293,7 +293,8 @@ class RunChannels:
                   "reason": str(event["reason"]), "compute_s": event["compute_s"],
                   "predicted_peak": event.get("predicted_peak"), "h": event.get("h"),
                   "identified": bool(event["identified"]),
-                  "windowed": bool(event.get("windowed", False)), "theta_a": theta[0],
+                  "windowed": bool(event.get("windowed", False)),
+                  "delay": float(event.get("delay", 0.0)), "theta_a": theta[0],
                   "theta_b": theta[1], "theta_d": theta[2], "target_q1": target[0],
                   "target_q2": target[1]}
         if event.get("friction") is not None:

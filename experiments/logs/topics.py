@@ -56,8 +56,8 @@ CONTROL_FIELDS = OUTPUT_NAMES
 REFERENCE_FIELDS = REFERENCE_SIGNALS
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
 REPLAN_FIELDS = ("t", "accepted", "reason", "compute_s", "predicted_peak", "h", "identified",
-                 "windowed", "theta_a", "theta_b", "theta_d", "target_q1", "target_q2", "b1", "b2",
-                 "cf1", "cf2")
+                 "windowed", "delay", "theta_a", "theta_b", "theta_d", "target_q1", "target_q2",
+                 "b1", "b2", "cf1", "cf2")
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.
 FRAMES = ("world", "link1", "link2", "tip")
@@ -153,6 +153,8 @@ JSON_SCHEMAS: dict[str, dict] = {
          "windowed": ("boolean", "the estimate is the identities' fit with an offset per "
                       "window, which disagreed with the fit from the start (torque the "
                       "identities do not see). Left out before this field existed."),
+         "delay": ("number", "the sensors' delay the estimate and the observer took (s; 0 "
+                   "until found). Left out before this field existed."),
          "theta_a": ("number", "estimated base parameter a (kg m^2)"),
          "theta_b": ("number", "estimated base parameter b (kg m^2)"),
          "theta_d": ("number", "estimated base parameter d (kg m^2)"),
