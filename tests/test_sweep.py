@@ -6,6 +6,7 @@ the file stays well under a minute and a half.
 """
 
 import dataclasses
+import logging
 import math
 import os
 import signal
@@ -169,16 +170,25 @@ def _worker_start():
     parent = Path(f"/proc/{os.getppid()}")
     environment = dict(entry.split(b"=", 1) for entry in
                        (parent / "environ").read_bytes().split(b"\0") if b"=" in entry)
+    worker_log = logging.getLogger("distributed.worker")
+
+    def passes(message):
+        record = logging.LogRecord(worker_log.name, logging.ERROR, __file__, 0, message, (),
+                                   None)
+        return all(f.filter(record) for f in worker_log.filters)
+
     return ((parent / "cmdline").read_bytes().replace(b"\0", b" ").decode(),
             environment.get(b"OPENBLAS_NUM_THREADS"), kernel._compile_seconds is not None,
-            "control" in sys.modules)
+            "control" in sys.modules,
+            (passes("Failed to communicate with scheduler during heartbeat."),
+             passes("Worker stream died during communication")))
 
 
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="reads /proc (Linux)")
 def test_local_workers_are_forked_with_the_simulation_stack_and_kernels_loaded():
     # A new cluster, so that no task has run on its worker yet.
     with sweep_client(workers=1) as fresh:
-        [(parent, blas_threads, kernels_loaded, control_loaded)] = \
+        [(parent, blas_threads, kernels_loaded, control_loaded, logged)] = \
             fresh.run(_worker_start).values()
     assert "multiprocessing.forkserver" in parent and "worker_preload" in parent, parent
     assert kernels_loaded
@@ -189,6 +199,9 @@ def test_local_workers_are_forked_with_the_simulation_stack_and_kernels_loaded()
     # thread per worker, as a spawned worker has (two threads each made two workers on
     # two cores contend: 2.3 times as long a robustness run).
     assert blas_threads == os.environ.get("OPENBLAS_NUM_THREADS", "1").encode()
+    # A closing cluster's failed heartbeat is not printed (two tracebacks after a run
+    # that succeeded); every other worker error still is.
+    assert logged == (False, True)
 
 
 def test_draws_depend_on_seed_and_index_only(tmp_path):

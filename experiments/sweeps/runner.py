@@ -124,8 +124,26 @@ def sweep_client(workers: int | None = None, scheduler: str | None = None,
             cluster.close()
 
 
+class ClosingHeartbeatFilter(logging.Filter):
+    """Drops a LocalCluster worker's "Failed to communicate with scheduler during
+    heartbeat" error, and only it.
+
+    When the cluster closes, the scheduler goes first and a worker's heartbeat still in
+    flight fails; distributed logs that at ERROR with two chained tracebacks
+    (dask/distributed#7105, open), at the end of a run that succeeded. On a LocalCluster
+    the scheduler lives in the driver's process, so a scheduler that is really gone ends
+    the driver's own wait with its own error; the worker's report adds nothing.
+    """
+
+    MESSAGE = "Failed to communicate with scheduler during heartbeat"
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith(self.MESSAGE)
+
+
 def dask_setup(worker) -> None:
-    """Dask preload hook of the LocalCluster's workers: ignore SIGINT.
+    """Dask preload hook of the LocalCluster's workers: ignore SIGINT, and drop the
+    heartbeat error of a closing cluster (:class:`ClosingHeartbeatFilter`).
 
     A Ctrl-C on a terminal reaches every process of the group; the driver cancels
     the tasks and closes the cluster, so the workers need not (and should not print
@@ -136,6 +154,9 @@ def dask_setup(worker) -> None:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    worker_log = logging.getLogger("distributed.worker")
+    if not any(isinstance(f, ClosingHeartbeatFilter) for f in worker_log.filters):
+        worker_log.addFilter(ClosingHeartbeatFilter())
     from .. import run  # noqa: F401  (the simulation stack, imported while starting up)
 
 
