@@ -149,9 +149,11 @@ class ReplanSettings:
         Estimate the state with :class:`ptlum.plant.observer.KalmanObserver`: the
         controller, the re-plans and the recovery check then use the estimate, not the
         raw measurement (the identifier keeps the raw measurement).
-    recovery : bool, default False
+    recovery : bool, optional
         Re-plan also when the passive joint at rest, after the motion, is off the target
-        or drifts: checked every ``check_every`` s after the last scheduled time, a
+        or drifts. None (the default): on for the Pendubot, off for the Acrobot, where it
+        changes no measured outcome and costs searches at rest (docs/replanning.md).
+        Checked every ``check_every`` s after the last scheduled time, a
         re-plan is triggered when its angle or drift is off by more than ``tolerance``
         (rad, rad/s). The angle and the drift are those of a line fitted to the measured
         z = q_p + (M_pa / M_pp) q_a, which moves at a constant rate at rest (the passive
@@ -197,7 +199,7 @@ class ReplanSettings:
     max_delay: float = DEFAULT_MAX_DELAY
     torque_margin: float = 0.85
     observer: bool = True
-    recovery: bool = False
+    recovery: bool | None = None
     check_every: float = 0.1
     recovery_time: float = 1.5
     tolerance: tuple[float, float] = (2e-3, 2e-3)
@@ -236,6 +238,14 @@ class ReplanSettings:
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
+
+
+    def recovery_for(self, system: System) -> bool:
+        """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
+        for the Pendubot and off for the Acrobot."""
+        if self.recovery is not None:
+            return bool(self.recovery)
+        return System(system) is System.PENDUBOT
 
 
 @dataclass
@@ -367,6 +377,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     base = delay + 1
     size = base + segment["p"].stop
     system, target = task.system, task.qd
+    recovery = settings.recovery_for(system)
     active, passive = system.active, system.passive
     check_steps = max(1, round(settings.check_every / dt))
 
@@ -423,7 +434,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
-        if settings.recovery:
+        if recovery:
             _fit_rest(x, t, u)
         # The identifier takes the raw measurement: the observer's estimate leans on the
         # model, and fitting a model to it takes some of that model back (measured: the
@@ -462,7 +473,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
             event = on_track or _replan(x, t, u[:4], float(task.tf))
-        elif settings.recovery and k == len(settings.times) and step % check_steps == 0:
+        elif recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
             events.append(event)

@@ -205,12 +205,22 @@ def test_a_push_at_rest_is_recovered_from():
     target = np.array(plan.qd)
     missed = simulate(replace(config, replan=settings), plan)
     assert np.abs(missed.state[-1, :2] - target).max() > 0.1
-    recovered = simulate(replace(config, replan=replace(settings, recovery=True)), plan)
+    # The Pendubot's default.
+    recovered = simulate(replace(config, replan=replace(settings, recovery=None)), plan)
     events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
     assert events and events[0]["t"] > settings.times[-1] and events[0]["accepted"]
     assert len(events) <= settings.max_recoveries
     assert np.abs(recovered.state[-1, :2] - target).max() < 1e-2
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
+
+
+def test_recovery_is_on_by_default_for_the_pendubot_only():
+    default = ReplanSettings(times=(1.0,))
+    assert default.recovery_for("pendubot") and not default.recovery_for("acrobot")
+    for given in (True, False):
+        chosen = ReplanSettings(times=(1.0,), recovery=given)
+        assert chosen.recovery_for("pendubot") is given
+        assert chosen.recovery_for("acrobot") is given
 
 
 def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():

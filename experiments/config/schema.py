@@ -243,7 +243,8 @@ class ControllerSection(_Section):
         "instead of using the raw measurement"))] = True
     recovery: Annotated[bool, msgspec.Meta(description=(
         "replan: re-plan also when the passive joint at rest, after the last re-plan "
-        "time, is off the target or drifts"))] = False
+        "time, is off the target or drifts; default true on the Pendubot, false on the "
+        "Acrobot"))] | None = None
     recovery_time: Annotated[float, msgspec.Meta(gt=0, description=(
         "replan: the time a recovery motion is given (s; 4/3 of it when none lands "
         "in it)"))] = 1.5

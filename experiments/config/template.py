@@ -98,7 +98,8 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # ratio_from_passive = true    # replan: the arm's ratios from the passive joint's identity
 # max_delay = 0.05             # replan: the longest sensor delay to find and predict across (s)
 # observer = true              # replan: estimate the state with the model-based observer
-# recovery = false             # replan: re-plan when the passive joint at rest drifts
+# recovery = true              # replan: re-plan when the passive joint at rest drifts
+#                              #   (default: true on the Pendubot, false on the Acrobot)
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
 
