@@ -269,13 +269,23 @@ class ReplanEvent:
         return dict(vars(self))
 
 
+#: Identified friction coefficients at most this large (N m s/rad, N m) are taken as 0.
+#: On an arm without friction the fit leaves 1e-8-2e-6 (integration error), and a
+#: Coulomb coefficient on the passive joint however small makes the planner's kernel
+#: shorten its steps at every velocity reversal: sim1_pp's first re-plan took 288 ms
+#: for cf2 = 4.4e-7 N m against 103 ms for none. 1e-5 N m on sim1_pp's elbow moves it by
+#: about 5e-4 rad over a 3 s motion; the benchmark's smallest friction levels are
+#: 0.0025 N m s/rad and 0.003 N m.
+_FRICTION_FLOOR = 1e-5
+
+
 def _friction_of(estimate) -> Friction:
-    """The friction a re-plan accounts for: the identified one, each coefficient clipped
-    at 0 (noise can make a small one negative, which no joint has); none until the
-    friction is identified, or when it is not asked for."""
+    """The friction a re-plan accounts for: the identified one, each coefficient at most
+    _FRICTION_FLOOR (noise can make a small one negative, which no joint has) taken as 0;
+    none until the friction is identified, or when it is not asked for."""
     if estimate.friction is None or not estimate.friction_identified:
         return NO_FRICTION
-    return Friction(*(max(0.0, float(v)) for v in estimate.friction))
+    return Friction(*(float(v) if v > _FRICTION_FLOOR else 0.0 for v in estimate.friction))
 
 
 def _is_arm(theta) -> bool:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from ptlum.experiments.config.experiment import SimulationSpec
 from ptlum.experiments.paper import paper_case
 from ptlum.experiments.planning import plan_experiment
 from ptlum.experiments.run import simulate
@@ -145,3 +146,23 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path
             assert [r["b2"] for r in logged] == [e["friction"][1] for e in run.replans]
             assert np.abs(run.state[-1, 2:]).max() < 1e-2
     assert ends[True] < 1e-2 < 0.1 < ends[False]
+
+
+def test_friction_the_fit_leaves_on_an_arm_without_any_is_not_planned_for():
+    # On a frictionless arm the seven-parameter fit leaves 1e-8-2e-6 in the friction
+    # coefficients (the identities' integration error); below 1e-5 they are taken as 0,
+    # so the re-plans plan for no friction (a Coulomb coefficient on the passive joint,
+    # however small, makes the planner's kernel shorten its steps at every velocity
+    # reversal). A real coefficient is kept.
+    case = paper_case("sim1_pp")
+    plan = plan_experiment(case.config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5), tau_max=case.tau_bound, friction=True,
+                              recovery=False)
+    config = replace(case.config, simulation=SimulationSpec(2.0, 1e-3))
+    clean = simulate(replace(config, replan=settings), plan, "native")
+    assert [e["friction"] for e in clean.replans] == [[0.0, 0.0, 0.0, 0.0]] * 3
+    rough = simulate(replace(config, replan=settings, friction=Friction(cf2=0.01)), plan,
+                     "native")
+    for event in rough.replans:
+        assert event["friction"][:3] == [0.0, 0.0, 0.0]
+        assert event["friction"][3] == pytest.approx(0.01, rel=1e-3)
