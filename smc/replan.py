@@ -85,11 +85,14 @@ _SIGNIFICANCE = 4.0
 _MODEL_EVERY = 10
 #: A lag of the torque integrals is taken as the sensors' delay only when it leaves at
 #: most this share of the identities' residual at lag 0. A late sensor's own lag leaves
-#: under 5 % of it (0 without sensor noise, 1-5 % at 20 ms under 1 mrad); torque noise,
-#: which the controller answers a few steps later, makes lags of 3-25 steps the least
-#: with 31-95 % of it, as noise on the sensors does early in a motion (offline replays
-#: of sim1_pp, sim3_pp and sim1_pa, 3 s; docs/replanning.md, "A late sensor").
-_DELAY_EVIDENCE = 0.1
+#: under 1e-3 of it without sensor noise (1-5 % at 20 ms under 1 mrad, 17-70 % at 3-5
+#: ms). Torque noise, which the controller answers a few steps later, makes lags of
+#: 3-25 steps the least with 31-95 % of it, as noise on the sensors does early in a
+#: motion (offline replays of sim1_pp, sim3_pp and sim1_pa, 3 s); Coulomb friction on
+#: the active joint that the model lacks, lags of 1-2 steps with 3.4-16 % (sim2_pp,
+#: cf1 = 0.195 N m, 0.13-0.38 s), which taken as a delay cost 7 of that category's
+#: levels (docs/replanning.md, "A late sensor").
+_DELAY_EVIDENCE = 0.01
 #: The longest sensor delay the supervisor looks for by default (s).
 DEFAULT_MAX_DELAY = 0.05
 #: The observer's estimate of the state, as the supervisor's outputs.
@@ -135,7 +138,7 @@ class ReplanSettings:
     max_delay : float, default DEFAULT_MAX_DELAY
         The longest measurement delay (s) to look for: the identifier also fits its
         identities with the torque integrals of up to this long ago, and once a lag
-        explains all but a tenth of the residual at lag 0 it is taken as the sensors'
+        explains all but 1 % of the residual at lag 0 it is taken as the sensors'
         delay: the identifier pairs the rows with the torque of then, and the observer
         corrects with each late measurement at its own time and predicts the state to
         now with the torque applied since (docs/replanning.md, "A late sensor"). 0 does
@@ -492,17 +495,20 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _sensor_delay(x) -> int:
         """The sensors' delay (steps) the identities point to: the lag whose torque
         integrals leave the least of their residual, if it leaves at most
-        _DELAY_EVIDENCE of lag 0's and is not the last; else the delay taken so far (no
-        evidence either way keeps it)."""
+        _DELAY_EVIDENCE of lag 0's and is not the last; 0 again once lag 0 fits better
+        than the delay taken; else the delay taken so far."""
         residuals = identifier.delay_residuals(x[memory])
+        taken = int(x[delay])
         if residuals is None:
-            return int(x[delay])
+            return taken
         best = int(np.argmin(residuals))
         # The last lag says only "at least this late": a sensor later than max_delay, or
         # a residual that falls with the lag for another reason; not a delay.
         if best < lags and residuals[best] <= _DELAY_EVIDENCE * residuals[0]:
             return best
-        return int(x[delay])
+        if taken and residuals[0] <= residuals[taken]:
+            return 0
+        return taken
 
     def _fit_rest(x, t, measured) -> None:
         """Add z of the raw measurement to the line fitted at rest (the identifier's reason

@@ -404,7 +404,7 @@ def test_a_late_sensor_s_delay_is_found_and_predicted_across():
 def test_noise_is_not_taken_for_a_delay(category):
     """Under the robustness benchmark's worst sensor noise (5 mrad, 0.05 rad/s) or
     torque noise (0.2 tau_b), with no delay: lags of 3-25 steps can fit the identities
-    best, but none explains nine tenths of the residual at lag 0, so no delay is taken."""
+    best, but none explains 99 % of the residual at lag 0, so no delay is taken."""
     from ptlum.plant.imperfect import Imperfections
 
     config = paper_case("sim1_pp").config
