@@ -11,7 +11,7 @@ and the re-plans' compute time.
 
     .venv/bin/python benchmarks/study_replan.py [--samples N] [--cases sim1_pp,...]
         [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2] [--noise | --noise-only]
-        [--recovery]
+        [--recovery | --no-recovery]
 """
 
 from __future__ import annotations
@@ -92,10 +92,16 @@ def main(argv=None) -> int:
     parser.add_argument("--noise-only", action="store_true",
                         help="only the rows with noise (implies --noise)")
     parser.add_argument("--recovery", action="store_true",
-                        help="replan with recovery = true")
+                        help="replan with recovery = true on every case (the default: "
+                        "on for the Pendubot, off for the Acrobot)")
+    parser.add_argument("--no-recovery", action="store_true",
+                        help="replan with recovery = false on every case")
     args = parser.parse_args(argv)
     spreads = [float(s) for s in args.spreads.split(",")]
-    extra = {"recovery": True} if args.recovery else {}
+    if args.recovery and args.no_recovery:
+        parser.error("give --recovery or --no-recovery, not both")
+    extra = {"recovery": True} if args.recovery else \
+        {"recovery": False} if args.no_recovery else {}
     jobs = [] if args.noise_only else [
         (case, spread, False, seed, args.plant, extra) for case in args.cases.split(",")
         for spread in spreads for seed in range(args.samples)]
