@@ -413,21 +413,8 @@ def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha
         s[_HISTORY + i] = s[_HISTORY + 4 + i]
         s[_HISTORY + 4 + i] = y[i]
     s[_COUNT] = count + 1
-    # The acceleration at the step's midpoint (a second-order step): at its start it would
-    # lag the motion by half a step, which the long memory of an identified model's gain
-    # turns into a velocity error.
-    a, b, d = theta[0], theta[1], theta[2]
-    start1, start2 = single_acceleration(a, b, d, posterior[1], posterior[2], posterior[3],
-                                         tau1, tau2, friction)
-    half1 = posterior[1] + 0.5 * dt * posterior[3]
-    half2 = posterior[2] + 0.5 * dt * (start1 + bias[0])
-    half3 = posterior[3] + 0.5 * dt * (start2 + bias[1])
-    acc1, acc2 = single_acceleration(a, b, d, half1, half2, half3, tau1, tau2, friction)
-    for joint in range(2):
-        acc = (acc1 if joint == 0 else acc2) + bias[joint]
-        q, dq = posterior[joint], posterior[2 + joint]
-        s[_ESTIMATE + joint] = q + dt * dq + 0.5 * dt * dt * acc
-        s[_ESTIMATE + 2 + joint] = dq + dt * acc
+    s[_ESTIMATE: _ESTIMATE + 4] = _midpoint_step(posterior, tau1, tau2, theta, friction, dt,
+                                                  bias[0], bias[1])
     s[_BIAS], s[_BIAS + 1] = bias[0], bias[1]
     for i in range(4):
         s[_POSTERIOR + i] = posterior[i]
@@ -435,8 +422,11 @@ def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha
 
 @numba.njit(cache=True)
 def _midpoint_step(x, tau1, tau2, theta, friction, dt, bias0, bias1):
-    """One prediction step of the state x (q1, q2, dq1, dq2) as _correct_and_predict's,
-    at the step's midpoint acceleration with the bias."""
+    """The state x (q1, q2, dq1, dq2) one step on, at the step's midpoint acceleration
+    with the bias: the filter's prediction, and each step of the prediction across a
+    delay. The midpoint, a second-order step: at its start the acceleration would lag the
+    motion by half a step, which the long memory of an identified model's gain turns
+    into a velocity error."""
     a, b, d = theta[0], theta[1], theta[2]
     start1, start2 = single_acceleration(a, b, d, x[1], x[2], x[3], tau1, tau2, friction)
     half1 = x[1] + 0.5 * dt * x[3]
