@@ -471,8 +471,9 @@ class MomentumIdentifier:
 
     def estimate_of(self, state: np.ndarray, lag: int = 0) -> Estimate:
         """The estimate from the memory ``state``; pure. ``lag`` (steps, at most
-        ``lags``): the measurements are that many steps late (:meth:`delay_of`), and the
-        fit from the start pairs them with the torque integrals of then."""
+        ``lags``): the measurements are that many steps late, and the
+        fit from the start pairs them with the torque integrals of then
+        (:meth:`delay_residuals`)."""
         start, windowed = self.fits_of(state, lag)
         if windowed is None or not windowed.identified:
             return start
@@ -492,15 +493,11 @@ class MomentumIdentifier:
         n, at = self.n, self._slices
         moment, square = self._right_hand_side(state, lag)
         samples = int(state[at["samples"]][0])
-        # What white velocity noise adds to the (a, b, d) block of the normal equations,
-        # in the scaled unknowns: the sum over the samples of E[N^T N], N the noise part
-        # of the rows (velocity_noise_normal); for the passive identity its row's share.
         var1, var2 = self._velocity_noise(state)
         c_sum, c2_sum = state[at["cos_sums"]]
         outer = self._outer_scales[3]
-        noise = None
-        if self.bias_compensated:
-            noise = velocity_noise_normal(var1, var2, samples, c_sum, c2_sum) * outer
+        noise = self._start_noise(state, var1, var2)
+        # For the passive identity, its row's share of the same.
         alone = None
         if self.passive is not None:
             share = np.zeros((3, 3))
@@ -524,6 +521,18 @@ class MomentumIdentifier:
             total = shares + state[at["fe_noise"]]
             noise = velocity_noise_normal(var1, var2, *total) * outer
         return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
+
+    def _start_noise(self, state, var1: float, var2: float) -> np.ndarray | None:
+        """What white velocity noise (variances ``var1``, ``var2``) adds to the (a, b, d)
+        block of the fit from the start's normal equations, in the scaled unknowns: the
+        sum over the samples of E[N^T N], N the noise part of the rows
+        (velocity_noise_normal). None without bias compensation."""
+        if not self.bias_compensated:
+            return None
+        at = self._slices
+        c_sum, c2_sum = state[at["cos_sums"]]
+        return velocity_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
+                                     c2_sum) * self._outer_scales[3]
 
     def _right_hand_side(self, state, lag: int) -> tuple[np.ndarray, float]:
         """sum Y^T T and sum T^2 with the torque integrals ``lag`` steps older."""
@@ -552,15 +561,11 @@ class MomentumIdentifier:
         residual)."""
         at, n = self._slices, self.n
         normal = state[at["normal"]].reshape(n, n)
-        if self.bias_compensated:
-            var1, var2 = self._velocity_noise(state)
-            c_sum, c2_sum = state[at["cos_sums"]]
+        noise = self._start_noise(state, *self._velocity_noise(state))
+        corrected = normal
+        if noise is not None:
             corrected = normal.copy()
-            corrected[:3, :3] -= velocity_noise_normal(
-                var1, var2, int(state[at["samples"]][0]), c_sum, c2_sum) * \
-                self._outer_scales[3]
-        else:
-            corrected = normal
+            corrected[:3, :3] -= noise
         eigenvalues = np.linalg.eigvalsh(corrected)
         if not eigenvalues[0] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[0]:
             return None
