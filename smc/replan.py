@@ -13,8 +13,9 @@ is kept. Its outputs are the active joint's reference, the planned passive motio
 logs) and the model the controller is to use (the estimate once identified).
 
 It is long because the supervisor is one system: its state layout, the scheduled
-re-plans, the recovery check at rest (a line fitted to the passive joint's coasting) and
-the re-plan itself all read and write the same state vector, so they live in one closure.
+re-plans, the sensors' delay it takes, the recovery check at rest (a line fitted to the
+passive joint's coasting) and the re-plan itself all read and write the same state
+vector, so they live in one closure.
 """
 
 from __future__ import annotations
@@ -241,7 +242,6 @@ class ReplanSettings:
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
-
 
     def recovery_for(self, system: System) -> bool:
         """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
