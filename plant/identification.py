@@ -558,7 +558,13 @@ class MomentumIdentifier:
         old; before, its residual is inf. Before the start the integrals are zero, and a
         fit to a right-hand side that is mostly zero is near perfect with theta near zero
         (sim3_pp under sensor noise, 40-70 samples: lags 30-50 left under 1e-3 of lag 0's
-        residual)."""
+        residual).
+
+        With friction, while its columns are not yet determined, the residuals are those
+        of (a, b, d) alone, as the estimate then is: a sensor's delay shows in the
+        inertia's rows from the first motion on, the friction's need velocity reversals
+        (sim3_pp 10 ms late with friction: without this the delay was found only at the
+        third re-plan)."""
         at, n = self._slices, self.n
         normal = state[at["normal"]].reshape(n, n)
         noise = self._start_noise(state, *self._velocity_noise(state))
@@ -566,18 +572,26 @@ class MomentumIdentifier:
         if noise is not None:
             corrected = normal.copy()
             corrected[:3, :3] -= noise
-        eigenvalues = np.linalg.eigvalsh(corrected)
-        if not eigenvalues[0] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[0]:
-            return None
         moments = np.column_stack([state[at["moment"]],
                                    state[at["lag_moment"]].reshape(self.lags, n).T]) \
             if self.lags else state[at["moment"]][:, None]
+        if not self._well_conditioned(corrected):
+            if n == 3 or not self._well_conditioned(corrected[:3, :3]):
+                return None
+            normal, corrected, moments = normal[:3, :3], corrected[:3, :3], moments[:3]
         squares = np.concatenate([state[at["square"]], state[at["lag_square"]]])
         x = np.linalg.solve(corrected, moments)
         residuals = np.maximum(squares - 2.0 * np.sum(x * moments, axis=0) +
                                np.sum(x * (normal @ x), axis=0), 0.0)
         residuals[int(state[at["samples"]][0]) // 4 + 1:] = math.inf
         return residuals
+
+    def _well_conditioned(self, normal) -> bool:
+        """The normal equations determine their unknowns: positive definite, with a
+        condition number at most ``max_condition``."""
+        eigenvalues = np.linalg.eigvalsh(normal)
+        return bool(eigenvalues[0] > 0 and
+                    eigenvalues[-1] <= self.max_condition * eigenvalues[0])
 
     def _estimate_from(self, normal, moment, square, rows, noise3, samples,
                        alone=None) -> Estimate:

@@ -403,6 +403,20 @@ def test_a_late_sensor_s_delay_is_the_lag_that_fits_the_identities(system, delay
         assert np.max(np.abs(off / THETA - 1.0)) > 1e-4
 
 
+@pytest.mark.parametrize("system", ["pendubot", "acrobot"])
+def test_a_delay_is_found_before_the_friction_is_determined(system):
+    # Identifying friction on a frictionless arm, 0.3 s in: the seven unknowns are not
+    # yet determined (no velocity reversal), (a, b, d) are, and so are the residuals of
+    # (a, b, d) alone, least at the sensors' 7 steps (measured 0-3e-9 of the next lag's).
+    identifier = _identify(system, friction=True, rough=False, delay=7, lags=20,
+                           seconds=0.3)
+    estimate = identifier.estimate_of(identifier.state, lag=7)
+    assert estimate.identified and not estimate.friction_identified
+    residuals = identifier.delay_residuals(identifier.state)
+    assert int(np.argmin(residuals)) == 7
+    assert residuals[7] <= 1e-6 * np.delete(residuals, 7).min()
+
+
 def test_delay_residuals_wait_for_motion_and_lags_are_checked():
     identifier = MomentumIdentifier(NOMINAL, Q0, lags=3)
     assert identifier.delay_residuals(identifier.state) is None
