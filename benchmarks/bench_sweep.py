@@ -25,16 +25,24 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
-import tempfile
-import time
-from pathlib import Path
 
-from ptlum.experiments.paper import paper_config
-from ptlum.experiments.sweeps.config import sweep_from_dict
-from ptlum.experiments.sweeps.runner import run_sweep, sweep_client
-from ptlum.experiments.sweeps.sample import make_job, plan_for, run_sample
-from ptlum.fmu import ensure_fmu
+# One BLAS thread in this process and in the two spawned ones (they inherit it), set
+# before numpy loads, as the sweep's Dask workers get it (distributed.nanny.pre-spawn-
+# environ): otherwise the baselines run with OpenBLAS's thread per core, two processes
+# on two cores contend, and the ceiling and the loop read differently from the sweep.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from ptlum.experiments.paper import paper_config  # noqa: E402
+from ptlum.experiments.sweeps.config import sweep_from_dict  # noqa: E402
+from ptlum.experiments.sweeps.runner import run_sweep, sweep_client  # noqa: E402
+from ptlum.experiments.sweeps.sample import make_job, plan_for, run_sample  # noqa: E402
+from ptlum.fmu import ensure_fmu  # noqa: E402
 
 TARGET_SPEEDUP = 1.7
 
