@@ -11,7 +11,7 @@ and the re-plans' compute time.
 
     .venv/bin/python benchmarks/study_replan.py [--samples N] [--cases sim1_pp,...]
         [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2] [--noise | --noise-only]
-        [--recovery | --no-recovery]
+        [--recovery | --no-recovery] [--identify-friction | --no-identify-friction]
 """
 
 from __future__ import annotations
@@ -96,12 +96,21 @@ def main(argv=None) -> int:
                         "on for the Pendubot, off for the Acrobot)")
     parser.add_argument("--no-recovery", action="store_true",
                         help="replan with recovery = false on every case")
+    parser.add_argument("--identify-friction", action="store_true",
+                        help="replan with identify_friction = true on every case (the "
+                        "default: on for the Pendubot, off for the Acrobot)")
+    parser.add_argument("--no-identify-friction", action="store_true",
+                        help="replan with identify_friction = false on every case")
     args = parser.parse_args(argv)
     spreads = [float(s) for s in args.spreads.split(",")]
     if args.recovery and args.no_recovery:
         parser.error("give --recovery or --no-recovery, not both")
+    if args.identify_friction and args.no_identify_friction:
+        parser.error("give --identify-friction or --no-identify-friction, not both")
     extra = {"recovery": True} if args.recovery else \
         {"recovery": False} if args.no_recovery else {}
+    if args.identify_friction or args.no_identify_friction:
+        extra["friction"] = bool(args.identify_friction)
     jobs = [] if args.noise_only else [
         (case, spread, False, seed, args.plant, extra) for case in args.cases.split(",")
         for spread in spreads for seed in range(args.samples)]

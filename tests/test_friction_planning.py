@@ -120,17 +120,17 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path
     # The passive joint of the true arm has viscous friction near the grid's top (0.0475 N
     # m s/rad); the model has none. Re-plans with the identified friction, and the
     # controller compensating it, land the arm (measured 2e-4 rad); without, it misses
-    # by 0.38 rad.
+    # by 0.38 rad. Identifying it is the Pendubot's default.
     case = paper_case("sim1_pp")
     config = replace(case.config, friction=Friction(b2=0.0475))
     plan = plan_experiment(case.config)
     ends = {}
-    for identify in (False, True):
+    for identify in (False, None):
         settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=case.tau_bound,
                                   friction=identify)
         run = simulate(replace(config, replan=settings), plan, "native")
         ends[identify] = np.abs(run.state[-1, :2] - np.array(plan.qd)).max()
-        if identify:
+        if identify is None:
             assert run.replans[-1]["friction"] == pytest.approx([0.0, 0.0475, 0.0, 0.0],
                                                                 abs=1e-6)
             # To the identities' accuracy over a whole closed-loop run (measured 1e-5).
@@ -145,7 +145,7 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path
             logged = read_run_log(tmp_path / "log.mcap").replans
             assert [r["b2"] for r in logged] == [e["friction"][1] for e in run.replans]
             assert np.abs(run.state[-1, 2:]).max() < 1e-2
-    assert ends[True] < 1e-2 < 0.1 < ends[False]
+    assert ends[None] < 1e-2 < 0.1 < ends[False]
 
 
 def test_friction_the_fit_leaves_on_an_arm_without_any_is_not_planned_for():

@@ -223,6 +223,15 @@ def test_recovery_is_on_by_default_for_the_pendubot_only():
         assert chosen.recovery_for("acrobot") is given
 
 
+def test_friction_is_identified_by_default_for_the_pendubot_only():
+    default = ReplanSettings(times=(1.0,))
+    assert default.friction_for("pendubot") and not default.friction_for("acrobot")
+    for given in (True, False):
+        chosen = ReplanSettings(times=(1.0,), friction=given)
+        assert chosen.friction_for("pendubot") is given
+        assert chosen.friction_for("acrobot") is given
+
+
 def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
     """sim1_pp under sensor noise of 2.5 mrad and 0.025 rad/s (a level of the robustness
     benchmark): the last scheduled re-plan leaves the passive joint coasting at 2e-2
