@@ -631,8 +631,9 @@ class MomentumIdentifier:
         covariance, relative errors, condition, identified). ``noise`` is what the
         sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
         squares), not out of the residual, which the noise does scatter. With ``alone``
-        (the passive identity's normal equations and noise share) the values are
-        :meth:`_ratio_fit`'s; the rest is the fit of both identities'."""
+        (the passive identity's normal equations and noise share) the values of an
+        identified fit are :meth:`_ratio_fit`'s; the rest is the fit of both
+        identities'."""
         m = moment.size
         scale = self._scale[:m]
         outer = self._outer_scales[m]
@@ -648,7 +649,10 @@ class MomentumIdentifier:
         covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
         relative = np.sqrt(np.diag(covariance_scaled))
         identified = bool(np.all(relative <= self.max_relative_error))
-        if alone is not None:
+        # The values of a fit that is not identified are never taken (the nominal model
+        # or the fallback to (a, b, d) is), so its ratio fit would be wasted: with
+        # friction, the seven-parameter fit is rarely identified under sensor noise.
+        if alone is not None and identified:
             ratio = self._ratio_fit(normal, moment, *alone)
             if ratio is not None and _ratio_gap(ratio, x) > _RATIO_CONSISTENCY:
                 x = ratio
