@@ -97,10 +97,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-recovery", action="store_true",
                         help="replan with recovery = false on every case")
     parser.add_argument("--identify-friction", action="store_true",
-                        help="replan with identify_friction = true on every case (the "
-                        "default: on for the Pendubot, off for the Acrobot)")
+                        help="replan with identify_friction = true (the default)")
     parser.add_argument("--no-identify-friction", action="store_true",
-                        help="replan with identify_friction = false on every case")
+                        help="replan with identify_friction = false")
     args = parser.parse_args(argv)
     spreads = [float(s) for s in args.spreads.split(",")]
     if args.recovery and args.no_recovery:

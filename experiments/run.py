@@ -203,7 +203,7 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
             named = dict(zip(SUPERVISOR_OUTPUTS, outputs.tolist(), strict=True))
             result.estimate = {"theta": [named[name] for name in MODEL_INPUT_NAMES],
                                "identified": bool(named["identified"])}
-            if config.replan.friction_for(config.system):
+            if config.replan.friction:
                 result.estimate["friction"] = {name: named[name]
                                                for name in FRICTION_INPUT_NAMES}
         return result

@@ -121,10 +121,12 @@ class ReplanSettings:
         Bounds every re-plan must keep, as predicted with the identified model.
     family : Family, default REPLAN_FAMILY
         The re-plans' basis family.
-    friction : bool, optional
+    friction : bool, default True
         Identify joint friction too; the controller, the observer and the re-plans then
-        use the identified friction (each coefficient clipped at 0). None (the default):
-        on for the Pendubot, off for the Acrobot (:meth:`friction_for`).
+        use the identified friction (each coefficient clipped at 0). Friction the model
+        lacks is what the robustness benchmark's model category missed: identified,
+        every friction level lands on the Pendubot, and the Acrobot's active elbow's on
+        sim1_pa (docs/replanning.md, "Joint friction").
     max_relative_error : float, default 0.01
         The identifier's threshold (:class:`MomentumIdentifier`).
     identity_window : float, default 0.0
@@ -197,7 +199,7 @@ class ReplanSettings:
     tau_max: float | None = None
     dq_max: float | None = None
     family: Family = REPLAN_FAMILY
-    friction: bool | None = None
+    friction: bool = True
     max_relative_error: float = 0.01
     identity_window: float = 0.0
     ratio_from_passive: bool = True
@@ -243,19 +245,6 @@ class ReplanSettings:
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
-
-    def friction_for(self, system: System) -> bool:
-        """Whether joint friction is identified for ``system``: ``friction``, or by
-        default on for the Pendubot and off for the Acrobot.
-
-        On the Pendubot friction the model lacks, on either joint, is what the model
-        category of the robustness benchmark missed: identified, every level of b1, b2,
-        cf1 and cf2 lands in all three cases, and no other category loses a level
-        (docs/replanning.md, "Joint friction"). The Acrobot keeps it off until it is
-        measured there beyond the model category."""
-        if self.friction is not None:
-            return bool(self.friction)
-        return System(system) is System.PENDUBOT
 
     def recovery_for(self, system: System) -> bool:
         """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
@@ -372,8 +361,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     p = np.asarray(p, dtype=float)
     # The sensors' delay is looked for only where the observer can predict across it.
     lags = round(settings.max_delay / dt) if settings.observer else 0
-    identifier = MomentumIdentifier(task.params, task.q0,
-                                    friction=settings.friction_for(task.system),
+    identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
                                     max_relative_error=settings.max_relative_error,
                                     window=settings.identity_window,
                                     passive=(task.system.passive if settings.ratio_from_passive

@@ -120,17 +120,18 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path
     # The passive joint of the true arm has viscous friction near the grid's top (0.0475 N
     # m s/rad); the model has none. Re-plans with the identified friction, and the
     # controller compensating it, land the arm (measured 2e-4 rad); without, it misses
-    # by 0.38 rad. Identifying it is the Pendubot's default.
+    # by 0.38 rad.
     case = paper_case("sim1_pp")
     config = replace(case.config, friction=Friction(b2=0.0475))
     plan = plan_experiment(case.config)
     ends = {}
-    for identify in (False, None):
+    for identify in (False, True):
+        # Identifying it is the default.
         settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=case.tau_bound,
-                                  friction=identify)
+                                  **({} if identify else {"friction": False}))
         run = simulate(replace(config, replan=settings), plan, "native")
         ends[identify] = np.abs(run.state[-1, :2] - np.array(plan.qd)).max()
-        if identify is None:
+        if identify:
             assert run.replans[-1]["friction"] == pytest.approx([0.0, 0.0475, 0.0, 0.0],
                                                                 abs=1e-6)
             # To the identities' accuracy over a whole closed-loop run (measured 1e-5).
@@ -145,7 +146,31 @@ def test_identified_friction_lands_an_arm_the_frictionless_model_misses(tmp_path
             logged = read_run_log(tmp_path / "log.mcap").replans
             assert [r["b2"] for r in logged] == [e["friction"][1] for e in run.replans]
             assert np.abs(run.state[-1, 2:]).max() < 1e-2
-    assert ends[None] < 1e-2 < 0.1 < ends[False]
+    assert ends[True] < 1e-2 < 0.1 < ends[False]
+
+
+def test_the_acrobot_lands_with_its_active_elbow_s_friction_identified():
+    # sim1_pa with viscous friction on the driven elbow (b2 = 0.04 N m s/rad; p1 is still
+    # conserved, so q1 still stops on the true arm's reachable curve). By default the
+    # friction is identified and the arm lands (measured 4e-5 rad, b2 to 1e-6); without,
+    # it misses by 0.35 rad.
+    from ptlum.planner import acrobot_passive_at_rest
+    from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS
+
+    case = paper_case("sim1_pa")
+    config = replace(case.config, friction=Friction(b2=0.04))
+    plan = plan_experiment(case.config)
+    target = [acrobot_passive_at_rest(config.params, config.q0, plan.qd[1]), plan.qd[1]]
+    settings = ReplanSettings(times=tuple(config.tf * f for f in DEFAULT_REPLAN_FRACTIONS),
+                              tau_max=case.tau_bound)
+    identified = simulate(replace(config, replan=settings), plan, "native")
+    assert identified.replans[-1]["friction"] == pytest.approx([0.0, 0.04, 0.0, 0.0],
+                                                               abs=1e-5)
+    assert np.abs(identified.state[-1, :2] - target).max() < 1e-3
+    assert np.abs(identified.state[-1, 2:]).max() < 1e-3
+    blind = simulate(replace(config, replan=replace(settings, friction=False)), plan,
+                     "native")
+    assert np.abs(blind.state[-1, :2] - target).max() > 0.1
 
 
 def test_friction_the_fit_leaves_on_an_arm_without_any_is_not_planned_for():

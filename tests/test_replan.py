@@ -97,7 +97,9 @@ def test_the_acrobot_lands_q2_and_the_q1_the_true_arm_can_reach():
     final = run.state[-1]
     assert abs(final[1] - plan.qd[1]) < 1e-3 and abs(final[0] - reachable) < 1e-3
     assert all(event["accepted"] for event in run.replans)
-    assert run.replans[-1]["target"][0] == pytest.approx(reachable, abs=1e-6)
+    # The identified arm's reachable q1, to the identities' accuracy: 1.3e-6 with the
+    # seven unknowns of the default (friction identified, none found), 4.9e-7 without.
+    assert run.replans[-1]["target"][0] == pytest.approx(reachable, abs=3e-6)
 
 
 def test_a_replan_too_late_for_the_family_is_refused_and_the_run_goes_on():
@@ -221,15 +223,6 @@ def test_recovery_is_on_by_default_for_the_pendubot_only():
         chosen = ReplanSettings(times=(1.0,), recovery=given)
         assert chosen.recovery_for("pendubot") is given
         assert chosen.recovery_for("acrobot") is given
-
-
-def test_friction_is_identified_by_default_for_the_pendubot_only():
-    default = ReplanSettings(times=(1.0,))
-    assert default.friction_for("pendubot") and not default.friction_for("acrobot")
-    for given in (True, False):
-        chosen = ReplanSettings(times=(1.0,), friction=given)
-        assert chosen.friction_for("pendubot") is given
-        assert chosen.friction_for("acrobot") is given
 
 
 def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():

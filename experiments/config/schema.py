@@ -221,8 +221,7 @@ class ControllerSection(_Section):
         "1/3, 1/2, 2/3)"))] | None = None
     identify_friction: Annotated[bool, msgspec.Meta(description=(
         "replan: identify joint friction (b1, b2, cf1, cf2) with the inertia, and plan "
-        "and control with it; default true on the Pendubot, false on the Acrobot"))] | \
-        None = None
+        "and control with it"))] = True
     estimator_error: Annotated[float, msgspec.Meta(gt=0, lt=1, description=(
         "replan: the largest relative standard error of an estimate the controller "
         "takes; until then it keeps the model"))] = 0.01

@@ -99,8 +99,7 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # max_delay = 0.05             # replan: the longest sensor delay to find and predict across (s)
 # observer = true              # replan: estimate the state with the model-based observer
 # identify_friction = true     # replan: identify b1, b2, cf1, cf2 too, and plan and
-#                              #   control with them (default: true on the Pendubot,
-#                              #   false on the Acrobot)
+#                              #   control with them
 # recovery = true              # replan: re-plan when the passive joint at rest drifts
 #                              #   (default: true on the Pendubot, false on the Acrobot)
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
