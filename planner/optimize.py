@@ -213,8 +213,11 @@ def check_settings(method: str, settings: Mapping[str, object],
         if key == "tolerance" and value is None:
             continue
         if key in INTEGER_SETTINGS:
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"setting {key!r} must be an integer >= 1, got {value!r}")
+            # The projection without its polish: starts = 0.
+            least = 0 if (key, global_method) == ("starts", "projection") else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"setting {key!r} must be an integer >= {least}, got "
+                                 f"{value!r}")
         else:
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value):
@@ -638,6 +641,9 @@ def optimize(task: Task, method: str = "default", seed: int = 0,
                                          family, warm)
         if landed is not None:
             return SearchResult(*landed, progress.evaluations, progress.history)
+        if not config["starts"]:  # no polish, and nothing lands: the best seen
+            return SearchResult(fine.best_p, fine.best_score, progress.evaluations,
+                                progress.history)
     elif global_method is not None:
         _GLOBAL[global_method](search, rng, lower, upper, config)
     if not polish:
@@ -669,7 +675,9 @@ def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
     """The ``projection`` method: ``((p, score), [])`` with the landing point of least
     effort within the limits, from the first batch of random points moved onto
     the active joint's landing condition that has one, or ``(None, starts)`` with the
-    polish's starts, the projected points of least score.
+    polish's starts, the projected points of least score. With ``starts = 0`` (no
+    polish) it returns the landing point of least excess over the limits in their place,
+    for the caller to take or refuse, or ``(None, [])`` when no point lands.
 
     For the Acrobot with its target on the reachable curve, p1 stays 0 and q1 follows
     q2 along the curve (``docs/constraint.md``): once q2 lands at rest, q1 does, so the
@@ -688,7 +696,7 @@ def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
     # motion moved onto the new landing condition may keep the limits where random
     # points do not.
     batch = list(warm)
-    seen, scores = [], []
+    seen, scores, residuals = [], [], []
     for drawn in range(0, int(config["pool"]), _PROJECTION_BATCH):
         count = min(_PROJECTION_BATCH, int(config["pool"]) - drawn)
         pool = np.vstack(batch + [_random_starts(rng, lower, upper, count)])
@@ -707,9 +715,17 @@ def _projection(task: Task, fine: Objective, rng, lower, upper, config, accept,
                 return (points[i].copy(), float(score[i])), []
         seen.append(points)
         scores.append(score)
+        residuals.append(result.h)
     if not seen:
         return None, []
     points, score = np.vstack(seen), np.concatenate(scores)
+    if not config["starts"]:
+        # No polish: the landing point of least excess over the limits, if any lands.
+        landing = np.flatnonzero(np.concatenate(residuals) <= float(config["tolerance"]))
+        if not landing.size:
+            return None, []
+        least = landing[np.argmin(score[landing])]
+        return (points[least].copy(), float(score[least])), []
     return None, list(points[np.argsort(score, kind="stable")[:int(config["starts"])]])
 
 

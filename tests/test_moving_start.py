@@ -10,7 +10,7 @@ from scipy.integrate import quad
 
 from ptlum.errors import UsageError
 from ptlum.experiments.paper import paper_case
-from ptlum.planner import basis, kernel, plan_task
+from ptlum.planner import PlanningError, basis, kernel, plan_task
 from ptlum.planner.reachable import UnreachableTargetError
 from ptlum.planner.replay import replay
 from ptlum.planner.task import Task
@@ -114,6 +114,34 @@ def test_the_acrobot_projection_lands_a_moving_start_within_the_bound():
     assert plan_task(moving, tau_max=bound, **snapped).evaluations > 64
     motion = replay(replace(moving, qd=tuple(plan.qd)), plan.p)
     assert motion.h < 1e-6 and motion.peak_abs_tau_a <= bound * (1 + 1e-3)
+
+
+def test_the_projection_without_its_polish_returns_the_least_excess():
+    """With starts = 0 a projection none of whose points keeps the bound polishes none:
+    it returns the landing motion of least excess, for the caller to take or refuse."""
+    moving, paper = _midway("sim1_pa")
+    snapped = dict(snap_to_reachable=True, snap_tolerance=np.inf,
+                   family=basis.Family(orders=3, min_ramp=0.1))
+    bound = 1.0                 # N m: no motion of the remaining 2 s keeps it
+    with pytest.raises(PlanningError, match="no plan within tau_max") as unpolished:
+        plan_task(moving, method="projection", tau_max=bound, settings={"starts": 0},
+                  **snapped)
+    plan = unpolished.value.plan
+    assert plan.converged and plan.fitness <= 1e-6 and plan.peak_abs_tau_a > bound
+    # The whole pool of 256 points was drawn, and nothing after it.
+    assert plan.evaluations <= 256
+    motion = replay(replace(moving, qd=tuple(plan.qd)), plan.p)
+    assert motion.h < 1e-6
+    with pytest.raises(PlanningError) as polished:
+        plan_task(moving, method="projection", tau_max=bound, settings={"starts": 1},
+                  **snapped)
+    assert polished.value.plan.evaluations > plan.evaluations
+    # The least: the same pool (same seed) has no motion within 0.1 % below its peak,
+    # or the projection would have taken that one.
+    with pytest.raises(PlanningError) as below:
+        plan_task(moving, method="projection", tau_max=plan.peak_abs_tau_a * 0.999,
+                  settings={"starts": 0}, **snapped)
+    assert below.value.plan.peak_abs_tau_a == plan.peak_abs_tau_a
 
 
 def test_the_projection_refuses_the_pendubot():
