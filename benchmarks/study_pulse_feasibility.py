@@ -3,8 +3,12 @@ after one (docs/replanning.md, "Not yet done", Robustness).
 
 Prints, for the benchmark's 50 pulse profiles of a case, when the last pulse is centred
 and how many leave the passive joint under 2 s after its own last pulse, with that
-pulse's impulse; then whether the re-plans' search (their family, the case's tau_max)
-lands a motion from the target at rest with the passive joint moving at dq, given T s:
+pulse's impulse. Then, for the Pendubot, whether the re-plans' search (their family, the
+case's tau_max) lands a motion from the target at rest with the passive joint moving at
+dq, given T s. For the Acrobot, in how many profiles any controller could succeed: its
+passive shoulder's momentum p1 changes only by the pulses on it (no torque, no gravity,
+T independent of q1), so at 8 s p1 is their net impulse, and both velocities can be
+within the success tolerance only if |p1| <= tol (|m11| + |m12|) at the target:
 
     .venv/bin/python benchmarks/study_pulse_feasibility.py [--case sim1_pp]
 """
@@ -41,6 +45,8 @@ def main(argv=None) -> int:
         own = max((p for p in pulses if p.joint == passive + 1), key=lambda p: p.center)
         ends.append(own.center + 2 * own.sigma)
         impulses.append(abs(own.amplitude) * own.sigma * math.sqrt(2 * math.pi))
+    if passive == 0:
+        return _acrobot_bound(args.case)
     inertia = inertia_coefficients(config.params)[2 if passive == 1 else 0]
     late = int(np.sum(np.array(ends) > DURATION - 2.0))
     print(f"{args.case}: last pulse centred at {min(last):.2f} s or later (median "
@@ -65,6 +71,31 @@ def main(argv=None) -> int:
             except ValueError as exc:    # a horizon shorter than the family's motions
                 cells.append(f"no ({str(exc).splitlines()[0][:30]})")
         print(f"| {speed:g} rad/s | " + " | ".join(cells) + " |", flush=True)
+    return 0
+
+
+def _acrobot_bound(case: str) -> int:
+    """The Acrobot's bound on the perturbation category (module docstring)."""
+    from ptlum.experiments.paper import paper_case
+    from ptlum.experiments.robustness import DURATION, SUCCESS
+    from ptlum.planner import plan_task
+    from ptlum.plant.dynamics import mass_matrix
+    from ptlum.plant.imperfect import random_pulses
+
+    paper = paper_case(case)
+    config = paper.config
+    plan = plan_task(paper.task, tau_max=paper.tau_bound,
+                     snap_to_reachable=config.snap_to_reachable)
+    m = mass_matrix(config.params, plan.qd)
+    largest = SUCCESS * (abs(m[0, 0]) + abs(m[0, 1]))
+    net = np.array([abs(sum(p.impulse(0.0, DURATION) for p in random_pulses(k, paper.tau_bound,
+                                                                             7.0)
+                            if p.joint == 1)) for k in range(50)])
+    possible = int(np.sum(net <= largest))
+    print(f"{case}: at {DURATION:g} s the shoulder's p1 is the net impulse of its pulses, "
+          f"{np.median(net):.3g} N m s at the median (least {net.min():.3g}); at rest within "
+          f"{SUCCESS:g} rad/s it can be at most {largest:.3g} N m s, so any controller can "
+          f"succeed in at most {possible} of the 50 profiles (score <= {possible / 50:.2f})")
     return 0
 
 

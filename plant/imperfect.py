@@ -48,6 +48,22 @@ class Pulse(NamedTuple):
     sigma: float
     amplitude: float
 
+    def impulse(self, start: float = -math.inf, end: float = math.inf) -> float:
+        """The pulse's impulse over ``[start, end]`` (N m s): ``amplitude sigma
+        sqrt(2 pi)`` over all time.
+
+        Examples
+        --------
+        A pulse centred at 0 s, over all time and from 0 s on:
+
+        >>> pulse = Pulse(2, 0.0, 0.1, 0.5)
+        >>> round(pulse.impulse(), 6), round(pulse.impulse(0.0), 6)
+        (0.125331, 0.062666)
+        """
+        scale = self.sigma * math.sqrt(2.0)
+        return self.amplitude * self.sigma * math.sqrt(math.pi / 2.0) * (
+            math.erf((end - self.center) / scale) - math.erf((start - self.center) / scale))
+
 
 def _number(value, name: str) -> float:
     """``value`` as a finite float, or a ValueError naming the field."""
