@@ -357,3 +357,38 @@ def test_applied_torque_and_disturbance_are_what_the_inner_plant_received():
             assert np.array_equal(plant.applied_disturbance, inner.dists[-1])
         plant.reset((0.0, 0.0))
         assert plant.applied_disturbance.tolist() == [0.0, 0.0]
+
+
+def test_a_pulse_cut_by_the_start_integrates_to_its_impulse():
+    pulse = Pulse(2, 0.02, 0.05, 0.4)          # centred 0.4 sigma after the start
+    inner = RecordingPlant()
+    plant = ImperfectPlant(inner, Imperfections(pulses=[pulse]))
+    plant.reset((0.0, 0.0))
+    for _ in range(1000):
+        plant.step(H, [0.0, 0.0])
+    # A left Riemann sum from the step at 0 s: by Euler-Maclaurin it is the integral plus
+    # h g(0) / 2 (0.6 % of it here), then h^2 g'(0) / 12, 7e-6 of it.
+    dists = np.array(inner.dists)[:, 1]
+    area = H * dists.sum() - H * dists[0] / 2
+    assert area == pytest.approx(pulse.impulse(0.0, 1.0), rel=2e-5)
+    assert pulse.impulse() == pytest.approx(0.4 * 0.05 * math.sqrt(2 * math.pi), rel=1e-15)
+
+
+def test_the_acrobots_shoulder_momentum_is_its_pulses_net_impulse():
+    """No torque but the pulses' on the Acrobot's shoulder, no gravity, T independent of
+    q1: p1 = m11 dq1 + m12 dq2 changes by their impulse alone, whatever the elbow does
+    (the robustness benchmark's bound on the Acrobot's perturbations)."""
+    from ptlum.plant.dynamics import mass_matrix
+
+    pulses = Imperfections(pulses=[(1, 0.5, 0.05, 0.8), (2, 1.2, 0.08, -0.6),
+                                   (1, 2.0, 0.1, 0.3), (2, 3.0, 0.06, 0.5)]).pulses
+    plant = ImperfectPlant(NativePlant("acrobot", ARM), Imperfections(pulses=pulses))
+    plant.reset((0.3, -0.2))
+    for k in range(4000):
+        state = plant.step(H, [0.0, 0.4 * math.sin(5.0 * k * H)])
+    p1 = mass_matrix(ARM, state[:2])[0] @ state[2:]
+    net = sum(p.impulse(0.0, 4.0) for p in pulses if p.joint == 1)
+    assert net == pytest.approx(0.1755, abs=1e-4)
+    # The pulses are held over each 1 ms step (a Riemann sum, ~1e-13 off the integral
+    # away from the start) and RK4 keeps p1 to its truncation error: measured 5e-12.
+    assert p1 == pytest.approx(net, abs=1e-9)
