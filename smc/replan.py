@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
-           "REPLAN_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
+           "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
@@ -56,10 +56,15 @@ DEFAULT_REPLAN_FRACTIONS = (1 / 6, 1 / 3, 1 / 2, 2 / 3)
 #: 40, 4-8 of the 160 re-plans took over 200 ms (up to 0.4-0.7 s, drawing the pool of 320
 #: when no warm start landed); with 8 none did (worst 166-180 ms on sim2_pp and sim3_pp,
 #: 174-265 ms on sim1_pp across runs), success unchanged (37, 39, 39 of 40); with 4
-#: sim1_pp fell to 28 of 40. The Acrobot's projection polishes this many of its points
-#: when none keeps the torque bound: sim2_pa (40 draws, +-10 %, picking the least peak)
-#: 713 ms worst against 2135 with 40, every run landing within the bound either way.
+#: sim1_pp fell to 28 of 40.
 REPLAN_SEARCH_STARTS = 8
+#: The Acrobot's re-plans polish none of the projected motions when none of them keeps
+#: the torque margin: they take the one of least excess, if it keeps tau_max. sim2_pa's
+#: own plan peaks at 39.6 of 40 N m, above the margin (34 N m), so most of its re-plans
+#: fell back on the polish of 8 starts: 205 ms median and up to 671 ms per re-plan (200
+#: draws at +-10 %), against the issue's 50 and 200 ms. Without it, the same rows and
+#: the robustness grids: docs/replanning.md ("A re-plan").
+ACROBOT_SEARCH_STARTS = 0
 #: At rest the passive joint's momentum p_p = M_pp dq_p + M_pa dq_a stays what it was
 #: (no torque on it; its change is of second order in the small velocities), so
 #: z = q_p + (M_pa / M_pp) q_a moves at the constant rate p_p / M_pp however the held
@@ -186,8 +191,11 @@ class ReplanSettings:
     search_starts : int, optional
         The most random starting points a re-plan's search polishes after its warm
         starts (the polish's ``starts``; for the Acrobot the projected points its
-        fallback polishes). None: REPLAN_SEARCH_STARTS. It bounds a re-plan's compute
-        when no warm start lands (module constant's comment).
+        fallback polishes, when none of them keeps the torque margin; 0, the Acrobot's
+        only, polishes none and takes the projected motion of least excess if it keeps
+        ``tau_max``). None: REPLAN_SEARCH_STARTS for the Pendubot, ACROBOT_SEARCH_STARTS
+        (0) for the Acrobot. It bounds a re-plan's compute when no warm start lands (the
+        constants' comments).
     settle_by : float, optional
         No recovery starts later than ``settle_by - recovery_time`` (s): a recovery still
         moving when the run ends leaves the arm worse off than the small drift that
@@ -236,8 +244,8 @@ class ReplanSettings:
                              f"{self.max_recoveries!r}")
         if self.search_starts is not None and (
                 isinstance(self.search_starts, bool) or
-                not isinstance(self.search_starts, int) or self.search_starts < 1):
-            raise ValueError(f"search_starts must be an integer >= 1, got "
+                not isinstance(self.search_starts, int) or self.search_starts < 0):
+            raise ValueError(f"search_starts must be an integer >= 0, got "
                              f"{self.search_starts!r}")
         if self.settle_by is not None and not (math.isfinite(self.settle_by) and
                                                self.settle_by > 0):
@@ -245,6 +253,24 @@ class ReplanSettings:
         if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
                                                for v in self.tolerance):
             raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
+
+    def search_starts_for(self, system: System) -> int:
+        """The polish's ``starts`` of ``system``'s re-plans: ``search_starts``, or by
+        default REPLAN_SEARCH_STARTS for the Pendubot and ACROBOT_SEARCH_STARTS for the
+        Acrobot.
+
+        Raises
+        ------
+        ValueError
+            0 for the Pendubot, whose search has no projection to fall back on.
+        """
+        pendubot = System(system) is System.PENDUBOT
+        if self.search_starts is None:
+            return REPLAN_SEARCH_STARTS if pendubot else ACROBOT_SEARCH_STARTS
+        if pendubot and self.search_starts == 0:
+            raise ValueError("search_starts = 0 (no polish) is for the Acrobot's "
+                             "projection only; the Pendubot's search needs 1 or more")
+        return self.search_starts
 
     def recovery_for(self, system: System) -> bool:
         """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
@@ -761,9 +787,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                                trajectory.dq[:, passive].tolist(),
                                                strict=True), strict=True))
 
-    starts = settings.search_starts if settings.search_starts is not None else \
-        REPLAN_SEARCH_STARTS
-    search = {"starts": starts}
+    search = {"starts": settings.search_starts_for(task.system)}
     # The bounds themselves, which a plan beyond the torque margin must still keep.
     unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.

@@ -16,6 +16,7 @@ from ptlum.planner import acrobot_passive_at_rest
 from ptlum.plant import PlantParams
 from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.smc.replan import (
+    ACROBOT_SEARCH_STARTS,
     REPLAN_SEARCH_STARTS,
     SUPERVISOR_OUTPUTS,
     ReplanSettings,
@@ -253,11 +254,22 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
     ({"max_recoveries": -1}, "max_recoveries"), ({"check_every": 0.0}, "check_every"),
     ({"settle_by": 0.0}, "settle_by"), ({"settle_by": float("inf")}, "settle_by"),
     ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
-    ({"search_starts": 0}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
+    ({"search_starts": -1}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
 ])
 def test_bad_recovery_settings_are_refused(change, culprit):
     with pytest.raises(ValueError, match=culprit):
         ReplanSettings(times=(1.0,), **change)
+
+
+def test_the_pendubot_refuses_a_search_without_polish():
+    """search_starts = 0 is the Acrobot's projection without its polish; the Pendubot's
+    search has no projection, so it is refused when the supervisor is built, not at every
+    re-plan."""
+    settings = ReplanSettings(times=(1.0,), search_starts=0)
+    assert settings.search_starts_for("acrobot") == 0
+    config = paper_case("sim1_pp").config
+    with pytest.raises(ValueError, match="search_starts = 0"):
+        simulate(replace(config, replan=settings), plan_experiment(config))
 
 
 def test_a_motion_the_passive_joint_follows_is_kept():
@@ -316,7 +328,7 @@ def test_a_plan_beyond_the_margin_is_taken_only_within_tau_max(monkeypatch, peak
 
 @pytest.mark.parametrize(("case", "given", "expected"), [
     ("sim1_pp", None, REPLAN_SEARCH_STARTS), ("sim1_pp", 3, 3),
-    ("sim1_pa", None, REPLAN_SEARCH_STARTS)])
+    ("sim1_pa", None, ACROBOT_SEARCH_STARTS), ("sim1_pa", 2, 2)])
 def test_a_replans_search_is_bounded(monkeypatch, case, given, expected):
     """Re-plans polish at most REPLAN_SEARCH_STARTS random starts after their warm ones
     (what bounds a re-plan's compute; the Acrobot's, of its projected points), or the
