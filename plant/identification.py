@@ -61,6 +61,9 @@ BASE_PARAMETER_NAMES = ("a", "b", "d")
 FRICTION_PARAMETER_NAMES = FRICTION_NAMES
 #: What counts as a large friction parameter, for scaling and relative errors only.
 _FRICTION_SCALES = (1e-2, 1e-2, 1e-2, 1e-2)
+#: Each joint's friction pair (b_i, cf_i) among the unknowns (a, b, d, b1, b2, cf1, cf2):
+#: 0 the shoulder, 1 the elbow.
+_PAIR_COLUMNS = {0: (3, 5), 1: (4, 6)}
 
 
 def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
@@ -249,9 +252,11 @@ class Estimate:
     samples : int
         Samples accumulated.
     friction_identified : bool
-        With friction: the friction's relative errors within ``max_relative_error`` too.
-        When the seven parameters are not determined (noise, little motion) but (a, b, d)
-        alone are, ``theta`` is their fit without friction and this is False.
+        With friction: the friction's relative errors within ``max_relative_error`` too,
+        all four, or the active joint's pair with the passive joint's at 0 and its
+        relative errors inf (``MomentumIdentifier``'s ``friction``). When neither is
+        determined (noise, little motion) but (a, b, d) alone are, ``theta`` is their fit
+        without friction and this is False.
     windowed : bool
         The estimate is the fit with an offset per window, taken because the fit from the
         start disagreed with it (``MomentumIdentifier``'s ``window``).
@@ -285,8 +290,11 @@ class MomentumIdentifier:
         The angles at the start, where the arm is at rest.
     friction : bool, default False
         Identify b1, b2, cf1, cf2 too. While the data do not determine all seven
-        parameters, (a, b, d) are fitted alone (the normal equations' leading block),
-        so asking for friction never leaves the nominal model in place longer.
+        parameters, (a, b, d) with the active joint's pair (b_i, cf_i) are fitted when
+        ``passive`` is given and they are determined (the passive joint's pair then
+        reads 0, its relative errors inf), else (a, b, d) alone (the normal equations'
+        leading block), so asking for friction never leaves the nominal model in place
+        longer. A joint that turns mostly one way keeps its own pair nearly collinear.
     max_relative_error : float, default 0.01
         The largest relative standard deviation of any parameter for the estimate to be
         taken.
@@ -369,21 +377,35 @@ class MomentumIdentifier:
         scales = list(self._theta0) + (list(_FRICTION_SCALES) if self.friction else [])
         self._scale = np.array(scales)
         self.n = n = self._scale.size
-        # The scales' outer products, for the leading 3 unknowns and for all n: the
-        # estimate is taken every 10 ms of a closed loop, and these cost a sixth of it.
-        self._outer_scales = {m: np.outer(self._scale[:m], self._scale[:m]) for m in {3, n}}
-        # The passive identity's columns, per count of unknowns (3, or n with friction):
-        # the elbow's b, d (then b2, cf2), the shoulder's a, b, d (then b1, cf1); which of
-        # them are inertia, and the columns it lacks. Built once: the estimate is taken
-        # every 10 ms.
+        # The sets of unknowns a fit may take (the columns' indices): (a, b, d), all n,
+        # and with friction and the passive joint given, (a, b, d) with the active
+        # joint's pair (b_i, cf_i). A joint that has not yet reversed leaves its own pair
+        # nearly collinear (q_i - q_i0 and the integral of its Coulomb shape both grow
+        # with the motion), which keeps all seven undetermined while the other joint's
+        # pair may be determined (MomentumIdentifier, friction). Only the active
+        # joint's: its columns are zero in the passive identity's rows, so a push on the
+        # passive joint, which the identities do not see, cannot pass for its friction.
+        inertia = (0, 1, 2)
+        self._pair_fits = ()
+        if self.friction and passive is not None:
+            self._pair_fits = (inertia + _PAIR_COLUMNS[1 - passive],)
+        subsets = {inertia, tuple(range(n)), *self._pair_fits}
+        # The scales' outer products, per set: the estimate is taken every 10 ms of a
+        # closed loop, and these cost a sixth of it.
+        self._outer_scales = {cols: np.outer(self._scale[list(cols)], self._scale[list(cols)])
+                              for cols in subsets}
+        # The passive identity's columns, per set of unknowns: the elbow's b, d (then b2,
+        # cf2), the shoulder's a, b, d (then b1, cf1), as positions in the set; which of
+        # them are inertia; and the set's positions it lacks. Built once: the estimate is
+        # taken every 10 ms.
         self._passive_columns = {}
         if passive is not None:
-            for m in {3, n}:
-                columns = ([1, 2] + [4, 6] if passive == 1 else [0, 1, 2] + [3, 5])
-                columns = [column for column in columns if column < m]
-                self._passive_columns[m] = (
-                    columns, [i for i, column in enumerate(columns) if column < 3],
-                    [column for column in range(m) if column not in columns])
+            own = (1, 2, 4, 6) if passive == 1 else (0, 1, 2, 3, 5)
+            for cols in subsets:
+                positions = [i for i, column in enumerate(cols) if column in own]
+                self._passive_columns[cols] = (
+                    positions, [k for k, i in enumerate(positions) if cols[i] < 3],
+                    [i for i, column in enumerate(cols) if column not in own])
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running
         # integrals since the start (of the applied torque, exact under a zero-order
@@ -495,7 +517,7 @@ class MomentumIdentifier:
         samples = int(state[at["samples"]][0])
         var1, var2 = self._velocity_noise(state)
         c_sum, c2_sum = state[at["cos_sums"]]
-        outer = self._outer_scales[3]
+        outer = self._outer_scales[(0, 1, 2)]
         noise = self._start_noise(state, var1, var2)
         # For the passive identity, its row's share of the same.
         alone = None
@@ -532,7 +554,7 @@ class MomentumIdentifier:
         at = self._slices
         c_sum, c2_sum = state[at["cos_sums"]]
         return velocity_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
-                                     c2_sum) * self._outer_scales[3]
+                                     c2_sum) * self._outer_scales[(0, 1, 2)]
 
     def _right_hand_side(self, state, lag: int) -> tuple[np.ndarray, float]:
         """sum Y^T T and sum T^2 with the torque integrals ``lag`` steps older."""
@@ -612,8 +634,24 @@ class MomentumIdentifier:
         if identified and n > 3:
             return self._result(values, covariance, relative, condition, True, samples,
                                 friction_identified=True)
+        for cols in self._pair_fits:
+            # The seven are not determined: (a, b, d) with one joint's friction pair,
+            # the other's taken as 0 (its relative errors inf) until the data tell its
+            # viscous and Coulomb parts apart.
+            index = np.ix_(cols, cols)
+            fit, block, spread, _, determined = self._fit(
+                normal[index], moment[list(cols)], square, rows, noise[index],
+                None if alone is None else (alone[0][index], alone[1][index]), cols)
+            if determined:
+                values = np.zeros(n)
+                values[list(cols)] = fit
+                covariance, errors = np.full((n, n), np.inf), np.full(n, np.inf)
+                covariance[index] = block
+                errors[list(cols)] = spread
+                return self._result(values, covariance, errors, condition, True, samples,
+                                    friction_identified=True)
         if n > 3:
-            # The seven are not determined: (a, b, d) alone, from the leading block.
+            # Neither: (a, b, d) alone, from the leading block.
             theta, block, spread, _, determined = self._fit(
                 normal[:3, :3], moment[:3], square, rows, noise[:3, :3],
                 None if alone is None else (alone[0][:3, :3], alone[1][:3, :3]))
@@ -626,7 +664,7 @@ class MomentumIdentifier:
         return self._result(values if identified else nominal, covariance, relative,
                             condition, identified, samples)
 
-    def _fit(self, normal, moment, square, rows, noise, alone=None):
+    def _fit(self, normal, moment, square, rows, noise, alone=None, columns=None):
         """The least-squares fit of the leading ``len(moment)`` unknowns: (values,
         covariance, relative errors, condition, identified). ``noise`` is what the
         sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
@@ -635,8 +673,9 @@ class MomentumIdentifier:
         identified fit are :meth:`_ratio_fit`'s; the rest is the fit of both
         identities'."""
         m = moment.size
-        scale = self._scale[:m]
-        outer = self._outer_scales[m]
+        columns = tuple(range(m)) if columns is None else columns
+        scale = self._scale[list(columns)]
+        outer = self._outer_scales[columns]
         raw, normal = normal, normal - noise
         eigenvalues = np.linalg.eigvalsh(normal)
         condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
@@ -653,12 +692,12 @@ class MomentumIdentifier:
         # or the fallback to (a, b, d) is), so its ratio fit would be wasted: with
         # friction, the seven-parameter fit is rarely identified under sensor noise.
         if alone is not None and identified:
-            ratio = self._ratio_fit(normal, moment, *alone)
+            ratio = self._ratio_fit(normal, moment, *alone, columns)
             if ratio is not None and _ratio_gap(ratio, x) > _RATIO_CONSISTENCY:
                 x = ratio
         return (x * scale, covariance_scaled * outer, relative, condition, identified)
 
-    def _ratio_fit(self, normal, moment, alone, alone_noise):
+    def _ratio_fit(self, normal, moment, alone, alone_noise, key):
         """The scaled unknowns with the passive identity's ratios: the direction of its
         columns that leaves its own rows least (its smallest eigenvector, noise taken
         out; the identity is homogeneous), then that direction's scale and the other
@@ -666,7 +705,7 @@ class MomentumIdentifier:
         passive's (``normal`` has the noise taken out already). None when the passive
         identity does not single out a direction."""
         m = moment.size
-        columns, inertia, others = self._passive_columns[m]
+        columns, inertia, others = self._passive_columns[key]
         own = (alone - alone_noise)[np.ix_(columns, columns)]
         eigenvalues, vectors = np.linalg.eigh(own)
         if not eigenvalues[1] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[1]:

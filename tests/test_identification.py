@@ -411,7 +411,9 @@ def test_a_delay_is_found_before_the_friction_is_determined(system):
     identifier = _identify(system, friction=True, rough=False, delay=7, lags=20,
                            seconds=0.3)
     estimate = identifier.estimate_of(identifier.state, lag=7)
-    assert estimate.identified and not estimate.friction_identified
+    # Not all seven: at most one joint's friction pair (the Pendubot's elbow's, which
+    # has reversed).
+    assert estimate.identified and np.isinf(estimate.relative_error[3:]).any()
     residuals = identifier.delay_residuals(identifier.state)
     assert int(np.argmin(residuals)) == 7
     assert residuals[7] <= 1e-6 * np.delete(residuals, 7).min()
@@ -423,3 +425,36 @@ def test_delay_residuals_wait_for_motion_and_lags_are_checked():
     for lag in (-1, 4, 1.0):
         with pytest.raises(ValueError, match="lag"):
             identifier.estimate_of(identifier.state, lag=lag)
+
+
+def test_the_active_joints_friction_is_taken_before_the_seven_are_determined():
+    """Through sim2_pa's motion the shoulder's viscous and Coulomb columns stay nearly
+    collinear (q1 - q10 and the integral of its Coulomb shape), and the seven unknowns
+    undetermined (condition above 1e8 until 4.5 s in closed loop, measured); the driven
+    elbow's pair with (a, b, d) is determined from about 1.25 s. The identifier takes
+    that fit, the shoulder's pair left at 0 with infinite relative errors, so that the
+    controller pays the elbow's friction during the motion (docs/identification.md)."""
+    from dataclasses import replace
+
+    from ptlum.experiments.paper import paper_case
+    from ptlum.experiments.planning import plan_experiment
+    from ptlum.experiments.run import simulate
+    from ptlum.plant.friction import Friction
+
+    config = paper_case("sim2_pa").config
+    run = simulate(replace(config, friction=Friction(cf2=0.4)), plan_experiment(config))
+    given, plain = (MomentumIdentifier(config.params, config.q0, friction=True, passive=p)
+                    for p in (0, None))
+    for k in range(1, 1501):
+        for identifier in (given, plain):
+            identifier.update(1e-3, run.state[k, :2], run.state[k, 2:], run.tau[k - 1])
+    estimate = given.estimate()
+    assert estimate.identified and estimate.friction_identified
+    assert np.isinf(estimate.relative_error[[3, 5]]).all()
+    assert estimate.friction[[0, 2]].tolist() == [0.0, 0.0]
+    # Measured: cf2 to 4e-5, b2 -3e-6 N m s/rad, (a, b, d) to 2e-6.
+    assert estimate.friction[3] == pytest.approx(0.4, rel=1e-3)
+    assert abs(estimate.friction[1]) < 1e-4
+    assert estimate.theta == pytest.approx(inertia_coefficients(config.params), rel=1e-5)
+    # Without the passive joint it cannot tell whose pair is safe to fit: (a, b, d) alone.
+    assert plain.estimate().identified and not plain.estimate().friction_identified
