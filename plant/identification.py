@@ -635,9 +635,9 @@ class MomentumIdentifier:
             return self._result(values, covariance, relative, condition, True, samples,
                                 friction_identified=True)
         for cols in self._pair_fits:
-            # The seven are not determined: (a, b, d) with one joint's friction pair,
-            # the other's taken as 0 (its relative errors inf) until the data tell its
-            # viscous and Coulomb parts apart.
+            # The seven are not determined: (a, b, d) with the active joint's friction
+            # pair, the passive joint's taken as 0 (its relative errors inf) until the
+            # data tell its viscous and Coulomb parts apart.
             index = np.ix_(cols, cols)
             fit, block, spread, _, determined = self._fit(
                 normal[index], moment[list(cols)], square, rows, noise[index],
@@ -665,7 +665,8 @@ class MomentumIdentifier:
                             condition, identified, samples)
 
     def _fit(self, normal, moment, square, rows, noise, alone=None, columns=None):
-        """The least-squares fit of the leading ``len(moment)`` unknowns: (values,
+        """The least-squares fit of the unknowns ``columns`` (their indices, the leading
+        ``len(moment)`` by default), whose normal equations these are: (values,
         covariance, relative errors, condition, identified). ``noise`` is what the
         sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
         squares), not out of the residual, which the noise does scatter. With ``alone``
