@@ -710,10 +710,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         # sensitivity Jacobian, 31-41 ms median per re-plan (200 draws per case) against
         # 77-103 ms with neither. The Acrobot's: the projection (its passive joint lands
         # with the active one on the identified arm's curve, so any motion that lands q2
-        # lands; planner.optimize), the same warm starts in its pool, and a fallback
-        # polish with the differenced Jacobian (with the sensitivities and 1 mrad of
-        # noise its polished plans landed 96 % of runs against 100 %: sim1_pa, +-10 %,
-        # 100 draws).
+        # lands; planner.optimize), the same warm starts in its pool, and by default no
+        # fallback polish (ACROBOT_SEARCH_STARTS); one asked for with search_starts uses
+        # the differenced Jacobian (with the sensitivities and 1 mrad of noise its
+        # polished plans landed 96 % of runs against 100 %: sim1_pa, +-10 %, 100 draws).
         current = seg(x, "p")[:int(seg(x, "n")[0])]
         warm = current.size == settings.family.n_params
         fast = system is System.PENDUBOT and warm
