@@ -24,7 +24,9 @@ from the active joint's: torque the actuator adds unseen then cannot reach them.
 sample (recursive least squares, O(n^2) per sample, with the velocity noise's bias
 taken out) and returns an :class:`Estimate` with its covariance. Until the data
 determine every parameter to ``max_relative_error`` (no motion yet, or too little), the
-estimate is the nominal model, flagged ``identified = False``.
+estimate is the nominal model, flagged ``identified = False``. With friction, while the
+seven are not determined, it fits fewer: (a, b, d) with the active joint's friction
+pair, else (a, b, d) alone.
 
 With a ``window`` it also fits the same rows with an unknown offset per identity and per
 window (fixed effects), from sums of each window's rows shifted by its first, and takes
@@ -64,6 +66,8 @@ _FRICTION_SCALES = (1e-2, 1e-2, 1e-2, 1e-2)
 #: Each joint's friction pair (b_i, cf_i) among the unknowns (a, b, d, b1, b2, cf1, cf2):
 #: 0 the shoulder, 1 the elbow.
 _PAIR_COLUMNS = {0: (3, 5), 1: (4, 6)}
+#: The inertia's columns (a, b, d).
+_INERTIA = (0, 1, 2)
 
 
 def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
@@ -385,15 +389,19 @@ class MomentumIdentifier:
         # pair may be determined (MomentumIdentifier, friction). Only the active
         # joint's: its columns are zero in the passive identity's rows, so a push on the
         # passive joint, which the identities do not see, cannot pass for its friction.
-        inertia = (0, 1, 2)
-        self._pair_fits = ()
+        # The pair's set, its columns as a list and its block's index, or None.
+        self._pair_fit = None
+        subsets = {_INERTIA, tuple(range(n))}
         if self.friction and passive is not None:
-            self._pair_fits = (inertia + _PAIR_COLUMNS[1 - passive],)
-        subsets = {inertia, tuple(range(n)), *self._pair_fits}
-        # The scales' outer products, per set: the estimate is taken every 10 ms of a
-        # closed loop, and these cost a sixth of it.
-        self._outer_scales = {cols: np.outer(self._scale[list(cols)], self._scale[list(cols)])
-                              for cols in subsets}
+            cols = _INERTIA + _PAIR_COLUMNS[1 - passive]
+            self._pair_fit = (cols, list(cols), np.ix_(cols, cols))
+            subsets.add(cols)
+        # The scales and their outer products, per set: the estimate is taken every 10 ms
+        # of a closed loop, and these cost a sixth of it.
+        self._scales = {}
+        for cols in subsets:
+            scale = self._scale[list(cols)]
+            self._scales[cols] = (scale, np.outer(scale, scale))
         # The passive identity's columns, per set of unknowns: the elbow's b, d (then b2,
         # cf2), the shoulder's a, b, d (then b1, cf1), as positions in the set; which of
         # them are inertia; and the set's positions it lacks. Built once: the estimate is
@@ -517,7 +525,7 @@ class MomentumIdentifier:
         samples = int(state[at["samples"]][0])
         var1, var2 = self._velocity_noise(state)
         c_sum, c2_sum = state[at["cos_sums"]]
-        outer = self._outer_scales[(0, 1, 2)]
+        outer = self._scales[_INERTIA][1]
         noise = self._start_noise(state, var1, var2)
         # For the passive identity, its row's share of the same.
         alone = None
@@ -554,7 +562,7 @@ class MomentumIdentifier:
         at = self._slices
         c_sum, c2_sum = state[at["cos_sums"]]
         return velocity_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
-                                     c2_sum) * self._outer_scales[(0, 1, 2)]
+                                     c2_sum) * self._scales[_INERTIA][1]
 
     def _right_hand_side(self, state, lag: int) -> tuple[np.ndarray, float]:
         """sum Y^T T and sum T^2 with the torque integrals ``lag`` steps older."""
@@ -634,20 +642,20 @@ class MomentumIdentifier:
         if identified and n > 3:
             return self._result(values, covariance, relative, condition, True, samples,
                                 friction_identified=True)
-        for cols in self._pair_fits:
+        if self._pair_fit is not None:
             # The seven are not determined: (a, b, d) with the active joint's friction
             # pair, the passive joint's taken as 0 (its relative errors inf) until the
             # data tell its viscous and Coulomb parts apart.
-            index = np.ix_(cols, cols)
+            cols, listed, index = self._pair_fit
             fit, block, spread, _, determined = self._fit(
-                normal[index], moment[list(cols)], square, rows, noise[index],
+                normal[index], moment[listed], square, rows, noise[index],
                 None if alone is None else (alone[0][index], alone[1][index]), cols)
             if determined:
                 values = np.zeros(n)
-                values[list(cols)] = fit
+                values[listed] = fit
                 covariance, errors = np.full((n, n), np.inf), np.full(n, np.inf)
                 covariance[index] = block
-                errors[list(cols)] = spread
+                errors[listed] = spread
                 return self._result(values, covariance, errors, condition, True, samples,
                                     friction_identified=True)
         if n > 3:
@@ -675,8 +683,7 @@ class MomentumIdentifier:
         identities'."""
         m = moment.size
         columns = tuple(range(m)) if columns is None else columns
-        scale = self._scale[list(columns)]
-        outer = self._outer_scales[columns]
+        scale, outer = self._scales[columns]
         raw, normal = normal, normal - noise
         eigenvalues = np.linalg.eigvalsh(normal)
         condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
