@@ -16,7 +16,6 @@ within the success tolerance only if |p1| <= tol (|m11| + |m12|) at the target:
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 import numpy as np
@@ -38,15 +37,15 @@ def main(argv=None) -> int:
     paper = paper_case(args.case)
     config, tau_bound = paper.config, paper.tau_bound
     passive = config.system.passive
+    if passive == 0:
+        return _acrobot_bound(paper)
     last, ends, impulses = [], [], []
     for profile in range(50):       # the benchmark's profiles: seeds 0..49, in [0, 7 s]
         pulses = random_pulses(profile, tau_bound, 7.0)
         last.append(max(p.center for p in pulses))
         own = max((p for p in pulses if p.joint == passive + 1), key=lambda p: p.center)
         ends.append(own.center + 2 * own.sigma)
-        impulses.append(abs(own.amplitude) * own.sigma * math.sqrt(2 * math.pi))
-    if passive == 0:
-        return _acrobot_bound(args.case)
+        impulses.append(abs(own.impulse()))
     inertia = inertia_coefficients(config.params)[2 if passive == 1 else 0]
     late = int(np.sum(np.array(ends) > DURATION - 2.0))
     print(f"{args.case}: last pulse centred at {min(last):.2f} s or later (median "
@@ -74,16 +73,15 @@ def main(argv=None) -> int:
     return 0
 
 
-def _acrobot_bound(case: str) -> int:
-    """The Acrobot's bound on the perturbation category (module docstring)."""
-    from ptlum.experiments.paper import paper_case
+def _acrobot_bound(paper) -> int:
+    """The Acrobot's bound on the perturbation category of ``paper`` (a paper case; the
+    module docstring)."""
     from ptlum.experiments.robustness import DURATION, SUCCESS
     from ptlum.planner import plan_task
     from ptlum.plant.dynamics import mass_matrix
     from ptlum.plant.imperfect import random_pulses
 
-    paper = paper_case(case)
-    config = paper.config
+    case, config = paper.config.name, paper.config
     plan = plan_task(paper.task, tau_max=paper.tau_bound,
                      snap_to_reachable=config.snap_to_reachable)
     m = mass_matrix(config.params, plan.qd)
