@@ -197,6 +197,21 @@ class KalmanObserver:
             return np.asarray(state[_LAYOUT.ahead], dtype=float)
         return np.asarray(state[_LAYOUT.estimate], dtype=float)
 
+    def current_of(self, state, theta, measured, friction: Friction | None = None
+                   ) -> np.ndarray:
+        """[q1, q2, dq1, dq2] now, corrected by this step's ``measured`` (q1, q2, dq1, dq2)
+        before :meth:`advanced` takes it: what the controller acts on. Under a delay, the
+        late posterior predicted to now with ``theta`` and ``friction`` (those
+        :meth:`advanced` will be given) and the torque applied since.
+
+        :meth:`estimate_of`, the prediction from the measurements before this one, misses
+        the last step's disturbance: under torque noise on clean sensors a controller on
+        it acts one step late, which nearly doubled the velocity's jitter at rest
+        (``docs/replanning.md``, "Holding the target")."""
+        return _current(np.asarray(state, dtype=float), np.asarray(measured, dtype=float),
+                        np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
+                        self.max_delay_steps, self.delay_of(state))
+
     def posterior_of(self, state) -> np.ndarray:
         """[q1, q2, dq1, dq2] at the last measurement, corrected by it; under a delay,
         at the time of the last step (the late posterior predicted to it)."""
@@ -380,19 +395,17 @@ def _update_variance(s, y, alpha_floor):
 
 
 @numba.njit(cache=True)
-def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
-                         update_variance):
-    """The rest of :meth:`KalmanObserver.advanced`, in place: the correction by the
-    measurement ``y`` with the gains in ``s`` (the first measurement taken as it is), the
-    innovations' running NIS, then the prediction to the next step at the step's
-    midpoint acceleration with the bias."""
+def _corrected(s, y):
+    """The posterior of [q1, q2, dq1, dq2] and the bias after the measurement ``y``, with
+    the gains in ``s`` (the first measurement taken as it is), and the innovations (q, dq
+    per joint): the correction of :func:`_correct_and_predict`, also what
+    :meth:`KalmanObserver.current_of` gives the controller before the state advances."""
     count = int(s[_COUNT])
     posterior = y.copy()
     bias = np.zeros(2)
+    innovations = np.zeros(4)
     if count > 0:
         bias[0], bias[1] = s[_BIAS], s[_BIAS + 1]
-        if update_variance:
-            _update_variance(s, y, alpha_floor)
         for joint in range(2):
             if count >= 2:
                 g = _GAINS + 6 * joint
@@ -401,14 +414,30 @@ def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha
                 k0, k1, k2, k3, k4, k5 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
             prior_q, prior_dq = s[_ESTIMATE + joint], s[_ESTIMATE + 2 + joint]
             r_q, r_dq = y[joint] - prior_q, y[2 + joint] - prior_dq
-            if count > 2:
-                i = _INVERSE + 3 * joint
-                square = 0.5 * (s[i] * r_q * r_q + 2.0 * s[i + 1] * r_q * r_dq +
-                                s[i + 2] * r_dq * r_dq)
-                s[_NIS + joint] += nis_alpha * (square - s[_NIS + joint])
+            innovations[2 * joint], innovations[2 * joint + 1] = r_q, r_dq
             posterior[joint] = prior_q + k0 * r_q + k1 * r_dq
             posterior[2 + joint] = prior_dq + k2 * r_q + k3 * r_dq
             bias[joint] += k4 * r_q + k5 * r_dq
+    return posterior, bias, innovations
+
+
+@numba.njit(cache=True)
+def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
+                         update_variance):
+    """The rest of :meth:`KalmanObserver.advanced`, in place: the correction by the
+    measurement ``y`` (:func:`_corrected`), the innovations' running NIS, then the
+    prediction to the next step at the step's midpoint acceleration with the bias."""
+    count = int(s[_COUNT])
+    if count > 0 and update_variance:
+        _update_variance(s, y, alpha_floor)
+    posterior, bias, innovations = _corrected(s, y)
+    if count > 2:
+        for joint in range(2):
+            r_q, r_dq = innovations[2 * joint], innovations[2 * joint + 1]
+            i = _INVERSE + 3 * joint
+            square = 0.5 * (s[i] * r_q * r_q + 2.0 * s[i + 1] * r_q * r_dq +
+                            s[i + 2] * r_dq * r_dq)
+            s[_NIS + joint] += nis_alpha * (square - s[_NIS + joint])
     for i in range(4):
         s[_HISTORY + i] = s[_HISTORY + 4 + i]
         s[_HISTORY + 4 + i] = y[i]
@@ -441,16 +470,36 @@ def _midpoint_step(x, tau1, tau2, theta, friction, dt, bias0, bias1):
 
 
 @numba.njit(cache=True)
+def _through_ring(x, s, theta, friction, dt, max_steps, first, last, bias0, bias1):
+    """x stepped with the ring's torques from ``first`` steps back to ``last`` (>= 0,
+    0 the torque pushed last)."""
+    size = max_steps + 1
+    pushed = int(s[_PUSHED])
+    for back in range(first, last - 1, -1):
+        slot = _RING + 2 * ((pushed - 1 - back) % size)
+        x = _midpoint_step(x, s[slot], s[slot + 1], theta, friction, dt, bias0, bias1)
+    return x
+
+
+@numba.njit(cache=True)
 def _predict_to_now(s, theta, friction, dt, max_steps, delay):
     """The late prior (the state delay - 1 steps ago) predicted to now and to the next
     sample with the torques of the ring, in place."""
-    size = max_steps + 1
-    pushed = int(s[_PUSHED])
     x = s[_ESTIMATE: _ESTIMATE + 4].copy()
     bias0, bias1 = s[_BIAS], s[_BIAS + 1]
-    for back in range(delay - 1, -1, -1):
-        if back == 0:
-            s[_NOW: _NOW + 4] = x
-        slot = _RING + 2 * ((pushed - 1 - back) % size)
-        x = _midpoint_step(x, s[slot], s[slot + 1], theta, friction, dt, bias0, bias1)
-    s[_AHEAD: _AHEAD + 4] = x
+    x = _through_ring(x, s, theta, friction, dt, max_steps, delay - 1, 1, bias0, bias1)
+    s[_NOW: _NOW + 4] = x
+    s[_AHEAD: _AHEAD + 4] = _through_ring(x, s, theta, friction, dt, max_steps, 0, 0,
+                                          bias0, bias1)
+
+
+@numba.njit(cache=True)
+def _current(s, y, theta, friction, dt, max_steps, delay):
+    """:meth:`KalmanObserver.current_of`: the posterior after ``y``; under a delay,
+    predicted to now with the torques applied since the measured time (the ring holds
+    them: the last pushed is the one applied up to now)."""
+    posterior, bias, _ = _corrected(s, y)
+    if delay == 0:
+        return posterior
+    return _through_ring(posterior, s, theta, friction, dt, max_steps, delay - 1, 0,
+                         bias[0], bias[1])

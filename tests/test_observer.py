@@ -202,3 +202,28 @@ def test_a_late_sensor_is_predicted_to_now(motion, noisy):
         assert np.abs(error[:, :2]).max() < 1e-5 and np.abs(error[:, 2:]).max() < 1e-4
     with pytest.raises(ValueError, match="delay"):
         observer.advanced(state, theta, late[0], torque[0], delay=21)
+
+
+@pytest.mark.parametrize("delay", [0, 7])
+def test_the_current_estimate_is_the_posterior_the_step_then_keeps(motion, delay):
+    # What the controller acts on at step k (current_of, before the state takes the
+    # measurement) is what advanced() then stores as the posterior at k, bit for bit: the
+    # same correction and, under a delay, the same prediction across it; but at the
+    # steps where advanced() solves new gains first (the noise estimate's schedule) and
+    # where the delay changes. The prior (estimate_of) is what the controller had
+    # before, a step behind the measurement.
+    config, states, torque = motion
+    rng = np.random.default_rng(5)
+    measured = states + rng.normal(size=states.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
+                                                         SIGMA_DQ]
+    observer = KalmanObserver(1e-3, max_delay=0.01)
+    theta = inertia_coefficients(config.params)
+    state, gaps = observer.initial(), []
+    for k, (y, tau) in enumerate(zip(measured, torque, strict=True)):
+        current = observer.current_of(state, theta, y)
+        prior = observer.estimate_of(state)
+        state = observer.advanced(state, theta, y, tau, delay=delay if k >= 5 else 0)
+        if k > 5 and k not in (20, 50, 100, 200) and k % 500 != 2:
+            assert np.array_equal(current, observer.posterior_of(state)), k
+            gaps.append(np.abs(current - prior).max())
+    assert max(gaps) > 0

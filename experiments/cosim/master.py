@@ -264,6 +264,7 @@ class CoSimulation:
                     if supervisor is None:
                         measured[:3] = references[k]
                     else:
+                        fed[:4] = x          # the estimate it outputs is corrected by x
                         ys = supervisor_output(t, xs, fed)
                         for i, values in enumerate(signals):
                             values[k] = ys[i]
@@ -280,7 +281,6 @@ class CoSimulation:
                     outputs[k] = y
                     done = k + 1
                     if supervisor is not None:
-                        fed[:4] = x
                         fed[4:] = y[:2]
                         xs = supervisor_update(t, xs, fed)
                     if k < last:
