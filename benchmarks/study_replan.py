@@ -48,7 +48,7 @@ def _one(job):
     from ptlum.planner import acrobot_passive_at_rest
     from ptlum.plant import PlantParams
     from ptlum.plant.imperfect import Imperfections
-    from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings
+    from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings, replan_gains
 
     case, spread, noise, seed, plant, extra = job
     paper = paper_case(case)
@@ -66,9 +66,12 @@ def _one(job):
     if config.system.value == "acrobot":
         target[0] = acrobot_passive_at_rest(true, config.q0, plan.qd[1])
     rows = []
-    for mode, replan in (("open-loop", None), ("replan", settings)):
-        run = simulate(replace(config, replan=replan, imperfections=imperfections), plan,
-                       plant, plant_params=true)
+    # As [controller] passive = "replan" would: the law held at rest (replan_gains).
+    held = replan_gains(config.gains, config.simulation.step)
+    for mode, replan, gains in (("open-loop", None, config.gains),
+                                ("replan", settings, held)):
+        run = simulate(replace(config, replan=replan, gains=gains,
+                               imperfections=imperfections), plan, plant, plant_params=true)
         final = run.state[-1]
         ok = (max(abs(final[0] - target[0]), abs(final[1] - target[1])) <= SUCCESS
               and np.abs(final[2:]).max() <= SUCCESS)

@@ -16,7 +16,13 @@ from .iosys import (
     REFERENCE_NAMES,
     controller_system,
 )
-from .law import ControlOutput, SMCGains, sliding_mode_control, sliding_mode_terms
+from .law import (
+    ControlOutput,
+    SMCGains,
+    sliding_mode_control,
+    sliding_mode_terms,
+    switching_gain,
+)
 from .loop import closed_loop_system
 from .reference import (
     PLANNED_PASSIVE_NAMES,
@@ -27,7 +33,7 @@ from .reference import (
 )
 
 __all__ = [
-    "SMCGains", "sliding_mode_control", "sliding_mode_terms", "ControlOutput",
+    "SMCGains", "sliding_mode_control", "sliding_mode_terms", "switching_gain", "ControlOutput",
     "controller_system", "Reference", "reference_system", "reference_from_plan",
     "closed_loop_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
     "GAIN_NAMES", "PLANNED_PASSIVE_NAMES", "REFERENCE_SIGNALS", "identifier_system",

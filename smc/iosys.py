@@ -17,7 +17,7 @@ from ptlum.plant import (
 from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.plant.identification import FRICTION_PARAMETER_NAMES
 
-from .law import SMCGains, sliding_mode_terms
+from .law import SMCGains, sliding_mode_terms, switching_gain
 
 if TYPE_CHECKING:
     import control
@@ -103,16 +103,19 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     cache: dict = {}
 
     def constants(p) -> tuple:
-        # Rebuilding (and validating) PlantParams on every call would cost more
-        # than the law itself; the model only changes when the parameters do.
-        key = tuple([p[k] for k in keys])
+        # Rebuilding (and validating) PlantParams and SMCGains on every call would cost
+        # more than the law itself; the model only changes when the parameters do.
+        key = tuple([p[k] for k in keys]) + (p.get(prefix + "hold"),)
         if key not in cache:
             cache.clear()
-            cache[key] = (inertia_coefficients(PlantParams(*key[4:])), *key[:4])
+            cache[key] = (inertia_coefficients(PlantParams(*key[4:-1])), *key[:4],
+                          SMCGains(*key[:4], hold=key[-1]))
         return cache[key]
 
     def outfcn(t, x, u, p):
-        coefficients, mu, phi, eps, zeta = constants(p)
+        coefficients, mu, phi, eps, zeta, held = constants(p)
+        if held.hold is not None:
+            eps = switching_gain(held, t, float(u[1]), float(u[2]))
         friction = None
         if model_inputs:
             coefficients = (float(u[7]), float(u[8]), float(u[9]))
@@ -127,6 +130,8 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         return out
 
     params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
+    if gains.hold is not None:
+        params[prefix + "hold"] = gains.hold
     params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
                                                         strict=True)})
     inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ()) \

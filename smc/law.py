@@ -24,7 +24,8 @@ from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
 from ptlum.plant.friction import joint_friction
 
-__all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms"]
+__all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms",
+           "switching_gain"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +43,11 @@ class SMCGains:
         Switching term (rad/s^2), >= 0, smoothed by ``zeta``.
     zeta : float
         Boundary-layer width of the switching term (rad/s), > 0.
+    hold : float, optional
+        The law's gain near S = 0 while it holds the target (1/s), > ``phi``; None (the
+        default): the law is the same at rest as in motion. Holding, the switching
+        term's gain becomes (hold - phi) zeta, so that the reaching law's slope at S = 0,
+        phi + eps / zeta, is ``hold``, and it still saturates (:func:`switching_gain`).
 
     Raises
     ------
@@ -58,16 +64,22 @@ class SMCGains:
     phi: float
     eps: float
     zeta: float
+    hold: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("mu", "phi", "eps", "zeta"):
+        for name in ("mu", "phi", "eps", "zeta", "hold"):
             value = getattr(self, name)
+            if name == "hold" and value is None:
+                continue
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value) or value < 0 or (value == 0 and name != "eps"):
                 bound = ">= 0" if name == "eps" else "> 0"
                 raise ValueError(f"SMCGains.{name} must be a finite number {bound}, "
                                  f"got {value!r}")
             object.__setattr__(self, name, float(value))
+        if self.hold is not None and self.hold <= self.phi:
+            raise ValueError(f"SMCGains.hold must be above phi = {self.phi:g}, got "
+                             f"{self.hold:g}")
 
 
 class ControlOutput(NamedTuple):
@@ -77,6 +89,36 @@ class ControlOutput(NamedTuple):
     S: np.ndarray
     e: np.ndarray
     de: np.ndarray
+
+
+def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref):
+    """The switching term's gain: ``eps``, or (hold - phi) zeta where the law holds the
+    target (``gains.hold`` set, t > 0 and the reference at rest: its velocity and
+    acceleration exactly 0, as a plan's are from its tf on; at t = 0 a plan from rest is
+    at rest too, before it starts).
+
+    Why at rest and why saturating: holding, the only disturbance is what the model lacks
+    (torque noise above all), and the slope at S = 0 sets how many steps its kicks
+    persist: 131 1/s (the paper's gains) left sim1_pp's elbow jittering at 2-3 times what
+    one step's kick gives (``docs/controller.md``, "Holding the target"). A higher
+    proportional term instead would also multiply a large S, left by the end of a motion,
+    into a torque spike (5 N m on sim1_pp at 600 1/s).
+
+    Works on floats and on arrays alike, as :func:`sliding_mode_terms` does.
+
+    Examples
+    --------
+    >>> gains = SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01, hold=601.0)
+    >>> switching_gain(gains, 3.5, 0.0, 0.0), switching_gain(gains, 1.0, 0.1, 0.0)
+    (6.0, 1.3)
+    """
+    if gains.hold is None:
+        return gains.eps
+    holding_eps = (gains.hold - gains.phi) * gains.zeta
+    if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
+        return holding_eps if t > 0 and dq_ref == 0.0 and ddq_ref == 0.0 else gains.eps
+    holding = (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
+    return np.where(holding, holding_eps, gains.eps)
 
 
 def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref,
@@ -131,7 +173,7 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
 
 
 def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGains, state,
-                         reference) -> ControlOutput:
+                         reference, t=1.0) -> ControlOutput:
     """Evaluate the control law, vectorised over leading dimensions.
 
     Parameters
@@ -147,6 +189,10 @@ def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGai
         Measured [q1, q2, dq1, dq2].
     reference : array_like, shape (..., 3)
         [q_a_ref, dq_a_ref, ddq_a_ref] of the active joint.
+    t : float or array_like, default 1.0
+        The time of each state (s), broadcast with them: with ``gains.hold`` the law
+        holds the target where the reference is at rest after t = 0
+        (:func:`switching_gain`).
 
     Returns
     -------
@@ -170,7 +216,8 @@ def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGai
         raise ValueError("state must have shape (..., 4) and reference shape (..., 3)")
     tau_a, s, e, de = sliding_mode_terms(
         inertia_coefficients(model), system.active, *np.moveaxis(state, -1, 0),
-        *np.moveaxis(reference, -1, 0), gains.mu, gains.phi, gains.eps, gains.zeta)
+        *np.moveaxis(reference, -1, 0), gains.mu, gains.phi,
+        switching_gain(gains, t, reference[..., 1], reference[..., 2]), gains.zeta)
     tau = np.zeros(np.broadcast(tau_a).shape + (2,))
     tau[..., system.active] = tau_a
     return ControlOutput(tau, s, e, de)

@@ -36,12 +36,14 @@ from ptlum.plant.identification import MomentumIdentifier
 from ptlum.plant.observer import KalmanObserver
 
 from .iosys import FRICTION_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
+from .law import SMCGains
 from .reference import PLANNED_PASSIVE_NAMES
 
 if TYPE_CHECKING:
     import control
 
-__all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "SUPERVISOR_OUTPUTS",
+__all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "replan_gains",
+           "SUPERVISOR_OUTPUTS",
            "CONTROLLER_MODEL_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
            "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
@@ -311,6 +313,19 @@ class ReplanEvent:
 _FRICTION_FLOOR = 1e-5
 
 
+def replan_gains(gains: SMCGains, dt: float) -> SMCGains:
+    """The controller's gains with replan: ``gains``, held at the target with the deadbeat
+    slope 1 / dt unless they give their own hold (:class:`SMCGains`, ``docs/controller.md``,
+    "Holding the target").
+
+    Examples
+    --------
+    >>> replan_gains(SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01), 1e-3).hold
+    1000.0
+    """
+    return gains if gains.hold is not None else replace(gains, hold=1.0 / dt)
+
+
 def _friction_of(estimate) -> Friction:
     """The friction a re-plan accounts for: the identified one, each coefficient at most
     _FRICTION_FLOOR (noise can make a small one negative, which no joint has) taken as 0;
@@ -348,8 +363,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     of that motion, the model ``theta_a, theta_b, theta_d`` for the controller (the
     nominal one until identified) and its joint friction ``b1, b2, cf1, cf2`` (zeros
     unless identified), ``identified``, and the observer's estimate of the
-    state at t_k (``q1_est, q2_est, dq1_est, dq2_est``; NaN without an observer), from
-    the measurements before t_k.
+    state at t_k (``q1_est, q2_est, dq1_est, dq2_est``; NaN without an observer),
+    corrected by the measurement at t_k: only these outputs depend on the inputs, and only
+    on the measurement, so the loop through the controller's torque has no algebraic
+    part.
 
     Parameters
     ----------
@@ -471,7 +488,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         planned, active_motion = motion(x)
         k = min(max(round((t - float(x[start_at])) / dt), 0), len(active_motion) - 1)
         q_p, dq_p = planned.get(k, (math.nan, math.nan))
-        state = observer.estimate_of(x[estimated]).tolist() if observer else nan_state
+        # The estimate corrected by this step's measurement: on the prediction alone the
+        # controller would act on the last step's disturbance one step late.
+        state = observer.current_of(x[estimated], x[model][:3], u[:4],
+                                    _model_friction(x)).tolist() if observer else nan_state
         return [*active_motion[k].tolist(), q_p, dq_p, *x[model].tolist(), *state]
 
     def updfcn(t, x, u, params):

@@ -112,6 +112,8 @@ BAD = [
     ("planner.particles", 10, "particles"),
     ("controller.mu", _DELETE, "controller.mu"),
     ("controller.zeta", True, "controller.zeta"),
+    ("controller.hold_gain", 0.0, "controller.hold_gain"),
+    ("controller.hold_gain", 0.5, "controller.hold_gain must be above controller.phi = 1"),
     ("simulation.duration", -5.0, "simulation.duration"),
     ("simulation.step", 10.0, "simulation.step"),
     ("simulation.substeps", 4, "simulation.substeps"),
@@ -219,3 +221,14 @@ def test_a_replan_config_s_defaults_are_the_supervisor_s():
     for field in dataclasses.fields(ReplanSettings):
         if field.name not in given:
             assert getattr(settings, field.name) == field.default, field.name
+
+
+def test_the_hold_gain_is_replan_s_deadbeat_slope_by_default_and_open_loop_has_none():
+    # The paper's law (open loop) is unchanged unless asked; replan holds the target with
+    # 1 / step, the slope that cancels one step's disturbance in the next.
+    data = _base()
+    assert config_from_dict(data).gains.hold is None
+    data["controller"]["passive"] = "replan"
+    assert config_from_dict(data).gains.hold == pytest.approx(1.0 / data["simulation"]["step"])
+    data["controller"]["hold_gain"] = 250.0
+    assert config_from_dict(data).gains.hold == 250.0

@@ -161,3 +161,57 @@ def test_a_failed_step_keeps_the_rows_before_it_and_stops_the_loop():
     assert loop.done == 6 and loop.result().state.shape == (6, 4)
     with pytest.raises(SimulationError, match="stopped at step 6"):
         loop.advance(20)
+
+
+def test_the_hold_gain_acts_only_at_rest_after_the_start_and_saturates():
+    from dataclasses import replace
+
+    from ptlum.smc import switching_gain
+
+    case = paper_case("sim1_pp")
+    gains = replace(case.gains, hold=1000.0)
+    smc = controller_system(case.system, case.params, gains)
+    state = np.array([2.0, 0.9, 0.003, -0.004])
+    rest, moving = [2.01, 0.0, 0.0], [2.01, 0.2, 0.0]
+    for t, reference, holding in ((1.0, rest, True), (0.0, rest, False),
+                                  (1.0, moving, False)):
+        y = smc.output(t, [], np.concatenate([reference, state]))
+        out = sliding_mode_control(case.system, case.params, gains, state, reference, t=t)
+        plain = sliding_mode_control(case.system, case.params, case.gains, state, reference)
+        assert np.allclose(y[:2], out.tau, rtol=1e-13, atol=1e-13)
+        assert (out.tau[0] != plain.tau[0]) == holding
+    # Near S = 0 the slope is the hold gain; for a large S the switching term saturates
+    # at (hold - phi) zeta, so the end of a motion left far off gives no spike.
+    eps = switching_gain(gains, 1.0, 0.0, 0.0)
+    assert case.gains.phi + eps / case.gains.zeta == pytest.approx(1000.0)
+    assert eps == pytest.approx((1000.0 - case.gains.phi) * case.gains.zeta)
+    assert switching_gain(gains, np.array([0.0, 1.0, 1.0]), np.array([0.0, 0.0, 0.1]),
+                          0.0).tolist() == [case.gains.eps, eps, case.gains.eps]
+    with pytest.raises(ValueError, match="hold must be above phi"):
+        SMCGains(0.2, 1.0, 1.3, 0.01, hold=0.5)
+
+
+def test_holding_the_target_leaves_torque_noise_one_step_s_kick():
+    # White torque noise on the active joint kicks both velocities each step by
+    # sigma dt M^-1[:, a]; no controller acting on the measured state can undo the kick
+    # of the step it has not seen, so that kick is the floor of the velocities' jitter at
+    # rest. The paper's law (slope 131 1/s at S = 0) leaves them 3-3.5 times as large
+    # (measured on two seeds); held at 1 / dt the law cancels each kick in the next step:
+    # measured 1.03-1.09 times (the rest: the saturation and the surface's mu e).
+    from dataclasses import replace
+
+    from ptlum.experiments.planning import plan_experiment
+    from ptlum.experiments.run import simulate
+    from ptlum.plant.imperfect import Imperfections
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    sigma = 0.3
+    kick = sigma * 1e-3 * np.abs(np.linalg.inv(dynamics.mass_matrix(config.params,
+                                                                      plan.qd))[:, 0])
+    for hold, low, high in ((None, 2.5, math.inf), (1000.0, 0.95, 1.2)):
+        noisy = replace(config, gains=replace(config.gains, hold=hold),
+                        imperfections=Imperfections(torque_noise=sigma, seed=1))
+        run = simulate(noisy, plan)
+        jitter = run.state[run.time >= 4.0, 2:].std(axis=0) / kick
+        assert np.all((low < jitter) & (jitter < high)), (hold, jitter)

@@ -36,7 +36,7 @@ from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import NO_FRICTION, Friction, PlantParams, System
 from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
-from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings
+from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings, replan_gains
 
 from .schema import ExperimentFile, PaperSection
 from .validation import convert
@@ -225,8 +225,7 @@ def config_from_dict(data: Mapping, source: str = "",
                             MappingProxyType(planner.settings()), planner.tau_max,
                             planner.dq_max, planner.allow_unconverged, planner.objective,
                             planner.orders, planner.min_ramp),
-        gains=SMCGains(spec.controller.mu, spec.controller.phi, spec.controller.eps,
-                       spec.controller.zeta),
+        gains=_gains(spec.controller, spec.simulation.step),
         simulation=SimulationSpec(spec.simulation.duration, spec.simulation.step),
         paper=spec.paper, source=source, path=Path(path) if path is not None else None,
         foreign=_foreign(plant, path), fmi_version=plant.fmi_version, model=model,
@@ -234,6 +233,18 @@ def config_from_dict(data: Mapping, source: str = "",
         imperfections=_imperfections(spec.imperfections),
         friction=Friction(plant.b1, plant.b2, plant.cf1, plant.cf2),
     )
+
+
+def _gains(controller, step: float) -> SMCGains:
+    """``[controller]``'s gains; with replan, held by default at 1 / step
+    (:func:`ptlum.smc.replan.replan_gains`)."""
+    try:
+        gains = SMCGains(controller.mu, controller.phi, controller.eps, controller.zeta,
+                         controller.hold_gain)
+        return replan_gains(gains, step) if controller.passive == "replan" else gains
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("SMCGains.hold", "controller.hold_gain")
+                         .replace("phi =", "controller.phi =")) from None
 
 
 def _imperfections(section) -> Imperfections | None:

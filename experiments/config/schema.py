@@ -212,6 +212,11 @@ class ControllerSection(_Section):
     phi: _positive("proportional term of the reaching law (1/s)")
     eps: Annotated[float, msgspec.Meta(ge=0, description="switching term (rad/s^2)")]
     zeta: _positive("boundary-layer width of the switching term (rad/s)")
+    hold_gain: Annotated[float, msgspec.Meta(gt=0, description=(
+        "the law's slope at S = 0 while it holds the target (1/s), above phi: the "
+        "switching term's gain becomes (hold_gain - phi) zeta there (docs/controller.md); "
+        "default 1 / simulation.step with passive = \"replan\" (one step's disturbance "
+        "cancelled in the next), none with \"open-loop\" (the paper's law)"))] | None = None
     passive: Annotated[Literal["open-loop", "replan"], msgspec.Meta(description=(
         "the passive joint: open-loop (the paper's: the plan once, from the model) or "
         "replan (identify the arm online and re-plan from the measured state)"))] = \
