@@ -173,7 +173,7 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
 
 
 def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGains, state,
-                         reference, t=1.0) -> ControlOutput:
+                         reference, t=None) -> ControlOutput:
     """Evaluate the control law, vectorised over leading dimensions.
 
     Parameters
@@ -189,10 +189,10 @@ def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGai
         Measured [q1, q2, dq1, dq2].
     reference : array_like, shape (..., 3)
         [q_a_ref, dq_a_ref, ddq_a_ref] of the active joint.
-    t : float or array_like, default 1.0
+    t : float or array_like, optional
         The time of each state (s), broadcast with them: with ``gains.hold`` the law
         holds the target where the reference is at rest after t = 0
-        (:func:`switching_gain`).
+        (:func:`switching_gain`); None: every state is after the start.
 
     Returns
     -------
@@ -217,7 +217,8 @@ def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGai
     tau_a, s, e, de = sliding_mode_terms(
         inertia_coefficients(model), system.active, *np.moveaxis(state, -1, 0),
         *np.moveaxis(reference, -1, 0), gains.mu, gains.phi,
-        switching_gain(gains, t, reference[..., 1], reference[..., 2]), gains.zeta)
+        switching_gain(gains, np.inf if t is None else t, reference[..., 1],
+                       reference[..., 2]), gains.zeta)
     tau = np.zeros(np.broadcast(tau_a).shape + (2,))
     tau[..., system.active] = tau_a
     return ControlOutput(tau, s, e, de)
