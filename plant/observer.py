@@ -206,8 +206,8 @@ class KalmanObserver:
 
         :meth:`estimate_of`, the prediction from the measurements before this one, misses
         the last step's disturbance: under torque noise on clean sensors a controller on
-        it acts one step late, which nearly doubled the velocity's jitter at rest
-        (``docs/replanning.md``, "Holding the target")."""
+        it acts one step late (sim1_pp at rest, 0.3 N m: 4.6e-3 rad/s of jitter against
+        3.5e-3 on this; ``docs/replanning.md``, "The observer")."""
         return _current(np.asarray(state, dtype=float), np.asarray(measured, dtype=float),
                         np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
                         self.max_delay_steps, self.delay_of(state))

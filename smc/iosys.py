@@ -108,12 +108,13 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         key = tuple([p[k] for k in keys]) + (p.get(prefix + "hold"),)
         if key not in cache:
             cache.clear()
-            cache[key] = (inertia_coefficients(PlantParams(*key[4:-1])), *key[:4],
+            cache[key] = (inertia_coefficients(PlantParams(*key[4:-1])),
                           SMCGains(*key[:4], hold=key[-1]))
         return cache[key]
 
     def outfcn(t, x, u, p):
-        coefficients, mu, phi, eps, zeta, held = constants(p)
+        coefficients, held = constants(p)
+        mu, phi, eps, zeta = held.mu, held.phi, held.eps, held.zeta
         if held.hold is not None:
             eps = switching_gain(held, t, float(u[1]), float(u[2]))
         friction = None

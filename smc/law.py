@@ -99,8 +99,8 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref):
 
     Why at rest and why saturating: holding, the only disturbance is what the model lacks
     (torque noise above all), and the slope at S = 0 sets how many steps its kicks
-    persist: 131 1/s (the paper's gains) left sim1_pp's elbow jittering at 2-3 times what
-    one step's kick gives (``docs/controller.md``, "Holding the target"). A higher
+    persist: 131 1/s (the paper's gains) left sim1_pp's velocities jittering at 3-3.5 times
+    what one step's kick gives (``docs/controller.md``, "Holding the target"). A higher
     proportional term instead would also multiply a large S, left by the end of a motion,
     into a torque spike (5 N m on sim1_pp at 600 1/s).
 

@@ -28,6 +28,11 @@ def motion():
     return config, run.state, run.tau
 
 
+def _with_sensor_noise(states, rng):
+    """``states`` as sensors of SIGMA_Q and SIGMA_DQ measure them."""
+    return states + rng.normal(size=states.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ, SIGMA_DQ]
+
+
 def _observe(theta, measured, torque, identified_from=None, adaptive=True):
     observer = KalmanObserver(1e-3, adaptive=adaptive)
     state, posterior = observer.initial(), []
@@ -51,8 +56,7 @@ def test_clean_sensors_give_the_measurement(motion):
 def test_noise_is_measured_and_filtered(motion, model_scale):
     config, states, torque = motion
     rng = np.random.default_rng(1)
-    measured = states + rng.normal(size=states.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
-                                                         SIGMA_DQ]
+    measured = _with_sensor_noise(states, rng)
     theta = [model_scale * v for v in inertia_coefficients(config.params)]
     observer, state, posterior = _observe(theta, measured, torque)
     # The noise from second differences: within 10 % (measured 3 %).
@@ -143,8 +147,7 @@ def test_the_identified_memory_gives_way_to_what_the_model_lacks(torque_noise):
     assert errors[True] <= errors[False]
     assert np.all(scales[True] == IDENTIFIED_SCALE)
     rng = np.random.default_rng(2)
-    measured = run.state + rng.normal(size=run.state.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
-                                                               SIGMA_DQ]
+    measured = _with_sensor_noise(run.state, rng)
     observer, state, _ = _observe(theta, measured, run.tau, identified_from=200)
     assert np.all(observer.process_scale_of(state) == IDENTIFIED_SCALE)
 
@@ -184,7 +187,7 @@ def test_a_late_sensor_is_predicted_to_now(motion, noisy):
     rng = np.random.default_rng(3)
     late = np.vstack([np.repeat(states[:1], delay, axis=0), states[:-delay]])
     if noisy:
-        late = late + rng.normal(size=late.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ, SIGMA_DQ]
+        late = _with_sensor_noise(late, rng)
     observer = KalmanObserver(1e-3, max_delay=0.02)
     theta = inertia_coefficients(config.params)
     state, now = observer.initial(), []
@@ -214,8 +217,7 @@ def test_the_current_estimate_is_the_posterior_the_step_then_keeps(motion, delay
     # before, a step behind the measurement.
     config, states, torque = motion
     rng = np.random.default_rng(5)
-    measured = states + rng.normal(size=states.shape) * [SIGMA_Q, SIGMA_Q, SIGMA_DQ,
-                                                         SIGMA_DQ]
+    measured = _with_sensor_noise(states, rng)
     observer = KalmanObserver(1e-3, max_delay=0.01)
     theta = inertia_coefficients(config.params)
     state, gaps = observer.initial(), []
