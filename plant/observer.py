@@ -15,8 +15,13 @@ measurement corrects it with a steady-state Kalman gain (the discrete Riccati eq
 of ``control.dlqe``, solved by scipy) for white acceleration noise, a random-walk bias
 and the sensors' noise. The sensors' noise is not configured but measured: the second
 difference of a measured signal over three 1 ms samples is almost only noise (6 sigma^2
-of variance), so a running mean of its square gives sigma to about 10 %. With noise-free
-sensors the gain is close to one and the estimate is the measurement.
+of variance), so a running mean of its square gives sigma to about 10 %. A velocity's
+second difference also holds whatever kicks the arm between samples (torque noise, a
+pulse), so for the velocities a second bound is taken beside it, the trapezoid residual
+dq_k + dq_k-1 - 2 (q_k - q_k-1) / dt: a torque held over the step cancels from it, and
+what stays is the velocity noise (2 sigma^2) and the angle noise over dt; the smaller of
+the two bounds is the estimate. With noise-free sensors the gain is close to one and
+the estimate is the measurement.
 
 With an identified model the process noise is much smaller (a long memory), which is
 right while the model is all that drives the arm and wrong when something it lacks does
@@ -42,7 +47,7 @@ from .friction import Friction
 from .stepper import _friction_array, single_acceleration
 
 __all__ = ["KalmanObserver", "OBSERVER_ACCEL_NOISE", "OBSERVER_BIAS_NOISE", "IDENTIFIED_SCALE",
-           "SECOND_DIFFERENCE_VARIANCE"]
+           "SECOND_DIFFERENCE_VARIANCE", "TRAPEZOID_VARIANCE"]
 
 #: Unmodelled acceleration, white (rad/s^2 per step): what the bias cannot follow.
 OBSERVER_ACCEL_NOISE = 2.0
@@ -59,6 +64,9 @@ IDENTIFIED_SCALE = 1.0 / 100000.0
 #: the noise's own (1 + 4 + 1): what turns a mean square of second differences into
 #: sigma^2 (here and in :mod:`ptlum.plant.identification`).
 SECOND_DIFFERENCE_VARIANCE = 6.0
+#: The variance of the trapezoid residual dq_k + dq_k-1 - 2 (q_k - q_k-1) / dt of white
+#: velocity noise, in units of the noise's own (1 + 1).
+TRAPEZOID_VARIANCE = 2.0
 #: Time constant of the running noise estimate (s).
 _NOISE_WINDOW = 0.2
 #: Noise floors (rad, rad/s): a noise-free sensor still has a resolution; below these the
@@ -104,14 +112,15 @@ class _LAYOUT:
     level = slice(42, 44)      # per joint, the identified process noise's level
     changed = slice(44, 46)    # per joint, the count at its last level change
     inverse = slice(46, 52)    # per joint the innovation covariance's inverse (3 entries)
-    size = 52
+    trapezoid = slice(52, 54)  # per joint, running mean square of the trapezoid residual
+    size = 54
     # With a measurement delay (``max_delay`` > 0) the filter runs on the measurements'
     # own, late time; these follow it, and the torque applied since.
-    delay = 52                 # the delay in steps the filter and the prediction use
-    now = slice(53, 57)        # [q1, q2, dq1, dq2] now, predicted from the late posterior
-    ahead = slice(57, 61)      # ... and at the next sample
-    pushed = 61                # torques pushed into the ring
-    ring = 62                  # the torques of the last max_delay steps and this one
+    delay = 54                 # the delay in steps the filter and the prediction use
+    now = slice(55, 59)        # [q1, q2, dq1, dq2] now, predicted from the late posterior
+    ahead = slice(59, 63)      # ... and at the next sample
+    pushed = 63                # torques pushed into the ring
+    ring = 64                  # the torques of the last max_delay steps and this one
 
 
 # The offsets the compiled step reads (numba takes module globals as constants).
@@ -119,6 +128,7 @@ _ESTIMATE, _BIAS, _VARIANCE = _LAYOUT.estimate.start, _LAYOUT.bias.start, _LAYOU
 _HISTORY, _GAINS, _POSTERIOR = _LAYOUT.history.start, _LAYOUT.gains.start, \
     _LAYOUT.posterior.start
 _COUNT, _NIS, _INVERSE = _LAYOUT.count, _LAYOUT.nis.start, _LAYOUT.inverse.start
+_TRAPEZOID = _LAYOUT.trapezoid.start
 _NOW, _AHEAD, _PUSHED, _RING = _LAYOUT.now.start, _LAYOUT.ahead.start, _LAYOUT.pushed, \
     _LAYOUT.ring
 
@@ -236,9 +246,18 @@ class KalmanObserver:
         return np.array([self._scale(state, joint, identified) for joint in (0, 1)])
 
     def noise_of(self, state) -> np.ndarray:
-        """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s)."""
-        return np.sqrt(np.asarray(state[_LAYOUT.variance], dtype=float)
-                       / SECOND_DIFFERENCE_VARIANCE)
+        """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s).
+
+        Each is an upper bound. The angles' from their second differences; the
+        velocities' the smaller of that and the trapezoid residual's (module docstring):
+        under torque noise on clean sensors the first reads the kicks as noise
+        (sim1_pp at rest, 0.3 N m: 6e-4 to 3e-3 rad/s), the second does not; under
+        sensor noise on both channels the second holds the angles' noise over dt and the
+        first is the smaller."""
+        variance = np.asarray(state[_LAYOUT.variance], dtype=float) / SECOND_DIFFERENCE_VARIANCE
+        trapezoid = np.asarray(state[_LAYOUT.trapezoid], dtype=float) / TRAPEZOID_VARIANCE
+        variance[2:] = np.minimum(variance[2:], trapezoid)
+        return np.sqrt(variance)
 
     def gain(self, sigma_q: float, sigma_dq: float, identified: bool = False):
         """The steady-state correction gain (3 x 2) of one joint for these sensors, and
@@ -335,7 +354,7 @@ class KalmanObserver:
             s[L.identified] = float(identified)
             if any(refresh):
                 if variance_pending:
-                    _update_variance(s, y, self._alpha)
+                    _update_variance(s, y, self._alpha, self.dt)
                     variance_pending = False
                 sigma = self.noise_of(s)
                 for joint in (0, 1):
@@ -384,14 +403,19 @@ def _pushed(s, tau1: float, tau2: float, max_steps: int, delay: int, y) -> tuple
 
 
 @numba.njit(cache=True)
-def _update_variance(s, y, alpha_floor):
-    """The running mean square of the measurements' second differences, in place (from
-    the third measurement on: the mean of all the squares so far, then a running mean)."""
+def _update_variance(s, y, alpha_floor, dt):
+    """The running mean squares of the measurements' second differences and of the
+    velocities' trapezoid residuals, in place (from the third measurement on: the mean of
+    all the squares so far, then a running mean)."""
     count = int(s[_COUNT])
     alpha = max(alpha_floor, 1.0 / (count - 1))
     for i in range(4):
         second = y[i] - 2.0 * s[_HISTORY + 4 + i] + s[_HISTORY + i]
         s[_VARIANCE + i] += alpha * (second * second - s[_VARIANCE + i])
+    for joint in range(2):
+        residual = (y[2 + joint] + s[_HISTORY + 6 + joint]
+                    - 2.0 * (y[joint] - s[_HISTORY + 4 + joint]) / dt)
+        s[_TRAPEZOID + joint] += alpha * (residual * residual - s[_TRAPEZOID + joint])
 
 
 @numba.njit(cache=True)
@@ -429,7 +453,7 @@ def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha
     prediction to the next step at the step's midpoint acceleration with the bias."""
     count = int(s[_COUNT])
     if count > 0 and update_variance:
-        _update_variance(s, y, alpha_floor)
+        _update_variance(s, y, alpha_floor, dt)
     posterior, bias, innovations = _corrected(s, y)
     if count > 2:
         for joint in range(2):

@@ -76,6 +76,24 @@ def test_noise_is_measured_and_filtered(motion, model_scale):
     assert 1 / 1.5 < spread[2:].mean() / rms_dq < 1.5 * (1.0 if model_scale == 1.0 else 1.4)
 
 
+def test_torque_noise_is_not_read_as_sensor_noise():
+    """Clean sensors, 0.3 N m of torque noise: each step's kick is in the velocities'
+    second differences, not in their trapezoid residual, so the measured velocity noise
+    stays at what a clean run reads, and the estimate stays the measurement."""
+    config = paper_case("sim1_pp").config
+    run = simulate(replace(config, simulation=SimulationSpec(3.0, 1e-3),
+                           imperfections=Imperfections(torque_noise=0.3, seed=3)),
+                   plan_experiment(config))
+    observer, state, posterior = _observe(inertia_coefficients(config.params), run.state,
+                                          run.tau, identified_from=200)
+    # Measured 1.4e-5 and 3.1e-5 rad/s (a clean run: 1.3e-5, 3.0e-5, the within-step
+    # change of the acceleration); the second differences alone read 2.2e-3 and 3.9e-3.
+    assert np.all(observer.noise_of(state)[2:] < 2e-4)
+    # Measured 5e-5 rad/s at most from 1 s on, against kicks of 3.1e-3 and 3.9e-3 rad/s
+    # (standard deviation) per step: they pass into the estimate whole.
+    assert np.abs(posterior - run.state)[1000:, 2:].max() < 5e-4
+
+
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="dt"):
         KalmanObserver(0.0)
@@ -139,7 +157,9 @@ def test_the_identified_memory_gives_way_to_what_the_model_lacks(torque_noise):
         scales[adaptive] = observer.process_scale_of(state)
     assert np.all(scales[False] == IDENTIFIED_SCALE)
     if torque_noise:
-        # Measured: 6.3e-3 against 2.2e-2 rad/s, the process noise raised 100 times.
+        # Measured: 1.6e-4 against 7.5e-3 rad/s, the process noise raised 1e4 and 1e5
+        # times (the second differences alone, reading the kicks as sensor noise: 6.3e-3
+        # against 2.2e-2, 100 times).
         assert errors[True] < 0.5 * errors[False]
         assert np.all(scales[True] >= 10 * IDENTIFIED_SCALE)
         return
