@@ -176,7 +176,8 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
     else:
         # The controller's model follows the supervisor's estimate.
         controller = controller_system(config.system, config.model, config.gains,
-                                       model_inputs=True, friction_inputs=True)
+                                       model_inputs=True, friction_inputs=True,
+                                       hold_input=True)
         first = dataclasses.replace(config.task, q0=tuple(plan.q0), qd=tuple(plan.qd),
                                     tf=plan.tf)
         settings = config.replan
@@ -202,7 +203,8 @@ def simulate(config: ExperimentConfig, plan: Plan, implementation: str | None = 
             result.replans = [event.as_dict() for event in events]
             named = dict(zip(SUPERVISOR_OUTPUTS, outputs.tolist(), strict=True))
             result.estimate = {"theta": [named[name] for name in MODEL_INPUT_NAMES],
-                               "identified": bool(named["identified"])}
+                               "identified": bool(named["identified"]),
+                               "hold_scale": named["hold_scale"]}
             if config.replan.friction:
                 result.estimate["friction"] = {name: named[name]
                                                for name in FRICTION_INPUT_NAMES}

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     import control
 
 __all__ = ["controller_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
-           "GAIN_NAMES", "MODEL_INPUT_NAMES", "FRICTION_INPUT_NAMES"]
+           "GAIN_NAMES", "MODEL_INPUT_NAMES", "FRICTION_INPUT_NAMES", "HOLD_INPUT_NAMES"]
 
 #: The reference inputs: the active joint's planned angle, velocity and acceleration.
 REFERENCE_NAMES = ("q_a_ref", "dq_a_ref", "ddq_a_ref")
@@ -38,12 +38,15 @@ MODEL_INPUT_NAMES = ("theta_a", "theta_b", "theta_d")
 #: The friction inputs of such a controller, named as the identifier's outputs
 #: (:func:`ptlum.smc.identifier_output_names`): b1, b2 (N m s/rad), cf1, cf2 (N m).
 FRICTION_INPUT_NAMES = FRICTION_PARAMETER_NAMES
+#: The hold input of such a controller: the share in (0, 1] of its hold's slope above phi
+#: (:func:`ptlum.smc.law.switching_gain`).
+HOLD_INPUT_NAMES = ("hold_scale",)
 
 
 def controller_system(system: System | str, model: PlantParams, gains: SMCGains, *,
                       name: str = "smc", prefix: str = "smc_",
-                      model_inputs: bool = False,
-                      friction_inputs: bool = False) -> control.NonlinearIOSystem:
+                      model_inputs: bool = False, friction_inputs: bool = False,
+                      hold_input: bool = False) -> control.NonlinearIOSystem:
     """Build the controller as a static ``control.nlsys`` (no states).
 
     Inputs ``q_a_ref, dq_a_ref, ddq_a_ref, q1, q2, dq1, dq2``; outputs
@@ -69,6 +72,10 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         With ``model_inputs``, take the model's joint friction too, as inputs
         ``b1, b2, cf1, cf2`` after the model's (:mod:`ptlum.smc.law`: the law then
         compensates it; zeros, no friction).
+    hold_input : bool, default False
+        Take the share of the hold's slope (``gains.hold``) as the input ``hold_scale``,
+        last: the supervisor lowers it where the held loop oscillates. Without a hold the
+        input is taken and does nothing, so that any controller fits the supervisor.
 
     Returns
     -------
@@ -116,7 +123,8 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         coefficients, held = constants(p)
         mu, phi, eps, zeta = held.mu, held.phi, held.eps, held.zeta
         if held.hold is not None:
-            eps = switching_gain(held, t, float(u[1]), float(u[2]))
+            eps = switching_gain(held, t, float(u[1]), float(u[2]),
+                                 float(u[-1]) if hold_input else 1.0)
         friction = None
         if model_inputs:
             coefficients = (float(u[7]), float(u[8]), float(u[9]))
@@ -136,7 +144,8 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
                                                         strict=True)})
     inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ()) \
-        + (FRICTION_INPUT_NAMES if friction_inputs else ())
+        + (FRICTION_INPUT_NAMES if friction_inputs else ()) \
+        + (HOLD_INPUT_NAMES if hold_input else ())
     import control  # here, not at the top: its import takes 2.4 s (ptlum.plant's docstring)
 
     return control.nlsys(None, outfcn, name=name, inputs=list(inputs),

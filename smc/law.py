@@ -91,11 +91,13 @@ class ControlOutput(NamedTuple):
     de: np.ndarray
 
 
-def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref):
-    """The switching term's gain: ``eps``, or (hold - phi) zeta where the law holds the
-    target (``gains.hold`` set, t > 0 and the reference at rest: its velocity and
-    acceleration exactly 0, as a plan's are from its tf on; at t = 0 a plan from rest is
-    at rest too, before it starts).
+def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0):
+    """The switching term's gain: ``eps``, or ``scale`` (hold - phi) zeta where the law
+    holds the target (``gains.hold`` set, t > 0 and the reference at rest: its velocity
+    and acceleration exactly 0, as a plan's are from its tf on; at t = 0 a plan from rest
+    is at rest too, before it starts). ``scale`` in (0, 1] lowers the hold's slope at
+    S = 0 to phi + scale (hold - phi): what the supervisor does where the steep slope
+    makes the loop oscillate (:func:`ptlum.smc.replan.supervisor_system`).
 
     Why at rest and why saturating: holding, the only disturbance is what the model lacks
     (torque noise above all), and the slope at S = 0 sets how many steps its kicks
@@ -114,7 +116,7 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref):
     """
     if gains.hold is None:
         return gains.eps
-    holding_eps = (gains.hold - gains.phi) * gains.zeta
+    holding_eps = scale * (gains.hold - gains.phi) * gains.zeta
     if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
         return holding_eps if t > 0 and dq_ref == 0.0 and ddq_ref == 0.0 else gains.eps
     holding = (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)

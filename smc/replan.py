@@ -35,7 +35,7 @@ from ptlum.plant.friction import NO_FRICTION, Friction
 from ptlum.plant.identification import MomentumIdentifier
 from ptlum.plant.observer import KalmanObserver
 
-from .iosys import FRICTION_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
+from .iosys import FRICTION_INPUT_NAMES, HOLD_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .law import SMCGains
 from .reference import PLANNED_PASSIVE_NAMES
 
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 
 __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "replan_gains",
            "SUPERVISOR_OUTPUTS",
-           "CONTROLLER_MODEL_OUTPUTS",
+           "CONTROLLER_FEED_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
            "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
 
@@ -101,19 +101,33 @@ _MODEL_EVERY = 10
 #: cf1 = 0.195 N m, 0.13-0.38 s), which taken as a delay cost 7 of that category's
 #: levels (docs/replanning.md, "A late sensor").
 _DELAY_EVIDENCE = 0.01
+#: The held loop's oscillation test. Held at the deadbeat slope, the loop at rest is
+#: z^2 - (2 - k - k g) z + (1 - k) = 0 behind an actuator that moves k of the way to its
+#: command each step (g the slope times dt): stable only for k < 4 / (2 + g), 4/3 at
+#: g = 1, so an actuator that overshoots (the benchmark's torque response up to k = 2)
+#: turns the hold into a limit cycle at half the sample rate, the commanded torque
+#: changing sign every step (sim1_pp at k = 1.81: +-0.87 N m). There the lag-1
+#: correlation of the commanded active torque is -1; holding under torque noise it is
+#: about 0, under sensor noise at most -0.5. Below _ALTERNATION, over a running window of
+#: _ALTERNATION_WINDOW s, the hold's slope above phi is halved, at most _HOLD_HALVINGS
+#: times (1/32: 32 1/s at dt = 1 ms, below the 105 1/s that k = 1.9 allows), and never
+#: raised again: an actuator does not change within a run.
+_ALTERNATION = -0.8
+_ALTERNATION_WINDOW = 0.05
+_HOLD_HALVINGS = 5
 #: The longest sensor delay the supervisor looks for by default (s).
 DEFAULT_MAX_DELAY = 0.05
 #: The observer's estimate of the state, as the supervisor's outputs.
 ESTIMATE_NAMES = tuple(f"{name}_est" for name in STATE_NAMES)
 #: The supervisor's outputs: the active reference, the planned passive motion, the model,
-#: the estimated state (NaN without an observer).
+#: the hold's scale, the estimated state (NaN without an observer).
 SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + \
-    FRICTION_INPUT_NAMES + ("identified",) + ESTIMATE_NAMES
-#: Where the controller's model lies in the supervisor's outputs: (a, b, d), then the
-#: joint friction (zeros unless identified), the inputs of a ``controller_system`` with
-#: ``model_inputs`` and ``friction_inputs``.
-CONTROLLER_MODEL_OUTPUTS = slice(SUPERVISOR_OUTPUTS.index(MODEL_INPUT_NAMES[0]),
-                                 SUPERVISOR_OUTPUTS.index("identified"))
+    FRICTION_INPUT_NAMES + HOLD_INPUT_NAMES + ("identified",) + ESTIMATE_NAMES
+#: The supervisor's outputs a ``controller_system`` with ``model_inputs``,
+#: ``friction_inputs`` and ``hold_input`` takes after the measurement: the model (a, b, d),
+#: the joint friction (zeros unless identified) and the hold's scale.
+CONTROLLER_FEED_OUTPUTS = slice(SUPERVISOR_OUTPUTS.index(MODEL_INPUT_NAMES[0]),
+                                SUPERVISOR_OUTPUTS.index("identified"))
 
 
 @dataclass(frozen=True)
@@ -430,10 +444,16 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     recoveries = coupling + 1
     # The sensors' delay taken (steps; 0 until a lag explains the identities).
     delay = recoveries + 1
+    # The hold's oscillation test: running means of the commanded active torque times
+    # the one before and of its square, the halvings of the hold's slope so far, and the
+    # step of the last one.
+    held = slice(delay + 1, delay + 5)
+    alternation_alpha = min(1.0, dt / _ALTERNATION_WINDOW)
+    alternation_steps = max(1, round(_ALTERNATION_WINDOW / dt))
     forget = math.exp(-dt / _REST_MEMORY)
     # The weight of _REST_SPAN of samples: the line is fitted from that much on.
     enough_rest = (1.0 - math.exp(-_REST_SPAN / _REST_MEMORY)) / (1.0 - forget)
-    base = delay + 1
+    base = held.stop
     size = base + segment["p"].stop
     system, target = task.system, task.qd
     recovery = settings.recovery_for(system)
@@ -492,7 +512,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         # controller would act on the last step's disturbance one step late.
         state = observer.current_of(x[estimated], x[model][:3], u[:4],
                                     _model_friction(x)).tolist() if observer else nan_state
-        return [*active_motion[k].tolist(), q_p, dq_p, *x[model].tolist(), *state]
+        values = x[model].tolist()
+        return [*active_motion[k].tolist(), q_p, dq_p, *values[:-1],
+                0.5 ** x[held.start + 2], values[-1], *state]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
@@ -511,9 +533,11 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                              bool(x[model][-1]), _model_friction(x),
                                              int(x[delay]))
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
+        step = round(t / dt)
+        if x[primed]:
+            _test_alternation(x, float(x[torque][active]), float(u[4 + active]), step)
         x[torque] = u[4:6]
         x[primed] = 1.0
-        step = round(t / dt)
         if step % _MODEL_EVERY == 0:
             estimate = identifier.estimate_of(x[memory], int(x[delay]))
             late = _sensor_delay(x) if lags else 0
@@ -540,6 +564,22 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if event is not None and events is not None:
             events.append(event)
         return x
+
+    def _test_alternation(x, last: float, now: float, step: int) -> None:
+        """The held loop's oscillation test (_ALTERNATION): the running means with this
+        step's commanded torque, and a halving of the hold's slope where they show it
+        changing sign step after step."""
+        product, square, halvings, changed = x[held].tolist()
+        product += alternation_alpha * (now * last - product)
+        square += alternation_alpha * (now * now - square)
+        # The step's own product too: after a halving that settled the loop the means
+        # still hold its decaying oscillation.
+        if (step - changed >= alternation_steps and halvings < _HOLD_HALVINGS
+                and product < _ALTERNATION * square and now * last < _ALTERNATION * square):
+            # The means start again: the oscillation at the old slope is not evidence
+            # against the new one.
+            product, square, halvings, changed = 0.0, 0.0, halvings + 1, step
+        x[held] = [product, square, halvings, changed]
 
     def _sensor_delay(x) -> int:
         """The sensors' delay (steps) the identities point to: the lag whose torque

@@ -431,3 +431,56 @@ def test_noise_is_not_taken_for_a_delay(category):
     run = simulate(replace(config, replan=ReplanSettings(times=(0.5, 1.0, 1.5, 2.0),
                                                          tau_max=3.0)), plan)
     assert [e["delay"] for e in run.replans] == [0.0] * 4
+
+
+def _held_run(imperfections, monkeypatch=None, halvings=None):
+    """sim1_pp with replan, held at the deadbeat slope, 8 s, behind ``imperfections``."""
+    from ptlum.smc import replan
+
+    if halvings is not None:
+        monkeypatch.setattr(replan, "_HOLD_HALVINGS", halvings)
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     gains=replan.replan_gains(config.gains, 1e-3),
+                     replan=ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0),
+                     imperfections=imperfections)
+    return config, simulate(config, plan)
+
+
+@pytest.mark.parametrize("k", [1.43, 1.81])
+def test_an_overshooting_actuator_lowers_the_hold_until_the_loop_is_stable(k, monkeypatch):
+    """An actuator that moves k > 1 of the way to its command each step: held at slope g /
+    dt the loop at rest is z^2 - (2 - k - k g) z + (1 - k) = 0, stable only for
+    g < (4 - 2 k) / k. At the deadbeat g = 1 it turns into a limit cycle at half the sample
+    rate (kept by allowing no halving: the torque changes sign at every step of the last
+    0.1 s, measured +-0.22 N m at k = 1.43, +-0.87 at 1.81); the supervisor halves the
+    slope above phi until it is stable, the first power of 1/2 that is, and the arm lands
+    at rest."""
+    from ptlum.plant.imperfect import Imperfections
+
+    config, run = _held_run(Imperfections(torque_response=k))
+    gains = config.gains
+    slopes = {0.5 ** n: (gains.phi + 0.5 ** n * (gains.hold - gains.phi)) * 1e-3
+              for n in range(6)}
+    stable = max(scale for scale, g in slopes.items() if g < (4 - 2 * k) / k)
+    assert run.estimate["hold_scale"] == stable
+    target = np.array(paper_case("sim1_pp").config.qd)
+    assert np.abs(run.state[-1, :2] - target).max() < 1e-2
+    assert np.abs(run.state[-1, 2:]).max() < 1e-3
+    _, cycling = _held_run(Imperfections(torque_response=k), monkeypatch, halvings=0)
+    for held, alternating in ((run, False), (cycling, True)):
+        tau = held.tau[-100:, 0]
+        assert bool(np.all(tau[1:] * tau[:-1] < 0)) is alternating
+
+
+@pytest.mark.parametrize("noise", [{"torque_noise": 0.3}, {"q_noise": 1e-3, "dq_noise": 1e-2},
+                                   {"torque_response": 1.0}])
+def test_noise_does_not_lower_the_hold(noise):
+    """The commanded torque's lag-1 correlation at rest is about 0 under torque noise and
+    at most -0.5 under sensor noise, far from the limit cycle's -1: the hold keeps its
+    slope."""
+    from ptlum.plant.imperfect import Imperfections
+
+    _, run = _held_run(Imperfections(seed=1, **noise))
+    assert run.estimate["hold_scale"] == 1.0

@@ -191,6 +191,34 @@ def test_the_hold_gain_acts_only_at_rest_after_the_start_and_saturates():
         SMCGains(0.2, 1.0, 1.3, 0.01, hold=0.5)
 
 
+def test_the_hold_scale_input_lowers_the_slope_above_phi():
+    """A controller with ``hold_input`` takes the share of its hold's slope above phi as
+    its last input (what the supervisor lowers behind an overshooting actuator); without
+    a hold the input is taken and does nothing."""
+    from dataclasses import replace
+
+    from ptlum.smc import switching_gain
+    from ptlum.smc.iosys import HOLD_INPUT_NAMES
+
+    case = paper_case("sim1_pp")
+    gains = replace(case.gains, hold=1000.0)
+    eps = switching_gain(gains, 1.0, 0.0, 0.0, 0.25)
+    assert case.gains.phi + eps / case.gains.zeta == pytest.approx(
+        case.gains.phi + 0.25 * (1000.0 - case.gains.phi))
+    state, rest = [2.0, 0.9, 0.003, -0.004], [2.01, 0.0, 0.0]
+    for held, scale in ((gains, 0.25), (case.gains, 0.25), (gains, 1.0)):
+        smc = controller_system(case.system, case.params, held, hold_input=True)
+        assert smc.input_labels[-1] == HOLD_INPUT_NAMES[0]
+        y = smc.output(1.0, [], np.concatenate([rest, state, [scale]]))
+        plain = controller_system(case.system, case.params, held).output(
+            1.0, [], np.concatenate([rest, state]))
+        expected = replace(held, hold=None if held.hold is None else
+                           held.phi + scale * (held.hold - held.phi))
+        out = sliding_mode_control(case.system, case.params, expected, state, rest, t=1.0)
+        assert np.allclose(y[:2], out.tau, rtol=1e-12, atol=1e-13)
+        assert (y[0] == plain[0]) == (held.hold is None or scale == 1.0)
+
+
 def test_holding_the_target_leaves_torque_noise_one_step_s_kick():
     # White torque noise on the active joint kicks both velocities each step by
     # sigma dt M^-1[:, a]; no controller acting on the measured state can undo the kick

@@ -20,7 +20,7 @@ import numpy as np
 
 from ptlum.errors import SimulationError, UsageError
 from ptlum.smc import OUTPUT_NAMES, REFERENCE_SIGNALS, Reference
-from ptlum.smc.replan import CONTROLLER_MODEL_OUTPUTS, ESTIMATE_NAMES
+from ptlum.smc.replan import CONTROLLER_FEED_OUTPUTS, ESTIMATE_NAMES
 
 if TYPE_CHECKING:
     import control
@@ -242,8 +242,8 @@ class CoSimulation:
         first, stop = self.done, min(until, last + 1)
         x, done = self._x, first
         # The controller's inputs: the reference, the measurement and, with a supervisor,
-        # the model it hands on.
-        model_outputs = CONTROLLER_MODEL_OUTPUTS
+        # the model and the hold's scale it hands on.
+        model_outputs = CONTROLLER_FEED_OUTPUTS
         measured = np.empty(7 if supervisor is None else
                             7 + model_outputs.stop - model_outputs.start)
         estimated = None
@@ -339,8 +339,9 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
     supervisor : control.NonlinearIOSystem, optional
         A discrete-time system that re-plans as the loop runs
         (:func:`ptlum.smc.replan.supervisor_system`): its outputs are then the
-        reference and the controller's model (a controller built with
-        ``model_inputs=True, friction_inputs=True``), and ``reference`` is not used.
+        reference, the controller's model and its hold's scale (a controller built with
+        ``model_inputs=True, friction_inputs=True, hold_input=True``), and ``reference``
+        is not used.
 
     Returns
     -------
