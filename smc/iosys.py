@@ -38,9 +38,10 @@ MODEL_INPUT_NAMES = ("theta_a", "theta_b", "theta_d")
 #: The friction inputs of such a controller, named as the identifier's outputs
 #: (:func:`ptlum.smc.identifier_output_names`): b1, b2 (N m s/rad), cf1, cf2 (N m).
 FRICTION_INPUT_NAMES = FRICTION_PARAMETER_NAMES
-#: The hold input of such a controller: the share in (0, 1] of its hold's slope above phi
-#: (:func:`ptlum.smc.law.switching_gain`).
-HOLD_INPUT_NAMES = ("hold_scale",)
+#: The hold inputs of such a controller (:func:`ptlum.smc.law.switching_gain`): the share
+#: in (0, 1] of its hold's slope above phi, and the estimate's velocity gain in (0, 1],
+#: which sets how firmly it holds.
+HOLD_INPUT_NAMES = ("hold_scale", "velocity_gain")
 
 
 def controller_system(system: System | str, model: PlantParams, gains: SMCGains, *,
@@ -73,9 +74,10 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         ``b1, b2, cf1, cf2`` after the model's (:mod:`ptlum.smc.law`: the law then
         compensates it; zeros, no friction).
     hold_input : bool, default False
-        Take the share of the hold's slope (``gains.hold``) as the input ``hold_scale``,
-        last: the supervisor lowers it where the held loop oscillates. Without a hold the
-        input is taken and does nothing, so that any controller fits the supervisor.
+        Take the share of the hold's slope (``gains.hold``) and the estimate's velocity
+        gain as the inputs ``hold_scale, velocity_gain``, last: the supervisor lowers the
+        first where the held loop oscillates, and the second is its observer's. Without a
+        hold they are taken and do nothing, so that any controller fits the supervisor.
 
     Returns
     -------
@@ -124,7 +126,7 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         mu, phi, eps, zeta = held.mu, held.phi, held.eps, held.zeta
         if held.hold is not None:
             eps = switching_gain(held, t, float(u[1]), float(u[2]),
-                                 float(u[-1]) if hold_input else 1.0)
+                                 *((float(u[-2]), float(u[-1])) if hold_input else ()))
         friction = None
         if model_inputs:
             coefficients = (float(u[7]), float(u[8]), float(u[9]))

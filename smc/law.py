@@ -91,12 +91,33 @@ class ControlOutput(NamedTuple):
     de: np.ndarray
 
 
-def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0):
-    """The switching term's gain: ``eps``, or ``scale`` (hold - phi) zeta where the law
-    holds the target (``gains.hold`` set, t > 0 and the reference at rest: its velocity
-    and acceleration exactly 0, as a plan's are from its tf on; at t = 0 a plan from rest
-    is at rest too, before it starts). ``scale`` in (0, 1] lowers the hold's slope at
-    S = 0 to phi + scale (hold - phi): what the supervisor does where the steep slope
+def holding_share(velocity_gain: float) -> float:
+    """The share g of the deadbeat slope that leaves the held velocity the least variance
+    when the estimate takes ``velocity_gain`` (K) of each change at once: r g^2 + g - 1 = 0
+    with r = (1 - K) / K, the ratio of the estimate's error to the disturbance a
+    steady-state filter of that gain assumes (``docs/controller.md``, "Holding the
+    target"). 1 at K = 1, 0.62 at 0.5, 0.28 at 0.1.
+
+    Examples
+    --------
+    >>> holding_share(1.0), round(holding_share(0.5), 3)
+    (1.0, 0.618)
+    """
+    k = min(max(float(velocity_gain), 1e-12), 1.0)
+    r = (1.0 - k) / k
+    return 1.0 if r == 0.0 else (math.sqrt(1.0 + 4.0 * r) - 1.0) / (2.0 * r)
+
+
+def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain=1.0):
+    """The switching term's gain: ``eps``, or (hold - phi) zeta where the law holds the
+    target (``gains.hold`` set, t > 0 and the reference at rest: its velocity and
+    acceleration exactly 0, as a plan's are from its tf on; at t = 0 a plan from rest is
+    at rest too, before it starts).
+
+    Two inputs lower the hold. ``velocity_gain``, the estimate's (K, the observer's), by
+    :func:`holding_share`, but not below ``eps``: a sensor the filter trusts little would
+    have the law act on noise, and the hold never holds less than the law it replaces.
+    ``scale`` in (0, 1], then, on all of it: the supervisor halves it where the hold
     makes the loop oscillate (:func:`ptlum.smc.replan.supervisor_system`).
 
     Why at rest and why saturating: holding, the only disturbance is what the model lacks
@@ -113,10 +134,13 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0):
     >>> gains = SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01, hold=601.0)
     >>> switching_gain(gains, 3.5, 0.0, 0.0), switching_gain(gains, 1.0, 0.1, 0.0)
     (6.0, 1.3)
+    >>> round(switching_gain(gains, 3.5, 0.0, 0.0, velocity_gain=0.5), 3)   # 0.618 of it
+    3.708
     """
     if gains.hold is None:
         return gains.eps
-    holding_eps = scale * (gains.hold - gains.phi) * gains.zeta
+    full = (gains.hold - gains.phi) * gains.zeta
+    holding_eps = scale * max(holding_share(velocity_gain) * full, min(gains.eps, full))
     if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
         return holding_eps if t > 0 and dq_ref == 0.0 and ddq_ref == 0.0 else gains.eps
     holding = (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)

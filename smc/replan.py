@@ -109,7 +109,8 @@ _DELAY_EVIDENCE = 0.01
 #: changing sign every step (sim1_pp at k = 1.81: +-0.87 N m). There the lag-1
 #: correlation of the commanded active torque is -1; holding under torque noise it is
 #: about 0, under sensor noise at most -0.5. Below _ALTERNATION, over a running window of
-#: _ALTERNATION_WINDOW s, the hold's slope above phi is halved, at most _HOLD_HALVINGS
+#: _ALTERNATION_WINDOW s in which the torque has changed sign at every step, the hold's
+#: slope above phi is halved, at most _HOLD_HALVINGS
 #: times (1/32: 32 1/s at dt = 1 ms, below the 105 1/s that k = 1.9 allows), and never
 #: raised again: an actuator does not change within a run.
 _ALTERNATION = -0.8
@@ -120,12 +121,13 @@ DEFAULT_MAX_DELAY = 0.05
 #: The observer's estimate of the state, as the supervisor's outputs.
 ESTIMATE_NAMES = tuple(f"{name}_est" for name in STATE_NAMES)
 #: The supervisor's outputs: the active reference, the planned passive motion, the model,
-#: the hold's scale, the estimated state (NaN without an observer).
+#: the hold's scale and the estimate's velocity gain (the observer's on the active joint;
+#: 1 without one), the estimated state (NaN without an observer).
 SUPERVISOR_OUTPUTS = REFERENCE_NAMES + PLANNED_PASSIVE_NAMES + MODEL_INPUT_NAMES + \
     FRICTION_INPUT_NAMES + HOLD_INPUT_NAMES + ("identified",) + ESTIMATE_NAMES
 #: The supervisor's outputs a ``controller_system`` with ``model_inputs``,
 #: ``friction_inputs`` and ``hold_input`` takes after the measurement: the model (a, b, d),
-#: the joint friction (zeros unless identified) and the hold's scale.
+#: the joint friction (zeros unless identified), the hold's scale and the velocity gain.
 CONTROLLER_FEED_OUTPUTS = slice(SUPERVISOR_OUTPUTS.index(MODEL_INPUT_NAMES[0]),
                                 SUPERVISOR_OUTPUTS.index("identified"))
 
@@ -445,9 +447,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # The sensors' delay taken (steps; 0 until a lag explains the identities).
     delay = recoveries + 1
     # The hold's oscillation test: running means of the commanded active torque times
-    # the one before and of its square, the halvings of the hold's slope so far, and the
-    # step of the last one.
-    held = slice(delay + 1, delay + 5)
+    # the one before and of its square, the steps it has changed sign in a row, the
+    # halvings of the hold's slope so far, and the step of the last one.
+    held = slice(delay + 1, delay + 6)
     alternation_alpha = min(1.0, dt / _ALTERNATION_WINDOW)
     alternation_steps = max(1, round(_ALTERNATION_WINDOW / dt))
     forget = math.exp(-dt / _REST_MEMORY)
@@ -513,8 +515,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         state = observer.current_of(x[estimated], x[model][:3], u[:4],
                                     _model_friction(x)).tolist() if observer else nan_state
         values = x[model].tolist()
+        gain = float(observer.velocity_gain_of(x[estimated])[active]) if observer else 1.0
         return [*active_motion[k].tolist(), q_p, dq_p, *values[:-1],
-                0.5 ** x[held.start + 2], values[-1], *state]
+                0.5 ** x[held.start + 3], gain, values[-1], *state]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
@@ -568,18 +571,22 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _test_alternation(x, last: float, now: float, step: int) -> None:
         """The held loop's oscillation test (_ALTERNATION): the running means with this
         step's commanded torque, and a halving of the hold's slope where they show it
-        changing sign step after step."""
-        product, square, halvings, changed = x[held].tolist()
+        changing sign step after step, for a whole window, at an undiminished size."""
+        product, square, streak, halvings, changed = x[held].tolist()
         product += alternation_alpha * (now * last - product)
         square += alternation_alpha * (now * now - square)
-        # The step's own product too: after a halving that settled the loop the means
-        # still hold its decaying oscillation.
-        if (step - changed >= alternation_steps and halvings < _HOLD_HALVINGS
-                and product < _ALTERNATION * square and now * last < _ALTERNATION * square):
-            # The means start again: the oscillation at the old slope is not evidence
+        streak = streak + 1.0 if now * last < 0.0 else 0.0
+        # The streak: a transient (where a motion ends and the hold takes over behind a
+        # lagging actuator, k = 0.48) can alternate for a few steps with the means below
+        # the bound. The step's own product: after a halving that settled the loop the
+        # means still hold its decaying oscillation.
+        if (streak >= alternation_steps and step - changed >= alternation_steps
+                and halvings < _HOLD_HALVINGS and product < _ALTERNATION * square
+                and now * last < _ALTERNATION * square):
+            # The test starts again: the oscillation at the old slope is not evidence
             # against the new one.
-            product, square, halvings, changed = 0.0, 0.0, halvings + 1, step
-        x[held] = [product, square, halvings, changed]
+            product, square, streak, halvings, changed = 0.0, 0.0, 0.0, halvings + 1, step
+        x[held] = [product, square, streak, halvings, changed]
 
     def _sensor_delay(x) -> int:
         """The sensors' delay (steps) the identities point to: the lag whose torque

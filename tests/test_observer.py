@@ -76,6 +76,31 @@ def test_noise_is_measured_and_filtered(motion, model_scale):
     assert 1 / 1.5 < spread[2:].mean() / rms_dq < 1.5 * (1.0 if model_scale == 1.0 else 1.4)
 
 
+def test_the_velocity_gain_is_the_share_of_a_change_taken_at_once():
+    """At rest after sim1_pp's motion (5 s), on clean sensors, the estimate takes a
+    velocity change whole (gain 1, 0.98 with the identified model's long memory); on
+    noisy ones the less the more the noise (measured 0.07 and 0.0016 at 0.05 rad/s)."""
+    config = paper_case("sim1_pp").config
+    run = simulate(replace(config, simulation=SimulationSpec(5.0, 1e-3)),
+                   plan_experiment(config))
+    states, torque = run.state, run.tau
+    theta = inertia_coefficients(config.params)
+    observer = KalmanObserver(1e-3)
+    assert observer.velocity_gain_of(observer.initial()).tolist() == [1.0, 1.0]
+    gains = {}
+    for sigma in (0.0, 0.1, 1.0):
+        measured = states + np.random.default_rng(1).normal(size=states.shape) * \
+            [5e-3 * sigma, 5e-3 * sigma, 0.05 * sigma, 0.05 * sigma]
+        for identified in (None, 200):
+            observer, state, _ = _observe(theta, measured, torque, identified_from=identified)
+            gains[sigma, identified] = observer.velocity_gain_of(state)
+    assert np.all(gains[0.0, None] > 0.999) and np.all(gains[0.0, 200] > 0.97)
+    for identified in (None, 200):
+        assert np.all(gains[1.0, identified] < gains[0.1, identified])
+        assert np.all(gains[0.1, identified] < 0.5 * gains[0.0, identified])
+    assert np.all(gains[1.0, 200] < 0.01)
+
+
 def test_torque_noise_is_not_read_as_sensor_noise():
     """Clean sensors, 0.3 N m of torque noise: each step's kick is in the velocities'
     second differences, not in their trapezoid residual, so the measured velocity noise

@@ -484,3 +484,31 @@ def test_noise_does_not_lower_the_hold(noise):
 
     _, run = _held_run(Imperfections(seed=1, **noise))
     assert run.estimate["hold_scale"] == 1.0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_under_sensor_noise_the_hold_follows_the_observer_s_velocity_gain(seed, monkeypatch):
+    """sim3_pa, the lightest arm, under 1.5 mrad and 0.015 rad/s of sensor noise: the
+    identified model's filter takes under 1 % of a velocity change at once, so the hold
+    acts at the law's own slope, not the deadbeat one, which hands the estimate's error to
+    the arm in full. The true velocities over the last 2 s jitter less (measured 0.17 and
+    0.73 times the deadbeat hold's, forced by a velocity gain of 1)."""
+    from ptlum.plant.imperfect import Imperfections
+    from ptlum.plant.observer import KalmanObserver
+    from ptlum.smc import replan
+
+    config = paper_case("sim3_pa").config
+    plan = plan_experiment(config)
+    times = tuple(f * config.task.tf for f in replan.DEFAULT_REPLAN_FRACTIONS)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     gains=replan.replan_gains(config.gains, 1e-3),
+                     replan=ReplanSettings(times=times, tau_max=config.planner.tau_max),
+                     imperfections=Imperfections(q_noise=1.5e-3, dq_noise=0.015, seed=seed))
+    jitter = {}
+    for deadbeat in (False, True):
+        if deadbeat:
+            monkeypatch.setattr(KalmanObserver, "velocity_gain_of",
+                                lambda self, state: np.ones(2))
+        run = simulate(config, plan)
+        jitter[deadbeat] = run.state[run.time >= 6.0, 2:].std(axis=0)
+    assert np.all(jitter[False] < jitter[True]), jitter

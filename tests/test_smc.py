@@ -191,32 +191,42 @@ def test_the_hold_gain_acts_only_at_rest_after_the_start_and_saturates():
         SMCGains(0.2, 1.0, 1.3, 0.01, hold=0.5)
 
 
-def test_the_hold_scale_input_lowers_the_slope_above_phi():
-    """A controller with ``hold_input`` takes the share of its hold's slope above phi as
-    its last input (what the supervisor lowers behind an overshooting actuator); without
-    a hold the input is taken and does nothing."""
+def test_the_hold_inputs_lower_the_slope_above_phi():
+    """A controller with ``hold_input`` takes the share of its hold's slope above phi and
+    the estimate's velocity gain K as its last inputs. K sets the share g of the deadbeat
+    slope, r g^2 + g - 1 = 0 with r = (1 - K) / K, never below the law's own eps; the
+    share (what the supervisor lowers behind an overshooting actuator) scales all of it.
+    Without a hold the inputs are taken and do nothing."""
     from dataclasses import replace
 
     from ptlum.smc import switching_gain
     from ptlum.smc.iosys import HOLD_INPUT_NAMES
+    from ptlum.smc.law import holding_share
 
+    for k in (1.0, 0.5, 0.1, 0.01):
+        g = holding_share(k)
+        assert (1 - k) / k * g * g + g - 1 == pytest.approx(0.0, abs=1e-12) and 0 < g <= 1
     case = paper_case("sim1_pp")
     gains = replace(case.gains, hold=1000.0)
-    eps = switching_gain(gains, 1.0, 0.0, 0.0, 0.25)
-    assert case.gains.phi + eps / case.gains.zeta == pytest.approx(
-        case.gains.phi + 0.25 * (1000.0 - case.gains.phi))
+    full = (1000.0 - gains.phi) * gains.zeta
+    assert switching_gain(gains, 1.0, 0.0, 0.0, 0.25) == 0.25 * full
+    assert switching_gain(gains, 1.0, 0.0, 0.0, 1.0, 0.1) == pytest.approx(
+        holding_share(0.1) * full)
+    # K = 1e-4 would ask for 1 % of the deadbeat slope, below the law's own 131 1/s.
+    assert switching_gain(gains, 1.0, 0.0, 0.0, 0.5, 1e-4) == 0.5 * gains.eps
     state, rest = [2.0, 0.9, 0.003, -0.004], [2.01, 0.0, 0.0]
-    for held, scale in ((gains, 0.25), (case.gains, 0.25), (gains, 1.0)):
+    for held, scale, k in ((gains, 0.25, 1.0), (gains, 1.0, 0.3), (case.gains, 0.25, 0.3),
+                           (gains, 1.0, 1.0)):
         smc = controller_system(case.system, case.params, held, hold_input=True)
-        assert smc.input_labels[-1] == HOLD_INPUT_NAMES[0]
-        y = smc.output(1.0, [], np.concatenate([rest, state, [scale]]))
+        assert tuple(smc.input_labels[-2:]) == HOLD_INPUT_NAMES
+        y = smc.output(1.0, [], np.concatenate([rest, state, [scale, k]]))
         plain = controller_system(case.system, case.params, held).output(
             1.0, [], np.concatenate([rest, state]))
         expected = replace(held, hold=None if held.hold is None else
-                           held.phi + scale * (held.hold - held.phi))
+                           held.phi + scale * holding_share(k) * (held.hold - held.phi))
         out = sliding_mode_control(case.system, case.params, expected, state, rest, t=1.0)
         assert np.allclose(y[:2], out.tau, rtol=1e-12, atol=1e-13)
-        assert (y[0] == plain[0]) == (held.hold is None or scale == 1.0)
+        assert (y[0] == plain[0]) == (held.hold is None or scale == k == 1.0)
 
 
 def test_holding_the_target_leaves_torque_noise_one_step_s_kick():

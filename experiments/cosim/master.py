@@ -56,7 +56,8 @@ class CosimResult:
         With a supervisor: each re-plan (time, accepted, reason, compute time, predicted
         peak torque, ...).
     estimate : dict, optional
-        With a supervisor: its model at the end (theta, identified).
+        With a supervisor: its model at the end (theta, identified, the friction when
+        identified) and the share of the hold's slope it ended on (hold_scale).
     """
 
     time: np.ndarray
