@@ -245,16 +245,18 @@ class KalmanObserver:
         identified = bool(state[_LAYOUT.identified])
         return np.array([self._scale(state, joint, identified) for joint in (0, 1)])
 
-    def velocity_gain_of(self, state) -> np.ndarray:
-        """Per joint, the share of a velocity change between two samples that the
+    def velocity_gain_of(self, state, joint: int) -> float:
+        """The share of a velocity change of ``joint`` (0, 1) between two samples that the
         corrected estimate takes at once: a change of the arm's velocity by 1 over a step
         moves its angle by dt / 2, so the share is k_dq,dq + k_dq,q dt / 2 of the joint's
         gain. Near 1 on clean sensors, the smaller the more the filter trusts its model
-        over the sensor; 1 before any gain."""
-        gains = np.asarray(state[_LAYOUT.gains], dtype=float).reshape(2, 3, 2)
-        if not gains.any():
-            return np.ones(2)
-        return gains[:, 1, 1] + gains[:, 1, 0] * (0.5 * self.dt)
+        over the sensor; 1 before any gain. On Python floats: the supervisor asks for it
+        at every step (through numpy's reshape it cost 10 times as much)."""
+        row = _GAINS + 6 * joint + 2            # the dq row of the joint's 3 x 2 gain
+        k_q, k_dq = float(state[row]), float(state[row + 1])
+        if k_q == 0.0 and k_dq == 0.0:          # no gain yet: the measurement as it is
+            return 1.0
+        return k_dq + k_q * (0.5 * self.dt)
 
     def noise_of(self, state) -> np.ndarray:
         """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s).

@@ -515,7 +515,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         state = observer.current_of(x[estimated], x[model][:3], u[:4],
                                     _model_friction(x)).tolist() if observer else nan_state
         values = x[model].tolist()
-        gain = float(observer.velocity_gain_of(x[estimated])[active]) if observer else 1.0
+        gain = observer.velocity_gain_of(x[estimated], active) if observer else 1.0
         return [*active_motion[k].tolist(), q_p, dq_p, *values[:-1],
                 0.5 ** x[held.start + 3], gain, values[-1], *state]
 

@@ -86,14 +86,15 @@ def test_the_velocity_gain_is_the_share_of_a_change_taken_at_once():
     states, torque = run.state, run.tau
     theta = inertia_coefficients(config.params)
     observer = KalmanObserver(1e-3)
-    assert observer.velocity_gain_of(observer.initial()).tolist() == [1.0, 1.0]
+    assert [observer.velocity_gain_of(observer.initial(), j) for j in (0, 1)] == [1.0, 1.0]
     gains = {}
     for sigma in (0.0, 0.1, 1.0):
         measured = states + np.random.default_rng(1).normal(size=states.shape) * \
             [5e-3 * sigma, 5e-3 * sigma, 0.05 * sigma, 0.05 * sigma]
         for identified in (None, 200):
             observer, state, _ = _observe(theta, measured, torque, identified_from=identified)
-            gains[sigma, identified] = observer.velocity_gain_of(state)
+            gains[sigma, identified] = np.array([observer.velocity_gain_of(state, joint)
+                                                 for joint in (0, 1)])
     assert np.all(gains[0.0, None] > 0.999) and np.all(gains[0.0, 200] > 0.97)
     for identified in (None, 200):
         assert np.all(gains[1.0, identified] < gains[0.1, identified])

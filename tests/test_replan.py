@@ -508,7 +508,7 @@ def test_under_sensor_noise_the_hold_follows_the_observer_s_velocity_gain(seed, 
     for deadbeat in (False, True):
         if deadbeat:
             monkeypatch.setattr(KalmanObserver, "velocity_gain_of",
-                                lambda self, state: np.ones(2))
+                                lambda self, state, joint: 1.0)
         run = simulate(config, plan)
         jitter[deadbeat] = run.state[run.time >= 6.0, 2:].std(axis=0)
     assert np.all(jitter[False] < jitter[True]), jitter

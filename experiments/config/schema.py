@@ -216,7 +216,8 @@ class ControllerSection(_Section):
         "the law's slope at S = 0 while it holds the target (1/s), above phi: the "
         "switching term's gain becomes (hold_gain - phi) zeta there (docs/controller.md); "
         "default 1 / simulation.step with passive = \"replan\" (one step's disturbance "
-        "cancelled in the next), none with \"open-loop\" (the paper's law)"))] | None = None
+        "cancelled in the next; the supervisor lowers it under sensor noise and behind an "
+        "actuator that overshoots), none with \"open-loop\" (the paper's law)"))] | None = None
     passive: Annotated[Literal["open-loop", "replan"], msgspec.Meta(description=(
         "the passive joint: open-loop (the paper's: the plan once, from the model) or "
         "replan (identify the arm online and re-plan from the measured state)"))] = \
