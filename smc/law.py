@@ -139,10 +139,13 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain
     """
     if gains.hold is None:
         return gains.eps
+    scalar = np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0
+    if scalar and not (t > 0 and dq_ref == 0.0 and ddq_ref == 0.0):
+        return gains.eps            # (first: the per-step controller calls it on floats)
     full = (gains.hold - gains.phi) * gains.zeta
     holding_eps = scale * max(holding_share(velocity_gain) * full, min(gains.eps, full))
-    if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
-        return holding_eps if t > 0 and dq_ref == 0.0 and ddq_ref == 0.0 else gains.eps
+    if scalar:
+        return holding_eps
     holding = (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
     return np.where(holding, holding_eps, gains.eps)
 
