@@ -33,7 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _replan_config(path: Path, folder: Path) -> Path:
-    text = path.read_text()
+    # A passive key the config already sets gives way (TOML refuses a key set twice).
+    text = re.sub(r"^passive\s*=.*$\n?", "", path.read_text(), flags=re.M)
     text, count = re.subn(r"^\[controller\]$", '[controller]\npassive = "replan"', text,
                           flags=re.M)
     if count != 1:
