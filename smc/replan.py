@@ -14,8 +14,8 @@ logs) and the model the controller is to use (the estimate once identified).
 
 It is long because the supervisor is one system: its state layout, the scheduled
 re-plans, the sensors' delay it takes, the recovery check at rest (a line fitted to the
-passive joint's coasting) and the re-plan itself all read and write the same state
-vector, so they live in one closure.
+passive joint's coasting), the hold's oscillation test and the re-plan itself all read
+and write the same state vector, so they live in one closure.
 """
 
 from __future__ import annotations
@@ -378,7 +378,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     ``q_a_ref, dq_a_ref, ddq_a_ref`` of the motion being tracked, the planned ``q_p, dq_p``
     of that motion, the model ``theta_a, theta_b, theta_d`` for the controller (the
     nominal one until identified) and its joint friction ``b1, b2, cf1, cf2`` (zeros
-    unless identified), ``identified``, and the observer's estimate of the
+    unless identified), for the controller's hold ``hold_scale`` (halved where the held
+    loop oscillates) and ``velocity_gain`` (the observer's on the active joint, 1 without
+    one), ``identified``, and the observer's estimate of the
     state at t_k (``q1_est, q2_est, dq1_est, dq2_est``; NaN without an observer),
     corrected by the measurement at t_k: only these outputs depend on the inputs, and only
     on the measurement, so the loop through the controller's torque has no algebraic
@@ -447,9 +449,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # The sensors' delay taken (steps; 0 until a lag explains the identities).
     delay = recoveries + 1
     # The hold's oscillation test: running means of the commanded active torque times
-    # the one before and of its square, the steps it has changed sign in a row, the
-    # halvings of the hold's slope so far, and the step of the last one.
-    held = slice(delay + 1, delay + 6)
+    # the one before and of its square, the steps it has changed sign in a row, and the
+    # halvings of the hold's slope so far.
+    held = slice(delay + 1, delay + 5)
+    halvings_at = held.start + 3
     alternation_alpha = min(1.0, dt / _ALTERNATION_WINDOW)
     alternation_steps = max(1, round(_ALTERNATION_WINDOW / dt))
     forget = math.exp(-dt / _REST_MEMORY)
@@ -517,7 +520,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         values = x[model].tolist()
         gain = observer.velocity_gain_of(x[estimated], active) if observer else 1.0
         return [*active_motion[k].tolist(), q_p, dq_p, *values[:-1],
-                0.5 ** x[held.start + 3], gain, values[-1], *state]
+                0.5 ** x[halvings_at], gain, values[-1], *state]
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
@@ -536,11 +539,11 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                              bool(x[model][-1]), _model_friction(x),
                                              int(x[delay]))
             u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
-        step = round(t / dt)
         if x[primed]:
-            _test_alternation(x, float(x[torque][active]), float(u[4 + active]), step)
+            _test_alternation(x, float(x[torque][active]), float(u[4 + active]))
         x[torque] = u[4:6]
         x[primed] = 1.0
+        step = round(t / dt)
         if step % _MODEL_EVERY == 0:
             estimate = identifier.estimate_of(x[memory], int(x[delay]))
             late = _sensor_delay(x) if lags else 0
@@ -568,25 +571,25 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             events.append(event)
         return x
 
-    def _test_alternation(x, last: float, now: float, step: int) -> None:
+    def _test_alternation(x, last: float, now: float) -> None:
         """The held loop's oscillation test (_ALTERNATION): the running means with this
         step's commanded torque, and a halving of the hold's slope where they show it
         changing sign step after step, for a whole window, at an undiminished size."""
-        product, square, streak, halvings, changed = x[held].tolist()
+        product, square, streak, halvings = x[held].tolist()
         product += alternation_alpha * (now * last - product)
         square += alternation_alpha * (now * now - square)
         streak = streak + 1.0 if now * last < 0.0 else 0.0
         # The streak: a transient (where a motion ends and the hold takes over behind a
         # lagging actuator, k = 0.48) can alternate for a few steps with the means below
         # the bound. The step's own product: after a halving that settled the loop the
-        # means still hold its decaying oscillation.
-        if (streak >= alternation_steps and step - changed >= alternation_steps
-                and halvings < _HOLD_HALVINGS and product < _ALTERNATION * square
-                and now * last < _ALTERNATION * square):
+        # means still hold its decaying oscillation. (A whole window's streak also keeps
+        # two halvings a window apart: it starts again at each.)
+        if (streak >= alternation_steps and halvings < _HOLD_HALVINGS
+                and product < _ALTERNATION * square and now * last < _ALTERNATION * square):
             # The test starts again: the oscillation at the old slope is not evidence
             # against the new one.
-            product, square, streak, halvings, changed = 0.0, 0.0, 0.0, halvings + 1, step
-        x[held] = [product, square, streak, halvings, changed]
+            product, square, streak, halvings = 0.0, 0.0, 0.0, halvings + 1
+        x[held] = [product, square, streak, halvings]
 
     def _sensor_delay(x) -> int:
         """The sensors' delay (steps) the identities point to: the lag whose torque

@@ -243,7 +243,7 @@ class CoSimulation:
         first, stop = self.done, min(until, last + 1)
         x, done = self._x, first
         # The controller's inputs: the reference, the measurement and, with a supervisor,
-        # the model and the hold's scale it hands on.
+        # the model and the hold's inputs it hands on.
         model_outputs = CONTROLLER_FEED_OUTPUTS
         measured = np.empty(7 if supervisor is None else
                             7 + model_outputs.stop - model_outputs.start)
@@ -340,7 +340,7 @@ def cosimulate(plant, controller: control.NonlinearIOSystem, reference: Referenc
     supervisor : control.NonlinearIOSystem, optional
         A discrete-time system that re-plans as the loop runs
         (:func:`ptlum.smc.replan.supervisor_system`): its outputs are then the
-        reference, the controller's model and its hold's scale (a controller built with
+        reference, the controller's model and its hold's inputs (a controller built with
         ``model_inputs=True, friction_inputs=True, hold_input=True``), and ``reference``
         is not used.
 
