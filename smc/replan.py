@@ -46,7 +46,8 @@ __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "replan_gains",
            "SUPERVISOR_OUTPUTS",
            "CONTROLLER_FEED_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
-           "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY"]
+           "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY",
+           "RECOVERY_TOLERANCE"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
@@ -80,6 +81,15 @@ _REST_SPAN = 0.5
 #: sim2_pp's recoveries from rest found nothing within 0.85 tau_max in 1.5 s, and landed
 #: in 2 s; sim1_pp's land in 1.5 s, where 2 s left less time for a second one.
 _LONGER_RECOVERY = 4.0 / 3.0
+#: How far off (rad), or how fast drifting (rad/s), the passive joint at rest must be
+#: for a recovery. A recovery from rest is a swing of about a radian whatever the
+#: correction (docs/replanning.md, "Recovery at rest"), and under torque noise such a
+#: swing lands a few 1e-3 rad off: from sim1_pp at rest 2.4e-3 rad off, drifting 1.1e-3
+#: rad/s (torque noise 0.24 N m), one landed 5e-2 rad off. Measured on sim1_pp's
+#: robustness grid (success within 1e-2 rad and rad/s): torque noise 0.76 at 2e-3, 0.90
+#: at 5e-3, 0.81 at 1e-2 and 0.62 without recovery; measurement noise 0.90 at 2e-3, 0.95
+#: at 5e-3.
+RECOVERY_TOLERANCE = (5e-3, 5e-3)
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
@@ -184,7 +194,8 @@ class ReplanSettings:
         or drifts. None (the default): on for the Pendubot, off for the Acrobot, where it
         changes no measured outcome and costs searches at rest (docs/replanning.md).
         Checked every ``check_every`` s after the last scheduled time, a
-        re-plan is triggered when its angle or drift is off by more than ``tolerance``
+        re-plan is triggered when its angle or drift is off by more than
+        ``recovery_tolerance``
         (rad, rad/s). The angle and the drift are those of a line fitted to the measured
         z = q_p + (M_pa / M_pp) q_a, which moves at a constant rate at rest (the passive
         joint's momentum keeps its value), and the re-plan starts from that line, unless
@@ -194,8 +205,12 @@ class ReplanSettings:
         (a late sensor trips such a check in motions that would land).
     check_every, recovery_time : float, default 0.1, 1.5
         In seconds.
+    recovery_tolerance : (float, float), default RECOVERY_TOLERANCE
+        (rad, rad/s): how far off, or how fast drifting, the passive joint at rest must be
+        for a recovery.
     tolerance : (float, float), default (2e-3, 2e-3)
-        (rad, rad/s).
+        (rad, rad/s): how closely the passive joint must follow its motion to be on track
+        (``skip_on_track``).
     max_recoveries : int, default 3
         At most this many recoveries per run, taken or refused: each costs a search
         (about 60 ms, 0.6 s when it finds nothing), and each new motion starts from a
@@ -235,6 +250,7 @@ class ReplanSettings:
     recovery: bool | None = None
     check_every: float = 0.1
     recovery_time: float = 1.5
+    recovery_tolerance: tuple[float, float] = RECOVERY_TOLERANCE
     tolerance: tuple[float, float] = (2e-3, 2e-3)
     max_recoveries: int = 3
     skip_on_track: bool = False
@@ -268,9 +284,10 @@ class ReplanSettings:
         if self.settle_by is not None and not (math.isfinite(self.settle_by) and
                                                self.settle_by > 0):
             raise ValueError(f"settle_by must be finite and > 0, got {self.settle_by!r}")
-        if len(self.tolerance) != 2 or not all(math.isfinite(v) and v > 0
-                                               for v in self.tolerance):
-            raise ValueError(f"tolerance must be two numbers > 0, got {self.tolerance!r}")
+        for label in ("recovery_tolerance", "tolerance"):
+            value = getattr(self, label)
+            if len(value) != 2 or not all(math.isfinite(v) and v > 0 for v in value):
+                raise ValueError(f"{label} must be two numbers > 0, got {value!r}")
 
     def search_starts_for(self, system: System) -> int:
         """The polish's ``starts`` of ``system``'s re-plans: ``search_starts``, or by
@@ -727,7 +744,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                 float(measured[active]) - target[active])
             measured[2 + passive] = drift - k * float(measured[2 + active])
         off_q = 0.0 if system is System.ACROBOT else abs(z)
-        if not _significant(off_q, abs(drift), *settings.tolerance, sigma_z, sigma_drift):
+        if not _significant(off_q, abs(drift), *settings.recovery_tolerance, sigma_z,
+                            sigma_drift):
             return None
         event = _replan(x, t, measured, t + settings.recovery_time)
         longer = t + _LONGER_RECOVERY * settings.recovery_time

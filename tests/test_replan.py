@@ -135,6 +135,8 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     ('identity_window = -0.5', "controller.identity_window"),
     ('identity_window = inf', "controller.identity_window"),
     ('max_delay = -0.01', "controller.max_delay"),
+    ('recovery_tolerance = [5e-3, 0.0]', "controller.recovery_tolerance[1]"),
+    ('recovery_tolerance = [5e-3]', "controller.recovery_tolerance"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -231,8 +233,10 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
     benchmark): the last scheduled re-plan leaves the passive joint coasting at 2e-2
     rad/s, 0.11 rad off at 8 s. With recovery, the line fitted at rest gives the drift to
     about 1e-3 rad/s where one sample's noise is 0.025, and the two recoveries started
-    from it land (measured: 2.2e-3 rad, 4.3e-4 rad/s at 8 s). None starts after
-    8 - recovery_time = 6.5 s (the run's duration is its settle_by)."""
+    from it land (measured: 2.2e-3 rad, 4.3e-4 rad/s at 8 s), with the recovery tolerance
+    at 2e-3, the old default, so that the test holds the line's precision rather than the
+    tolerance's (at the default 5e-3 it ends 7.1e-3 rad off). None starts
+    after 8 - recovery_time = 6.5 s (the run's duration is its settle_by)."""
     from ptlum.plant.imperfect import Imperfections
 
     config = paper_case("sim1_pp").config
@@ -243,15 +247,44 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
     target = np.array(plan.qd)
     coasting = simulate(replace(config, replan=settings), plan)
     assert np.abs(coasting.state[-1, :2] - target).max() > 3e-2
-    recovered = simulate(replace(config, replan=replace(settings, recovery=True)), plan)
+    recovered = simulate(replace(config, replan=replace(
+        settings, recovery=True, recovery_tolerance=(2e-3, 2e-3))), plan)
     events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
     assert events and all(e["t"] <= 8.0 - settings.recovery_time + 1e-9 for e in events)
     assert np.abs(recovered.state[-1, :2] - target).max() < 5e-3
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
 
 
+def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
+    """sim1_pp under torque noise of 0.24 N m (0.08 tau_max, a level of the robustness
+    benchmark, repeat 0): the last scheduled motion leaves the passive joint at rest 2.4e-3
+    rad off, drifting 1.1e-3 rad/s. A recovery is a swing of about a radian, which under
+    this noise lands worse than that: with the old tolerance of 2e-3 one starts at 4.7 s
+    and ends 5e-2 rad off. Within the default RECOVERY_TOLERANCE the arm is left where it
+    is and ends within the benchmark's 1e-2 (measured 6.8e-3 rad, 3.5e-3 rad/s)."""
+    from ptlum.plant.imperfect import Imperfections
+    from ptlum.smc.replan import replan_gains
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     gains=replan_gains(config.gains, 1e-3),
+                     imperfections=Imperfections(torque_noise=0.24, seed=0))
+    target = np.array(plan.qd)
+    left = simulate(replace(config, replan=settings), plan)
+    assert not [e for e in left.replans if e["reason"].startswith("passive joint off")]
+    assert np.abs(left.state[-1, :2] - target).max() < 1e-2
+    tight = simulate(replace(config, replan=replace(settings, recovery_tolerance=(2e-3, 2e-3))),
+                     plan)
+    assert [e for e in tight.replans if e["reason"].startswith("passive joint off")]
+    assert np.abs(tight.state[-1, :2] - target).max() > 1e-2
+
+
 @pytest.mark.parametrize(("change", "culprit"), [
-    ({"max_recoveries": -1}, "max_recoveries"), ({"check_every": 0.0}, "check_every"),
+    ({"max_recoveries": -1}, "max_recoveries"),
+    ({"recovery_tolerance": (1e-3, -1.0)}, "recovery_tolerance"),
+    ({"check_every": 0.0}, "check_every"),
     ({"settle_by": 0.0}, "settle_by"), ({"settle_by": float("inf")}, "settle_by"),
     ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
     ({"search_starts": -1}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),

@@ -36,7 +36,12 @@ from ptlum.planner.basis import MIN_RAMP
 from ptlum.plant import NO_FRICTION, Friction, PlantParams, System
 from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
-from ptlum.smc.replan import DEFAULT_REPLAN_FRACTIONS, ReplanSettings, replan_gains
+from ptlum.smc.replan import (
+    DEFAULT_REPLAN_FRACTIONS,
+    RECOVERY_TOLERANCE,
+    ReplanSettings,
+    replan_gains,
+)
 
 from .schema import ExperimentFile, PaperSection
 from .validation import convert
@@ -265,6 +270,7 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
     if controller.passive != "replan":
         return None
     times = controller.replan_times or [tf * f for f in DEFAULT_REPLAN_FRACTIONS]
+    tolerance = controller.recovery_tolerance or RECOVERY_TOLERANCE
     return ReplanSettings(times=tuple(times), tau_max=tau_max, dq_max=dq_max,
                           friction=controller.identify_friction,
                           max_relative_error=controller.estimator_error,
@@ -273,6 +279,7 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                           max_delay=controller.max_delay, observer=controller.observer,
                           recovery=controller.recovery,
                           recovery_time=controller.recovery_time,
+                          recovery_tolerance=tuple(tolerance),
                           skip_on_track=controller.skip_on_track)
 
 

@@ -204,7 +204,8 @@ class PlannerSection(PlannerSettings):
 #: The [controller] keys that apply to passive = "replan" only.
 _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
                           "identity_window", "ratio_from_passive", "max_delay", "observer",
-                          "recovery", "recovery_time", "skip_on_track"})
+                          "recovery", "recovery_time", "recovery_tolerance",
+                          "skip_on_track"})
 
 
 class ControllerSection(_Section):
@@ -254,6 +255,12 @@ class ControllerSection(_Section):
     recovery_time: Annotated[float, msgspec.Meta(gt=0, description=(
         "replan: the time a recovery motion is given (s; 4/3 of it when none lands "
         "in it)"))] = 1.5
+    recovery_tolerance: Annotated[
+        tuple[Annotated[float, msgspec.Meta(gt=0)], Annotated[float, msgspec.Meta(gt=0)]],
+        msgspec.Meta(description=(
+            "replan: [rad, rad/s], how far off or how fast drifting the passive joint at "
+            "rest must be for a recovery; default [5e-3, 5e-3] (a recovery is a swing "
+            "that under noise lands a few 1e-3 rad off, docs/replanning.md)"))] | None = None
     skip_on_track: Annotated[bool, msgspec.Meta(description=(
         "replan: keep the motion at a re-plan time when the passive joint follows it "
         "within the tolerance"))] = False

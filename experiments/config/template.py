@@ -105,6 +105,8 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # recovery = true              # replan: re-plan when the passive joint at rest drifts
 #                              #   (default: true on the Pendubot, false on the Acrobot)
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
+# recovery_tolerance = [5e-3, 5e-3]  # replan: off (rad) or drifting (rad/s) at rest,
+#                              #   beyond which a recovery starts
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
 
 # [model]                      # what the planner and controller believe; default [plant]
