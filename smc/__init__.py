@@ -21,6 +21,7 @@ from .law import (
     SMCGains,
     sliding_mode_control,
     sliding_mode_terms,
+    surface_slope,
     switching_gain,
 )
 from .loop import closed_loop_system
@@ -33,7 +34,8 @@ from .reference import (
 )
 
 __all__ = [
-    "SMCGains", "sliding_mode_control", "sliding_mode_terms", "switching_gain", "ControlOutput",
+    "SMCGains", "sliding_mode_control", "sliding_mode_terms", "switching_gain", "surface_slope",
+    "ControlOutput",
     "controller_system", "Reference", "reference_system", "reference_from_plan",
     "closed_loop_system", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "OUTPUT_NAMES",
     "GAIN_NAMES", "PLANNED_PASSIVE_NAMES", "REFERENCE_SIGNALS", "identifier_system",

@@ -17,7 +17,7 @@ from ptlum.plant import (
 from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.plant.identification import FRICTION_PARAMETER_NAMES
 
-from .law import SMCGains, sliding_mode_terms, switching_gain
+from .law import SMCGains, sliding_mode_terms, surface_slope, switching_gain
 
 if TYPE_CHECKING:
     import control
@@ -114,11 +114,11 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     def constants(p) -> tuple:
         # Rebuilding (and validating) PlantParams and SMCGains on every call would cost
         # more than the law itself; the model only changes when the parameters do.
-        key = tuple([p[k] for k in keys]) + (p.get(prefix + "hold"),)
+        key = tuple([p[k] for k in keys]) + (p.get(prefix + "hold"), p.get(prefix + "hold_mu"))
         if key not in cache:
             cache.clear()
-            cache[key] = (inertia_coefficients(PlantParams(*key[4:-1])),
-                          SMCGains(*key[:4], hold=key[-1]))
+            cache[key] = (inertia_coefficients(PlantParams(*key[4:-2])),
+                          SMCGains(*key[:4], hold=key[-2], hold_mu=key[-1]))
         return cache[key]
 
     def outfcn(t, x, u, p):
@@ -127,6 +127,7 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         if held.hold is not None:
             eps = switching_gain(held, t, float(u[1]), float(u[2]),
                                  *((float(u[-2]), float(u[-1])) if hold_input else ()))
+            mu = surface_slope(held, t, float(u[1]), float(u[2]))
         friction = None
         if model_inputs:
             coefficients = (float(u[7]), float(u[8]), float(u[9]))
@@ -141,8 +142,9 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
         return out
 
     params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
-    if gains.hold is not None:
-        params[prefix + "hold"] = gains.hold
+    for name in ("hold", "hold_mu"):
+        if getattr(gains, name) is not None:
+            params[prefix + name] = getattr(gains, name)
     params.update({k: getattr(model, f) for k, f in zip(model_keys, PARAMETER_NAMES,
                                                         strict=True)})
     inputs = REFERENCE_NAMES + MEASUREMENT_NAMES + (MODEL_INPUT_NAMES if model_inputs else ()) \

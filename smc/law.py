@@ -25,7 +25,7 @@ from ptlum.plant.dynamics import inertia_coefficients, model_entries
 from ptlum.plant.friction import joint_friction
 
 __all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms",
-           "switching_gain"]
+           "switching_gain", "surface_slope"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +48,11 @@ class SMCGains:
         default): the law is the same at rest as in motion. Holding, the switching
         term's gain becomes (hold - phi) zeta, so that the reaching law's slope at S = 0,
         phi + eps / zeta, is ``hold``, and it still saturates (:func:`switching_gain`).
+    hold_mu : float, optional
+        The surface's slope while the law holds the target (1/s), > 0; needs ``hold``.
+        None (the default): ``mu`` at rest too. Held on the surface, an error of the
+        active joint left by the motion decays like exp(-mu t): at the paper's 0.2 1/s,
+        0.06 rad left at 3 s is still 0.02 rad at 8 s (:func:`surface_slope`).
 
     Raises
     ------
@@ -65,11 +70,12 @@ class SMCGains:
     eps: float
     zeta: float
     hold: float | None = None
+    hold_mu: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("mu", "phi", "eps", "zeta", "hold"):
+        for name in ("mu", "phi", "eps", "zeta", "hold", "hold_mu"):
             value = getattr(self, name)
-            if name == "hold" and value is None:
+            if name in ("hold", "hold_mu") and value is None:
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value) or value < 0 or (value == 0 and name != "eps"):
@@ -80,6 +86,9 @@ class SMCGains:
         if self.hold is not None and self.hold <= self.phi:
             raise ValueError(f"SMCGains.hold must be above phi = {self.phi:g}, got "
                              f"{self.hold:g}")
+        if self.hold_mu is not None and self.hold is None:
+            raise ValueError("SMCGains.hold_mu needs hold: it is the surface's slope while "
+                             "the law holds the target")
 
 
 class ControlOutput(NamedTuple):
@@ -106,6 +115,38 @@ def holding_share(velocity_gain: float) -> float:
     k = min(max(float(velocity_gain), 1e-12), 1.0)
     r = (1.0 - k) / k
     return 1.0 if r == 0.0 else (math.sqrt(1.0 + 4.0 * r) - 1.0) / (2.0 * r)
+
+
+def _holds(t, dq_ref, ddq_ref):
+    """Where the law holds the target: after t = 0, the reference at rest (floats or
+    arrays)."""
+    if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
+        return t > 0 and dq_ref == 0.0 and ddq_ref == 0.0
+    return (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
+
+
+def surface_slope(gains: SMCGains, t, dq_ref, ddq_ref):
+    """The sliding surface's slope: ``gains.hold_mu`` where the law holds the target (as in
+    :func:`switching_gain`), else ``mu``.
+
+    Why: held on the surface S = mu e + de = 0, the active joint's error decays like
+    exp(-mu t), and the paper's mu = 0.2 1/s leaves what a disturbed motion ends with
+    nearly in place for the rest of a run (sim1_pa under torque noise: 0.06 rad at 3 s,
+    0.017 at 8 s). The switching term's saturation (:func:`switching_gain`) bounds the
+    torque with which a steeper surface takes over (``docs/controller.md``).
+
+    Examples
+    --------
+    >>> gains = SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01, hold=601.0, hold_mu=2.0)
+    >>> surface_slope(gains, 3.5, 0.0, 0.0), surface_slope(gains, 1.0, 0.1, 0.0)
+    (2.0, 0.2)
+    """
+    if gains.hold_mu is None:
+        return gains.mu
+    holding = _holds(t, dq_ref, ddq_ref)
+    if np.ndim(holding) == 0:
+        return gains.hold_mu if holding else gains.mu
+    return np.where(holding, gains.hold_mu, gains.mu)
 
 
 def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain=1.0):
@@ -139,14 +180,13 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain
     """
     if gains.hold is None:
         return gains.eps
-    scalar = np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0
-    if scalar and not (t > 0 and dq_ref == 0.0 and ddq_ref == 0.0):
+    holding = _holds(t, dq_ref, ddq_ref)
+    if np.ndim(holding) == 0 and not holding:
         return gains.eps            # (first: the per-step controller calls it on floats)
     full = (gains.hold - gains.phi) * gains.zeta
     holding_eps = scale * max(holding_share(velocity_gain) * full, min(gains.eps, full))
-    if scalar:
+    if np.ndim(holding) == 0:
         return holding_eps
-    holding = (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
     return np.where(holding, holding_eps, gains.eps)
 
 
@@ -243,11 +283,12 @@ def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGai
     reference = np.asarray(reference, dtype=float)
     if state.shape[-1:] != (4,) or reference.shape[-1:] != (3,):
         raise ValueError("state must have shape (..., 4) and reference shape (..., 3)")
+    t = np.inf if t is None else t
     tau_a, s, e, de = sliding_mode_terms(
         inertia_coefficients(model), system.active, *np.moveaxis(state, -1, 0),
-        *np.moveaxis(reference, -1, 0), gains.mu, gains.phi,
-        switching_gain(gains, np.inf if t is None else t, reference[..., 1],
-                       reference[..., 2]), gains.zeta)
+        *np.moveaxis(reference, -1, 0),
+        surface_slope(gains, t, reference[..., 1], reference[..., 2]), gains.phi,
+        switching_gain(gains, t, reference[..., 1], reference[..., 2]), gains.zeta)
     tau = np.zeros(np.broadcast(tau_a).shape + (2,))
     tau[..., system.active] = tau_a
     return ControlOutput(tau, s, e, de)

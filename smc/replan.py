@@ -47,7 +47,7 @@ __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "replan_gains",
            "CONTROLLER_FEED_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
            "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY",
-           "RECOVERY_TOLERANCE"]
+           "RECOVERY_TOLERANCE", "HOLD_MU"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
@@ -90,6 +90,12 @@ _LONGER_RECOVERY = 4.0 / 3.0
 #: at 5e-3, 0.81 at 1e-2 and 0.62 without recovery; measurement noise 0.90 at 2e-3, 0.95
 #: at 5e-3.
 RECOVERY_TOLERANCE = (5e-3, 5e-3)
+#: The sliding surface's slope while the controller holds the target (1/s;
+#: :func:`ptlum.smc.law.surface_slope`): what a motion leaves of the active joint's error
+#: decays like exp(-2 t) at rest, not exp(-0.2 t) (the paper's mu). Measured on the
+#: robustness grids: torque noise sim1_pa 0.71 -> 1.00 and sim2_pa 0.71 -> 1.00, sim1_pp's
+#: measurement noise 0.95 -> 1.00, the same at 5 1/s (docs/controller.md).
+HOLD_MU = 2.0
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
@@ -348,15 +354,18 @@ _FRICTION_FLOOR = 1e-5
 
 def replan_gains(gains: SMCGains, dt: float) -> SMCGains:
     """The controller's gains with replan: ``gains``, held at the target with the deadbeat
-    slope 1 / dt unless they give their own hold (:class:`SMCGains`, ``docs/controller.md``,
-    "Holding the target").
+    slope 1 / dt and on the surface of slope HOLD_MU, unless they give their own
+    (:class:`SMCGains`, ``docs/controller.md``, "Holding the target").
 
     Examples
     --------
-    >>> replan_gains(SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01), 1e-3).hold
-    1000.0
+    >>> held = replan_gains(SMCGains(mu=0.2, phi=1.0, eps=1.3, zeta=0.01), 1e-3)
+    >>> held.hold, held.hold_mu
+    (1000.0, 2.0)
     """
-    return gains if gains.hold is not None else replace(gains, hold=1.0 / dt)
+    if gains.hold is None:
+        gains = replace(gains, hold=1.0 / dt)
+    return gains if gains.hold_mu is not None else replace(gains, hold_mu=max(HOLD_MU, gains.mu))
 
 
 def _friction_of(estimate) -> Friction:

@@ -114,6 +114,8 @@ BAD = [
     ("controller.zeta", True, "controller.zeta"),
     ("controller.hold_gain", 0.0, "controller.hold_gain"),
     ("controller.hold_gain", 0.5, "controller.hold_gain must be above controller.phi = 1"),
+    ("controller.hold_mu", 0.0, "controller.hold_mu"),
+    ("controller.hold_mu", 2.0, "controller.hold_mu needs controller.hold_gain"),  # open loop
     ("simulation.duration", -5.0, "simulation.duration"),
     ("simulation.step", 10.0, "simulation.step"),
     ("simulation.substeps", 4, "simulation.substeps"),
@@ -232,3 +234,18 @@ def test_the_hold_gain_is_replan_s_deadbeat_slope_by_default_and_open_loop_has_n
     assert config_from_dict(data).gains.hold == pytest.approx(1.0 / data["simulation"]["step"])
     data["controller"]["hold_gain"] = 250.0
     assert config_from_dict(data).gains.hold == 250.0
+
+
+def test_replan_holds_on_a_steeper_surface_by_default():
+    # replan holds on the surface of slope HOLD_MU (or mu, if steeper); open loop keeps
+    # the paper's mu, and takes a given hold_mu with a hold_gain only.
+    from ptlum.smc.replan import HOLD_MU
+
+    data = _base()
+    assert config_from_dict(data).gains.hold_mu is None
+    data["controller"]["passive"] = "replan"
+    assert config_from_dict(data).gains.hold_mu == max(HOLD_MU, data["controller"]["mu"])
+    data["controller"]["hold_mu"] = 0.5
+    assert config_from_dict(data).gains.hold_mu == 0.5
+    data["controller"].update(passive="open-loop", hold_gain=250.0)
+    assert config_from_dict(data).gains.hold_mu == 0.5

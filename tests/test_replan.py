@@ -257,11 +257,12 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
 
 def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
     """sim1_pp under torque noise of 0.24 N m (0.08 tau_max, a level of the robustness
-    benchmark, repeat 0): the last scheduled motion leaves the passive joint at rest 2.4e-3
-    rad off, drifting 1.1e-3 rad/s. A recovery is a swing of about a radian, which under
-    this noise lands worse than that: with the old tolerance of 2e-3 one starts at 4.7 s
-    and ends 5e-2 rad off. Within the default RECOVERY_TOLERANCE the arm is left where it
-    is and ends within the benchmark's 1e-2 (measured 6.8e-3 rad, 3.5e-3 rad/s)."""
+    benchmark, repeat 9): the last scheduled motion leaves the passive joint at rest about
+    2e-3 rad off. A recovery is a swing of about a radian, which under this noise can land
+    worse than that: with the old tolerance of 2e-3 one starts at 6 s (2.1e-3 rad off,
+    drifting 5.5e-4 rad/s) and ends 5.7e-2 rad off, moving at 5e-2 rad/s. Within the
+    default RECOVERY_TOLERANCE the arm is left where it is and ends within the
+    benchmark's 1e-2 (measured 3.1e-3 rad, 2.3e-3 rad/s)."""
     from ptlum.plant.imperfect import Imperfections
     from ptlum.smc.replan import replan_gains
 
@@ -270,11 +271,12 @@ def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
     settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
                      gains=replan_gains(config.gains, 1e-3),
-                     imperfections=Imperfections(torque_noise=0.24, seed=0))
+                     imperfections=Imperfections(torque_noise=0.24, seed=9))
     target = np.array(plan.qd)
     left = simulate(replace(config, replan=settings), plan)
     assert not [e for e in left.replans if e["reason"].startswith("passive joint off")]
     assert np.abs(left.state[-1, :2] - target).max() < 1e-2
+    assert np.abs(left.state[-1, 2:]).max() < 1e-2
     tight = simulate(replace(config, replan=replace(settings, recovery_tolerance=(2e-3, 2e-3))),
                      plan)
     assert [e for e in tight.replans if e["reason"].startswith("passive joint off")]

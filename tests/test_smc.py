@@ -170,16 +170,19 @@ def test_the_hold_gain_acts_only_at_rest_after_the_start_and_saturates():
 
     case = paper_case("sim1_pp")
     gains = replace(case.gains, hold=1000.0)
-    smc = controller_system(case.system, case.params, gains)
     state = np.array([2.0, 0.9, 0.003, -0.004])
     rest, moving = [2.01, 0.0, 0.0], [2.01, 0.2, 0.0]
-    for t, reference, holding in ((1.0, rest, True), (0.0, rest, False),
-                                  (1.0, moving, False)):
-        y = smc.output(t, [], np.concatenate([reference, state]))
-        out = sliding_mode_control(case.system, case.params, gains, state, reference, t=t)
-        plain = sliding_mode_control(case.system, case.params, case.gains, state, reference)
-        assert np.allclose(y[:2], out.tau, rtol=1e-13, atol=1e-13)
-        assert (out.tau[0] != plain.tau[0]) == holding
+    # The system and the vectorised law agree, with the surface's slope at rest too.
+    for held in (gains, replace(gains, hold_mu=2.0)):
+        smc = controller_system(case.system, case.params, held)
+        for t, reference, holding in ((1.0, rest, True), (0.0, rest, False),
+                                      (1.0, moving, False)):
+            y = smc.output(t, [], np.concatenate([reference, state]))
+            out = sliding_mode_control(case.system, case.params, held, state, reference, t=t)
+            plain = sliding_mode_control(case.system, case.params, case.gains, state,
+                                         reference)
+            assert np.allclose(y[:2], out.tau, rtol=1e-13, atol=1e-13)
+            assert (out.tau[0] != plain.tau[0]) == holding
     # Near S = 0 the slope is the hold gain; for a large S the switching term saturates
     # at (hold - phi) zeta, so the end of a motion left far off gives no spike.
     eps = switching_gain(gains, 1.0, 0.0, 0.0)
@@ -189,6 +192,53 @@ def test_the_hold_gain_acts_only_at_rest_after_the_start_and_saturates():
                           0.0).tolist() == [case.gains.eps, eps, case.gains.eps]
     with pytest.raises(ValueError, match="hold must be above phi"):
         SMCGains(0.2, 1.0, 1.3, 0.01, hold=0.5)
+
+
+@pytest.mark.parametrize("hold_mu", [None, 2.0, 4.0])
+def test_held_on_a_steeper_surface_the_error_decays_at_its_slope(hold_mu):
+    """sim1_pp held at rest 0.05 rad off its active target: the deadbeat hold puts S on
+    the surface within a few steps, and there de = -slope e, so e decays like
+    exp(-slope t), with slope hold_mu where given (surface_slope), else the paper's mu =
+    0.2. The passive joint moves with the active one (its momentum stays 0); its torque is
+    exactly 0."""
+    from dataclasses import replace
+
+    from ptlum.smc import surface_slope
+
+    case = paper_case("sim1_pp")
+    gains = replace(case.gains, hold=1000.0, hold_mu=hold_mu)
+    smc = controller_system(case.system, case.params, gains)
+    arm = NativePlant(case.system, case.params)
+    target = np.array(case.qd)
+    x = np.concatenate([target + [0.05, 0.0], [0.0, 0.0]])
+    arm.reset(x[:2])
+    reference = [target[0], 0.0, 0.0]
+    errors = []
+    for k in range(1500):
+        t = (k + 1) * 1e-3
+        tau = np.array(smc.output(t, [], np.concatenate([reference, x]))[:2])
+        assert tau[1] == 0.0
+        x = arm.step(1e-3, tau)
+        errors.append(x[0] - target[0])
+    slope = surface_slope(gains, 1.0, 0.0, 0.0)
+    assert slope == (case.gains.mu if hold_mu is None else hold_mu)
+    t = (np.arange(1500) + 1) * 1e-3
+    late = t >= 0.05
+    expected = errors[49] * np.exp(-slope * (t[late] - t[late][0]))
+    assert np.max(np.abs(np.array(errors)[late] - expected)) < 1e-3 * 0.05
+
+
+def test_a_surface_slope_at_rest_needs_a_hold():
+    from ptlum.smc import surface_slope
+
+    with pytest.raises(ValueError, match="hold_mu needs hold"):
+        SMCGains(0.2, 1.0, 1.3, 0.01, hold_mu=2.0)
+    with pytest.raises(ValueError, match="hold_mu must be a finite number > 0"):
+        SMCGains(0.2, 1.0, 1.3, 0.01, hold=1000.0, hold_mu=0.0)
+    gains = SMCGains(0.2, 1.0, 1.3, 0.01, hold=1000.0, hold_mu=2.0)
+    # Only at rest after the start, as the hold itself (switching_gain).
+    assert surface_slope(gains, np.array([0.0, 1.0, 1.0]), np.array([0.0, 0.0, 0.1]),
+                         0.0).tolist() == [0.2, 2.0, 0.2]
 
 
 def test_the_hold_inputs_lower_the_slope_above_phi():

@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -241,14 +241,20 @@ def config_from_dict(data: Mapping, source: str = "",
 
 
 def _gains(controller, step: float) -> SMCGains:
-    """``[controller]``'s gains; with replan, held by default at 1 / step
-    (:func:`ptlum.smc.replan.replan_gains`)."""
+    """``[controller]``'s gains; with replan, held by default at 1 / step on a surface of
+    slope HOLD_MU (:func:`ptlum.smc.replan.replan_gains`)."""
     try:
         gains = SMCGains(controller.mu, controller.phi, controller.eps, controller.zeta,
                          controller.hold_gain)
-        return replan_gains(gains, step) if controller.passive == "replan" else gains
+        if controller.passive == "replan":
+            gains = replan_gains(gains, step)
+        if controller.hold_mu is not None:      # checked against the hold, given or not
+            gains = replace(gains, hold_mu=controller.hold_mu)
+        return gains
     except ValueError as exc:
-        raise UsageError(str(exc).replace("SMCGains.hold", "controller.hold_gain")
+        raise UsageError(str(exc).replace("SMCGains.hold_mu", "controller.hold_mu")
+                         .replace("needs hold:", "needs controller.hold_gain:")
+                         .replace("SMCGains.hold", "controller.hold_gain")
                          .replace("phi =", "controller.phi =")) from None
 
 

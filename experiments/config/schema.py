@@ -219,6 +219,11 @@ class ControllerSection(_Section):
         "default 1 / simulation.step with passive = \"replan\" (one step's disturbance "
         "cancelled in the next; the supervisor lowers it under sensor noise and behind an "
         "actuator that overshoots), none with \"open-loop\" (the paper's law)"))] | None = None
+    hold_mu: Annotated[float, msgspec.Meta(gt=0, description=(
+        "the sliding surface's slope while the law holds the target (1/s): an error the "
+        "motion leaves decays like exp(-hold_mu t) at rest (docs/controller.md); default 2 "
+        "with passive = \"replan\" (or mu, if larger), mu with \"open-loop\", where it "
+        "needs hold_gain"))] | None = None
     passive: Annotated[Literal["open-loop", "replan"], msgspec.Meta(description=(
         "the passive joint: open-loop (the paper's: the plan once, from the model) or "
         "replan (identify the arm online and re-plan from the measured state)"))] = \

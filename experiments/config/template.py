@@ -94,6 +94,8 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # passive = "open-loop"        # open-loop (the paper's) | replan (docs/replanning.md)
 # hold_gain = 1000.0           # the law's slope at rest (1/s); default 1 / step with
 #                              #   replan, none with open-loop
+# hold_mu = 2.0                # the surface's slope at rest (1/s); default 2 with replan,
+#                              #   mu with open-loop (there it needs hold_gain)
 # replan_times = [0.5, 1.0, 1.5, 2.0]  # replan: when (s); default tf x (1/6 .. 2/3)
 # identity_window = 0.0        # replan: also fit the identities per window (s), taken when
 #                              #   the fits disagree (unseen torque); 0: from the start only
