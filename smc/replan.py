@@ -88,13 +88,17 @@ _LONGER_RECOVERY = 4.0 / 3.0
 #: rad/s (torque noise 0.24 N m), one landed 5e-2 rad off. Measured on sim1_pp's
 #: robustness grid (success within 1e-2 rad and rad/s): torque noise 0.76 at 2e-3, 0.90
 #: at 5e-3, 0.81 at 1e-2 and 0.62 without recovery; measurement noise 0.90 at 2e-3, 0.95
-#: at 5e-3.
+#: at 5e-3 (with the paper's mu at rest). Held at HOLD_MU, torque noise 0.71 at 2e-3
+#: and 0.81 at 5e-3, sim2_pp's 0.62 and 0.95 (docs/replanning.md, "How far off is worth
+#: a swing").
 RECOVERY_TOLERANCE = (5e-3, 5e-3)
 #: The sliding surface's slope while the controller holds the target (1/s;
 #: :func:`ptlum.smc.law.surface_slope`): what a motion leaves of the active joint's error
 #: decays like exp(-2 t) at rest, not exp(-0.2 t) (the paper's mu). Measured on the
-#: robustness grids: torque noise sim1_pa 0.71 -> 1.00 and sim2_pa 0.71 -> 1.00, sim1_pp's
-#: measurement noise 0.95 -> 1.00, the same at 5 1/s (docs/controller.md).
+#: robustness grids: torque noise sim1_pa 0.71 -> 1.00, sim2_pa 0.71 -> 1.00 and sim2_pp
+#: 0.90 -> 0.95, measurement noise sim1_pp and sim2_pp 0.95 -> 1.00 (the Acrobots' and
+#: sim1_pp's the same at 5 1/s); sim1_pp's torque noise 0.90 -> 0.81, 4 runs of 210
+#: (docs/controller.md).
 HOLD_MU = 2.0
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
