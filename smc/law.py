@@ -117,11 +117,19 @@ def holding_share(velocity_gain: float) -> float:
     return 1.0 if r == 0.0 else (math.sqrt(1.0 + 4.0 * r) - 1.0) / (2.0 * r)
 
 
+#: What _holds takes as a scalar without asking numpy (numpy's float64 is a float).
+_SCALARS = (int, float)
+
+
 def _holds(t, dq_ref, ddq_ref):
-    """Where the law holds the target: after t = 0, the reference at rest (floats or
-    arrays)."""
-    if np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0:
-        return t > 0 and dq_ref == 0.0 and ddq_ref == 0.0
+    """Where the law holds the target: after t = 0, the reference at rest. A bool for
+    scalars, else an array."""
+    # isinstance first: the per-step controller passes floats at every step, and np.ndim
+    # costs about 1 us a call (three of them were half of switching_gain's 7 us).
+    if (isinstance(t, _SCALARS) and isinstance(dq_ref, _SCALARS)
+            and isinstance(ddq_ref, _SCALARS)) or \
+            (np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0):
+        return bool(t > 0 and dq_ref == 0.0 and ddq_ref == 0.0)
     return (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
 
 
@@ -144,7 +152,7 @@ def surface_slope(gains: SMCGains, t, dq_ref, ddq_ref):
     if gains.hold_mu is None:
         return gains.mu
     holding = _holds(t, dq_ref, ddq_ref)
-    if np.ndim(holding) == 0:
+    if isinstance(holding, bool):
         return gains.hold_mu if holding else gains.mu
     return np.where(holding, gains.hold_mu, gains.mu)
 
@@ -181,11 +189,11 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain
     if gains.hold is None:
         return gains.eps
     holding = _holds(t, dq_ref, ddq_ref)
-    if np.ndim(holding) == 0 and not holding:
+    if holding is False:
         return gains.eps            # (first: the per-step controller calls it on floats)
     full = (gains.hold - gains.phi) * gains.zeta
     holding_eps = scale * max(holding_share(velocity_gain) * full, min(gains.eps, full))
-    if np.ndim(holding) == 0:
+    if holding is True:
         return holding_eps
     return np.where(holding, holding_eps, gains.eps)
 
