@@ -159,6 +159,12 @@ def plan_task(task: Task, method: str = "default", seed: int = 0,
         found = optimize(task, method, int(seed), checked, limits, callback, accept, family,
                          initial, jacobian)
         p, evaluations, history = found.p, found.evaluations, found.history
+        if p is None:
+            # The projection without its polish, when no point of its pool can move the
+            # active joint to its target in tf: there is no plan to report.
+            raise PlanningError(f"no motion of the family takes the active joint to its "
+                                f"target in tf = {task.tf:g} s (method {method!r}, "
+                                f"{evaluations} evaluations)")
     else:
         optimum = optimal_search(task, objective, family, limits, int(seed), checked, callback)
         p, evaluations, history = optimum.p, optimum.evaluations, optimum.history

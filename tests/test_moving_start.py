@@ -144,6 +144,22 @@ def test_the_projection_without_its_polish_returns_the_least_excess():
     assert below.value.plan.peak_abs_tau_a == plan.peak_abs_tau_a
 
 
+def test_a_projection_with_no_reachable_point_is_a_planning_error():
+    """A re-plan after a stop can ask the active joint for more than the family can move
+    it in the time left: no projected point exists, and without a polish there is no plan
+    at all. That is a PlanningError (the re-plan is refused), not a crash."""
+    moving, paper = _midway("sim1_pa", at=2.3)
+    family = basis.Family(orders=3, min_ramp=0.1)
+    far = replace(moving, qd=(moving.qd[0], moving.q0[1] + 40.0))  # 40 rad in 0.7 s
+    _, reached = basis.with_displacement(
+        np.random.default_rng(0).uniform(*family.bounds(far.tf), size=(64, family.n_params)),
+        far.tf, far.q_ad - far.q_a0, family)
+    assert not reached.any()
+    with pytest.raises(PlanningError, match="takes the active joint to its target"):
+        plan_task(far, method="projection", settings={"starts": 0}, family=family,
+                  snap_to_reachable=True, snap_tolerance=np.inf)
+
+
 def test_the_projection_refuses_the_pendubot():
     moving, paper = _midway("sim1_pp")
     with pytest.raises(UsageError, match="Acrobot only"):
