@@ -7,7 +7,7 @@ draws run open loop (the paper's method) and with ``[controller] passive = "repl
 issue 12: at the end of the run each joint within 1e-2 rad of the target (the Acrobot's
 q1: of the true arm's reachable q1) and each velocity within 1e-2 rad/s. Prints a
 Markdown table: success rates, the share of runs within the torque bound (both modes),
-and the re-plans' compute time.
+the re-plans' compute time, and how many runs a lost motion stopped.
 
     .venv/bin/python benchmarks/study_replan.py [--samples N] [--cases sim1_pp,...]
         [--spreads 0.1,0.2] [--plant native|fmu-cs] [--workers 2] [--noise | --noise-only]
@@ -78,8 +78,10 @@ def _one(job):
         peak = float(np.abs(run.tau[:, config.system.active]).max())
         compute = [e["compute_s"] for e in run.replans or ()]
         angle = max(abs(final[0] - target[0]), abs(final[1] - target[1]))
+        # Runs whose active joint a lost motion stopped (ReplanSettings.stop_when_lost).
+        stopped = any(e.get("stopped") for e in run.replans or ())
         rows.append((mode, bool(ok), peak <= paper.tau_bound, compute,
-                     bool(angle <= PRECISE)))
+                     bool(angle <= PRECISE), stopped))
     return case, spread, noise, rows
 
 
@@ -132,8 +134,8 @@ def main(argv=None) -> int:
           f"the end ({time.perf_counter() - started:.0f} s)\n")
     print("| case | spread | noise | open loop: success | replan: success | replan: peak "
           f"within bound | replan: both angles within {PRECISE:g} rad | re-plan compute "
-          "median / worst (ms) | open loop: peak within bound |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "median / worst (ms) | replan: runs stopped | open loop: peak within bound |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for (case, spread, noise), draws in results.items():
         open_ok = sum(d[0][1] for d in draws) / len(draws)
         replan_ok = sum(d[1][1] for d in draws) / len(draws)
@@ -141,10 +143,11 @@ def main(argv=None) -> int:
         compute = [c for d in draws for c in d[1][3]]
         precise = sum(d[1][4] for d in draws) / len(draws)
         open_bound = sum(d[0][2] for d in draws) / len(draws)
+        stopped = sum(d[1][5] for d in draws)
         print(f"| {case} | +-{spread:.0%} | {'yes' if noise else 'no'} | {open_ok:.1%} | "
               f"{replan_ok:.1%} | {bound:.1%} | {precise:.1%} | "
               f"{1e3 * statistics.median(compute):.0f} / "
-              f"{1e3 * max(compute):.0f} | {open_bound:.1%} |")
+              f"{1e3 * max(compute):.0f} | {stopped} | {open_bound:.1%} |")
     return 0
 
 

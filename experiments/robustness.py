@@ -145,7 +145,7 @@ def _simulate_one(config_path: str, plan_json: str, implementation: str, tau_bou
     except Exception as exc:   # a run that diverges is a failed run, not a failed benchmark
         return {**row, "success": False, "angle_error": float("nan"),
                 "speed": float("nan"), "peak_tau_a": float("nan"), "hold_scale": float("nan"),
-                "error": str(exc)[:200]}
+                "stops": float("nan"), "error": str(exc)[:200]}
     final = result.state[-1]
     angle = float(max(abs(final[0] - target[0]), abs(final[1] - target[1])))
     speed = float(np.abs(final[2:]).max())
@@ -154,6 +154,8 @@ def _simulate_one(config_path: str, plan_json: str, implementation: str, tau_bou
             "peak_tau_a": float(np.abs(result.tau[:, config.system.active]).max()),
             # The share of the hold's slope the supervisor ended on (NaN open loop).
             "hold_scale": (result.estimate or {}).get("hold_scale", float("nan")),
+            # How often the supervisor stopped a lost motion (ReplanSettings.stop_when_lost).
+            "stops": sum(1 for event in result.replans or () if event.get("stopped")),
             "error": ""}
 
 

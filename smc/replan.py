@@ -9,13 +9,14 @@ tracked (its parameter vector, start time and start state). At each configured t
 re-plans from the measured state with the identified model
 (:func:`ptlum.planner.plan_task` on a moving :class:`~ptlum.planner.Task`), torque-aware:
 the plan must keep ``tau_max`` as predicted by the identified model, or the current motion
-is kept. Its outputs are the active joint's reference, the planned passive motion (for
-logs) and the model the controller is to use (the estimate once identified).
+is kept (or, with the passive joint far off it, the active joint stopped). Its outputs
+are the active joint's reference, the planned passive motion (for logs) and the model the
+controller is to use (the estimate once identified).
 
 It is long because the supervisor is one system: its state layout, the scheduled
 re-plans, the sensors' delay it takes, the recovery check at rest (a line fitted to the
-passive joint's coasting), the hold's oscillation test and the re-plan itself all read
-and write the same state vector, so they live in one closure.
+passive joint's coasting), the hold's oscillation test, the stop of a lost motion and the
+re-plan itself all read and write the same state vector, so they live in one closure.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from ptlum.planner import Family, Limits, PlanningError, Task, basis, kernel, pl
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix, model_entries
 from ptlum.plant.friction import NO_FRICTION, Friction
-from ptlum.plant.identification import MomentumIdentifier
+from ptlum.plant.identification import MomentumIdentifier, equivalent_params
 from ptlum.plant.observer import KalmanObserver
 
 from .iosys import FRICTION_INPUT_NAMES, HOLD_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
@@ -100,6 +101,26 @@ RECOVERY_TOLERANCE = (5e-3, 5e-3)
 #: sim1_pp's the same at 5 1/s); sim1_pp's torque noise 0.90 -> 0.81, 4 runs of 210
 #: (docs/controller.md).
 HOLD_MU = 2.0
+#: How far the passive joint's velocity must be off its planned motion's (rad/s), at a
+#: scheduled re-plan that finds no motion, for the supervisor to stop the active joint
+#: instead of tracking the motion on (ReplanSettings.stop_when_lost). Tracked from a state
+#: it was not planned for, a motion can drive the passive joint faster and faster:
+#: sim1_pp under the robustness benchmark's pulses, profile 4, an elbow push at 0.16 s,
+#: the re-plans at 0.5-2 s finding nothing within the bound: the elbow at 19 rad/s by 2 s
+#: and 12-33 N m of torque, against tau_max = 3 N m. The velocity, not the angle: a push
+#: shows at once as a velocity off the motion's (there, 1.2 rad/s at 0.5 s; 0.37-0.65
+#: rad/s or more at 90 % of the pulse profiles' stops), while an angle off a fast motion
+#: can be a small lag that the next re-plan takes up (sim3_pp, Coulomb friction on the
+#: elbow the model lacks: 0.2 rad but 0.036 rad/s off at 1.5 s, moving at 8.9 rad/s; a
+#: stop there, with an angle limit of 0.05 rad, left it 3.2 rad off where it had landed).
+#: By the velocity alone that run is still stopped, at 2 s and 1.1 rad/s off, and ends 3.1
+#: rad off: the one outcome of the Pendubot's robustness grids outside the pulses that
+#: the stop loses (one sim1_pp torque-noise repeat it gains; docs/replanning.md).
+LOST_VELOCITY = 0.25
+#: The stopping motions tried (s), shortest first: the first whose predicted peak torque
+#: keeps the margin is taken, else the one of least peak. Its deceleration is that of
+#: basis.start_term, pi |dq_a| / (2 D) at most.
+_STOP_DURATIONS = (0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
@@ -221,6 +242,20 @@ class ReplanSettings:
     tolerance : (float, float), default (2e-3, 2e-3)
         (rad, rad/s): how closely the passive joint must follow its motion to be on track
         (``skip_on_track``).
+    stop_when_lost : bool, optional
+        When a scheduled re-plan finds no motion and the passive joint's velocity is off
+        its planned motion's by more than ``lost_velocity`` (rad/s), bring the active joint to
+        rest within the torque margin (the shortest of a few stopping motions whose torque,
+        predicted with the controller's model, keeps it) instead of tracking a motion that
+        no longer lands; the passive joint then coasts, and the next re-plan, or a recovery
+        at rest, starts from there. False keeps the motion, whatever it does. None (the
+        default): on for the Pendubot, off for the Acrobot. On sim1_pa's robustness grid
+        it kept as many perturbation runs within the bound (37 of 50; median peak 8.1
+        against 8.2 N m), and with viscous friction on the passive shoulder (b1 = 0.015
+        N m s/rad) it stopped the elbow 9.8 rad short of its target, where tracking on
+        ended 0.11 rad off (docs/replanning.md, "A lost motion").
+    lost_velocity : float, default LOST_VELOCITY
+        In rad/s, > 0.
     max_recoveries : int, default 3
         At most this many recoveries per run, taken or refused: each costs a search
         (about 60 ms, 0.6 s when it finds nothing), and each new motion starts from a
@@ -262,6 +297,8 @@ class ReplanSettings:
     recovery_time: float = 1.5
     recovery_tolerance: tuple[float, float] = RECOVERY_TOLERANCE
     tolerance: tuple[float, float] = (2e-3, 2e-3)
+    stop_when_lost: bool | None = None
+    lost_velocity: float = LOST_VELOCITY
     max_recoveries: int = 3
     skip_on_track: bool = False
     search_starts: int | None = None
@@ -294,6 +331,9 @@ class ReplanSettings:
         if self.settle_by is not None and not (math.isfinite(self.settle_by) and
                                                self.settle_by > 0):
             raise ValueError(f"settle_by must be finite and > 0, got {self.settle_by!r}")
+        if not (math.isfinite(self.lost_velocity) and self.lost_velocity > 0):
+            raise ValueError(f"lost_velocity must be finite and > 0, got "
+                             f"{self.lost_velocity!r}")
         for label in ("recovery_tolerance", "tolerance"):
             value = getattr(self, label)
             if len(value) != 2 or not all(math.isfinite(v) and v > 0 for v in value):
@@ -316,6 +356,13 @@ class ReplanSettings:
             raise ValueError("search_starts = 0 (no polish) is for the Acrobot's "
                              "projection only; the Pendubot's search needs 1 or more")
         return self.search_starts
+
+    def stop_for(self, system: System) -> bool:
+        """Whether a lost motion is stopped for ``system``: ``stop_when_lost``, or by
+        default for the Pendubot and not for the Acrobot."""
+        if self.stop_when_lost is not None:
+            return bool(self.stop_when_lost)
+        return System(system) is System.PENDUBOT
 
     def recovery_for(self, system: System) -> bool:
         """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
@@ -341,6 +388,7 @@ class ReplanEvent:
     theta: list = field(default_factory=list)
     target: list | None = None
     friction: list | None = None
+    stopped: float | None = None
 
     def as_dict(self) -> dict:
         return dict(vars(self))
@@ -492,6 +540,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     size = base + segment["p"].stop
     system, target = task.system, task.qd
     recovery = settings.recovery_for(system)
+    stop_lost = settings.stop_for(system)
     active, passive = system.active, system.passive
     check_steps = max(1, round(settings.check_every / dt))
 
@@ -595,6 +644,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             x[next_replan] = k + 1
             on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
             event = on_track or _replan(x, t, u[:4], float(task.tf))
+            if on_track is None and not event.accepted and stop_lost:
+                _stop_if_lost(x, t, u[:4], event)
         elif recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, u[:4])
         if event is not None and events is not None:
@@ -805,8 +856,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # model error is put back on it, else no motion could stop.
             m = mass_matrix(model, q)
             dq[0] = -m[0, 1] / m[0, 0] * dq[1]
-        bound = None if settings.tau_max is None else settings.torque_margin * \
-            settings.tau_max
         # The Pendubot's search: warm starts (a landing one saves the random pool) and the
         # sensitivity Jacobian, 31-41 ms median per re-plan (200 draws per case) against
         # 77-103 ms with neither. The Acrobot's: the projection (its passive joint lands
@@ -843,8 +892,16 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                       f"tau_max = {settings.tau_max:g} N m")
         except (UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
-        moving = replace(moving, qd=tuple(plan.qd))
-        n = plan.p.size
+        _track(x, t, replace(moving, qd=tuple(plan.qd)), plan.p)
+        return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
+                           predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
+                           identified=estimate.identified, windowed=estimate.windowed,
+                           delay=late, theta=theta, target=[float(v) for v in plan.qd],
+                           friction=friction_values)
+
+    def _track(x, t, moving: Task, vector) -> None:
+        """Track ``moving`` with the family's ``vector`` from t on: the new motion in x."""
+        n = vector.size
         seg(x, "start")[0] = t
         seg(x, "q_a0")[0] = moving.q_a0
         seg(x, "dq_a0")[0] = moving.dq_a0
@@ -853,14 +910,51 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         seg(x, "q_pd")[0] = moving.qd[passive]
         seg(x, "n")[0] = n
         seg(x, "p")[:] = 0.0
-        seg(x, "p")[:n] = plan.p
+        seg(x, "p")[:n] = vector
         x[rest] = 0.0                           # a new motion: a new rest to fit
-        _plan_passive(x, moving, plan.p)
-        return ReplanEvent(t, True, reason, wallclock.perf_counter() - started,
-                           predicted_peak=float(plan.peak_abs_tau_a), h=float(plan.fitness),
-                           identified=estimate.identified, windowed=estimate.windowed,
-                           delay=late, theta=theta, target=[float(v) for v in plan.qd],
-                           friction=friction_values)
+        _plan_passive(x, moving, vector)
+
+    def _stop_if_lost(x, t, measured, event: ReplanEvent) -> None:
+        """After a scheduled re-plan that found no motion: when the passive joint's
+        velocity is further off its planned motion's than ``lost_velocity``, stop the
+        active joint (ReplanSettings.stop_when_lost) and say so in ``event``.
+
+        The stop is a motion of the re-plans' family with every beta at zero: only the
+        start term, which takes the active joint from its measured velocity to rest with
+        zero acceleration at both ends. Its torque is predicted with the controller's own
+        model (the one it tracks with), not the identifier's latest: a push spoils the
+        latter (docs/replanning.md, "A lost motion")."""
+        off_q, off_dq = _off_motion(x, t, measured)
+        if not off_dq > settings.lost_velocity:
+            return
+        started = wallclock.perf_counter()
+        arm = equivalent_params(task.params, x[model][:3])
+        friction = _model_friction(x) or NO_FRICTION
+        dq = [0.0, 0.0]
+        dq[active] = float(measured[2 + active])
+        dq[passive] = float(measured[2 + passive])
+        q = (float(measured[0]), float(measured[1]))
+        # Every beta zero moves nothing; the plateaus at their least keep the vector in
+        # the family's bounds for any window, as the next re-plan's warm start.
+        still = np.zeros(settings.family.n_params)
+        still[:settings.family.orders] = basis.RHO_MIN
+        best = None
+        for duration in _STOP_DURATIONS:
+            stop = Task(system, arm, q, target, duration, dq0=tuple(dq), decay=duration,
+                        friction=friction)
+            peak = float(kernel.evaluate_swarm(stop, still[None, :]).peak_abs_tau_a[0])
+            if best is None or peak < best[1]:
+                best = (stop, peak)
+            if bound is None or peak <= bound:
+                best = (stop, peak)
+                break
+        stop, peak = best
+        _track(x, t, stop, still)
+        event.predicted_peak, event.stopped = peak, stop.tf
+        event.compute_s += wallclock.perf_counter() - started
+        event.reason += (f"; the passive joint {off_q:.2g} rad, {off_dq:.2g} rad/s off its "
+                         f"motion: the active joint stopped in {stop.tf:g} s (peak "
+                         f"{peak:.3g} N m predicted)")
 
     def _continuation(x, t, moving: Task) -> np.ndarray:
         """The rest of the motion being tracked as a vector of the re-plan's family: its
@@ -889,6 +983,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
                                                strict=True), strict=True))
 
     search = {"starts": settings.search_starts_for(task.system)}
+    # What every new motion's predicted peak torque is held to: the margin's share of
+    # tau_max (None: no bound).
+    bound = None if settings.tau_max is None else settings.torque_margin * settings.tau_max
     # The bounds themselves, which a plan beyond the torque margin must still keep.
     unmargined = Limits(tau_max=settings.tau_max, dq_max=settings.dq_max)
     # The first motion's planned passive joint.

@@ -249,3 +249,14 @@ def test_replan_holds_on_a_steeper_surface_by_default():
     assert config_from_dict(data).gains.hold_mu == 0.5
     data["controller"].update(passive="open-loop", hold_gain=250.0)
     assert config_from_dict(data).gains.hold_mu == 0.5
+
+
+def test_the_lost_motion_keys_reach_the_supervisor():
+    data = _base()
+    data["controller"].update(passive="replan", stop_when_lost=False,
+                              lost_velocity=0.5)
+    settings = config_from_dict(data).replan
+    assert settings.stop_when_lost is False and settings.lost_velocity == 0.5
+    data["controller"].update(passive="open-loop", lost_velocity=None)
+    with pytest.raises(UsageError, match="stop_when_lost applies to"):
+        config_from_dict(data)

@@ -137,6 +137,8 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     ('max_delay = -0.01', "controller.max_delay"),
     ('recovery_tolerance = [5e-3, 0.0]', "controller.recovery_tolerance[1]"),
     ('recovery_tolerance = [5e-3]', "controller.recovery_tolerance"),
+    ('lost_velocity = -1.0', "controller.lost_velocity"),
+    ('stop_when_lost = 1', "controller.stop_when_lost"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -219,9 +221,63 @@ def test_a_push_at_rest_is_recovered_from():
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
 
 
-def test_recovery_is_on_by_default_for_the_pendubot_only():
+@pytest.fixture(scope="module")
+def lost_runs():
+    """sim1_pp, its elbow pushed early in the motion (0.74 N m, sigma 0.077 s at 0.16 s,
+    like the robustness benchmark's profile 4): no re-plan from 0.5 s on finds a motion
+    within the bound. Run with and without stop_when_lost, to 1.9 s."""
+    from ptlum.plant.imperfect import Imperfections, Pulse
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    config = replace(config, simulation=SimulationSpec(1.9, 1e-3),
+                     imperfections=Imperfections(pulses=(Pulse(2, 0.16, 0.077, 0.74),)))
+    return {stop: simulate(replace(config, replan=replace(settings, stop_when_lost=stop)),
+                           plan) for stop in (True, False)}
+
+
+def test_a_lost_motion_is_stopped_and_the_passive_joint_coasts(lost_runs, tmp_path):
+    """The re-plan at 0.5 s finds nothing, the elbow 0.46 rad and 1.2 rad/s off its
+    motion: the active joint is brought to rest within the margin, and then the elbow
+    coasts. With the shoulder at rest the elbow's equation reads m22 ddq2 = 0 (its
+    coupling term is b sin(q2) dq1^2), so its velocity stays what the stop left it
+    (measured: constant to 1e-6 rad/s, the shoulder within 1e-4 rad/s of rest); 1e-2
+    leaves room for the controller's boundary layer. Tracking the motion on instead
+    spins the elbow up to 15 rad/s at 24 N m (tau_max 3 N m)."""
+    stopped, tracked = lost_runs[True], lost_runs[False]
+    first = stopped.replans[0]
+    assert not first["accepted"] and "the active joint stopped" in first["reason"]
+    assert 0 < first["stopped"] <= 2.0 and first["predicted_peak"] <= 0.85 * 3.0
+    t = stopped.time
+    coasting = t >= first["t"] + first["stopped"] + 0.05
+    assert np.abs(stopped.state[coasting, 2]).max() < 1e-2
+    assert np.ptp(stopped.state[coasting, 3]) < 1e-2
+    after = t >= first["t"]
+    assert np.abs(stopped.tau[after, 0]).max() <= 3.0
+    assert np.abs(tracked.tau[after, 0]).max() > 3.0
+    assert np.abs(tracked.state[:, 3]).max() > 2 * np.abs(stopped.state[:, 3]).max()
+    assert all(e["stopped"] is None for e in tracked.replans)
+    # The log's /ptlum/replan topic says so too.
+    from ptlum.experiments.logs import read_run_log
+    from ptlum.experiments.run import open_run_log
+
+    config = paper_case("sim1_pp").config
+    with open_run_log(tmp_path / "log.mcap", config, plan_experiment(config),
+                      "native") as writer:
+        for event in stopped.replans:
+            writer.channels.log_replan(event)
+    logged = read_run_log(tmp_path / "log.mcap").replans
+    assert [r.get("stopped") for r in logged] == [e["stopped"] for e in stopped.replans]
+
+
+def test_recovery_and_the_stop_are_on_by_default_for_the_pendubot_only():
     default = ReplanSettings(times=(1.0,))
     assert default.recovery_for("pendubot") and not default.recovery_for("acrobot")
+    assert default.stop_for("pendubot") and not default.stop_for("acrobot")
+    for given in (True, False):
+        chosen = ReplanSettings(times=(1.0,), stop_when_lost=given)
+        assert chosen.stop_for("pendubot") is given and chosen.stop_for("acrobot") is given
     for given in (True, False):
         chosen = ReplanSettings(times=(1.0,), recovery=given)
         assert chosen.recovery_for("pendubot") is given
@@ -289,6 +345,8 @@ def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
     ({"check_every": 0.0}, "check_every"),
     ({"settle_by": 0.0}, "settle_by"), ({"settle_by": float("inf")}, "settle_by"),
     ({"tolerance": (1e-3,)}, "tolerance"), ({"recovery_time": float("nan")}, "recovery_time"),
+    ({"lost_velocity": 0.0}, "lost_velocity"), ({"lost_velocity": float("inf")},
+                                                "lost_velocity"),
     ({"search_starts": -1}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
 ])
 def test_bad_recovery_settings_are_refused(change, culprit):

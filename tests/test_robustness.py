@@ -30,8 +30,10 @@ def test_quick_benchmark_writes_its_rates_and_runs(tmp_path, capsys):
     with open(out / "runs.csv") as table:
         rows = list(csv.DictReader(table))
     assert len(rows) == 51
-    # Open loop: no supervisor, so no share of a hold's slope.
+    # Open loop: no supervisor, so no share of a hold's slope and no stop (unknown in a
+    # run that diverged: k = 2 here).
     assert all(r["hold_scale"] == "nan" for r in rows)
+    assert all(r["stops"] == ("nan" if r["error"] else "0") for r in rows)
     # The unperturbed levels (the nominal arm, no noise, an ideal actuator, no delay) are
     # the paper's case itself, which the open loop reaches.
     nominal = [r for r in rows if (r["category"] == "model" and r["parameter"] in

@@ -38,6 +38,7 @@ from ptlum.plant.imperfect import Imperfections, Pulse
 from ptlum.smc import SMCGains
 from ptlum.smc.replan import (
     DEFAULT_REPLAN_FRACTIONS,
+    LOST_VELOCITY,
     RECOVERY_TOLERANCE,
     ReplanSettings,
     replan_gains,
@@ -286,7 +287,9 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                           recovery=controller.recovery,
                           recovery_time=controller.recovery_time,
                           recovery_tolerance=tuple(tolerance),
-                          skip_on_track=controller.skip_on_track)
+                          skip_on_track=controller.skip_on_track,
+                          stop_when_lost=controller.stop_when_lost,
+                          lost_velocity=controller.lost_velocity or LOST_VELOCITY)
 
 
 def _foreign(plant, path) -> ForeignFMU | None:

@@ -205,7 +205,7 @@ class PlannerSection(PlannerSettings):
 _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
                           "identity_window", "ratio_from_passive", "max_delay", "observer",
                           "recovery", "recovery_time", "recovery_tolerance",
-                          "skip_on_track"})
+                          "skip_on_track", "stop_when_lost", "lost_velocity"})
 
 
 class ControllerSection(_Section):
@@ -269,6 +269,14 @@ class ControllerSection(_Section):
     skip_on_track: Annotated[bool, msgspec.Meta(description=(
         "replan: keep the motion at a re-plan time when the passive joint follows it "
         "within the tolerance"))] = False
+    stop_when_lost: Annotated[bool, msgspec.Meta(description=(
+        "replan: when a re-plan finds no motion and the passive joint's velocity is off "
+        "its planned motion's by more than lost_velocity, bring the active joint to rest "
+        "instead of tracking a motion that no longer lands (docs/replanning.md); default "
+        "true on the Pendubot, false on the Acrobot"))] | None = None
+    lost_velocity: Annotated[float, msgspec.Meta(gt=0, description=(
+        "replan: how far the passive joint's velocity must be off its planned motion's "
+        "for stop_when_lost (rad/s); default 0.25"))] | None = None
 
     def check_replan(self, tf: float) -> None:
         """The re-plan keys go with passive = "replan" and fit the motion."""

@@ -110,6 +110,9 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # recovery_tolerance = [5e-3, 5e-3]  # replan: off (rad) or drifting (rad/s) at rest,
 #                              #   beyond which a recovery starts
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
+# stop_when_lost = true        # replan: stop the active joint when a re-plan finds nothing
+# lost_velocity = 0.25         #   and the passive joint moves this far (rad/s) off its motion
+#                              #   (default: true on the Pendubot, false on the Acrobot)
 
 # [model]                      # what the planner and controller believe; default [plant]
 # m1 = 0.2 ...                 # m1, m2, L1, L2, J1, J2, as in [plant]

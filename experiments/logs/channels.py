@@ -296,7 +296,7 @@ class RunChannels:
                   "windowed": bool(event.get("windowed", False)),
                   "delay": float(event.get("delay", 0.0)), "theta_a": theta[0],
                   "theta_b": theta[1], "theta_d": theta[2], "target_q1": target[0],
-                  "target_q2": target[1]}
+                  "target_q2": target[1], "stopped": event.get("stopped")}
         if event.get("friction") is not None:
             values.update(zip(("b1", "b2", "cf1", "cf2"), event["friction"], strict=True))
         message = {key: (float(value) if not isinstance(value, bool | str) else value)

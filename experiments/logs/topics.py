@@ -57,7 +57,7 @@ REFERENCE_FIELDS = REFERENCE_SIGNALS
 PLANNER_FIELDS = ("iteration", "best_h", "evaluations")
 REPLAN_FIELDS = ("t", "accepted", "reason", "compute_s", "predicted_peak", "h", "identified",
                  "windowed", "delay", "theta_a", "theta_b", "theta_d", "target_q1", "target_q2",
-                 "b1", "b2", "cf1", "cf2")
+                 "b1", "b2", "cf1", "cf2", "stopped")
 
 #: Frames of ``/tf``, root first: joint 1 sits at the world origin.
 FRAMES = ("world", "link1", "link2", "tip")
@@ -146,8 +146,9 @@ JSON_SCHEMAS: dict[str, dict] = {
          "accepted": ("boolean", "its motion replaced the one being tracked"),
          "reason": ("string", "'planned', or why not"),
          "compute_s": ("number", "seconds the re-plan took"),
-         "predicted_peak": ("number", "peak abs tau_a the identified model predicts (N m)."
-                            " Left out when refused."),
+         "predicted_peak": ("number", "peak abs tau_a the identified model predicts (N m)"
+                            " for the new motion; for a stop (stopped), the controller's "
+                            "model for the stop. Left out when refused without a stop."),
          "h": ("number", "the new plan's h. Left out when refused."),
          "identified": ("boolean", "the estimate was identified (else the nominal model)"),
          "windowed": ("boolean", "the estimate is the identities' fit with an offset per "
@@ -164,7 +165,10 @@ JSON_SCHEMAS: dict[str, dict] = {
                 "until identified). Left out unless friction is identified."),
          "b2": ("number", "the joint 2 viscous friction, as b1 (N m s/rad)"),
          "cf1": ("number", "the joint 1 Coulomb friction, as b1 (N m)"),
-         "cf2": ("number", "the joint 2 Coulomb friction, as b1 (N m)")},
+         "cf2": ("number", "the joint 2 Coulomb friction, as b1 (N m)"),
+         "stopped": ("number", "refused with the passive joint far off its motion: the "
+                     "active joint was brought to rest in this many s instead "
+                     "(stop_when_lost). Left out otherwise.")},
         required=["t", "accepted", "reason", "compute_s", "identified"]),
 }
 #: The JSON topics and their fields, for writer and reader.
