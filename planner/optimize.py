@@ -411,8 +411,10 @@ class SearchResult:
 
     Attributes
     ----------
-    p : ndarray, shape (n,)
-        Best parameter vector (its score is the lowest seen).
+    p : ndarray, shape (n,) or None
+        Best parameter vector (its score is the lowest seen). None only from the
+        projection without its polish when no point of its pool reaches the active
+        joint's target (:func:`~ptlum.planner.plan_task` refuses that task).
     score : float
         Its h plus the limits' excess.
     evaluations : int

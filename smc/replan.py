@@ -360,16 +360,17 @@ class ReplanSettings:
     def stop_for(self, system: System) -> bool:
         """Whether a lost motion is stopped for ``system``: ``stop_when_lost``, or by
         default for the Pendubot and not for the Acrobot."""
-        if self.stop_when_lost is not None:
-            return bool(self.stop_when_lost)
-        return System(system) is System.PENDUBOT
+        return _pendubot_default(self.stop_when_lost, system)
 
     def recovery_for(self, system: System) -> bool:
         """Whether re-plans at rest are on for ``system``: ``recovery``, or by default on
         for the Pendubot and off for the Acrobot."""
-        if self.recovery is not None:
-            return bool(self.recovery)
-        return System(system) is System.PENDUBOT
+        return _pendubot_default(self.recovery, system)
+
+
+def _pendubot_default(given: bool | None, system: System) -> bool:
+    """A switch as given, or when None on for the Pendubot and off for the Acrobot."""
+    return bool(given) if given is not None else System(system) is System.PENDUBOT
 
 
 @dataclass
@@ -930,23 +931,21 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         started = wallclock.perf_counter()
         arm = equivalent_params(task.params, x[model][:3])
         friction = _model_friction(x) or NO_FRICTION
-        dq = [0.0, 0.0]
-        dq[active] = float(measured[2 + active])
-        dq[passive] = float(measured[2 + passive])
-        q = (float(measured[0]), float(measured[1]))
+        q, dq = (float(measured[0]), float(measured[1])), (float(measured[2]),
+                                                             float(measured[3]))
         # Every beta zero moves nothing; the plateaus at their least keep the vector in
         # the family's bounds for any window, as the next re-plan's warm start.
         still = np.zeros(settings.family.n_params)
         still[:settings.family.orders] = basis.RHO_MIN
         best = None
         for duration in _STOP_DURATIONS:
-            stop = Task(system, arm, q, target, duration, dq0=tuple(dq), decay=duration,
+            stop = Task(system, arm, q, target, duration, dq0=dq, decay=duration,
                         friction=friction)
             peak = float(kernel.evaluate_swarm(stop, still[None, :]).peak_abs_tau_a[0])
+            # Shortest first: the first within the margin is also the least so far.
             if best is None or peak < best[1]:
                 best = (stop, peak)
             if bound is None or peak <= bound:
-                best = (stop, peak)
                 break
         stop, peak = best
         _track(x, t, stop, still)
