@@ -281,7 +281,7 @@ class Oracle:
         """The least T (s) found that lands within the bound, warm-started from the
         least-peak landings of ``horizons``, and its verification miss."""
         m = max(2, math.ceil(max(horizons) / self.n / self.max_substep))
-        best = None
+        found = []
         for horizon in horizons:
             peak_landing = self.landing(m)
             s = np.linspace(0.0, 1.0, self.n + 1)
@@ -293,12 +293,13 @@ class Oracle:
                 xt, ut, t, ok = self.landing(m, "time").solve(
                     x0, xf, horizon * scale, np.zeros((2, self.n * (2 * m + 1))), x,
                     np.clip(u, -self.bound, self.bound))
-                if ok and np.abs(ut).max() <= self.bound * (1 + 1e-6) and (
-                        best is None or t < best[0]):
-                    best = (t, ut)
-        if best is None:
-            return None, None
-        return best[0], _miss(_reintegrated(self.params, x0, best[1], best[0], (), 0.0), xf)
+                if ok and np.abs(ut).max() <= self.bound * (1 + 1e-6):
+                    found.append((t, ut))
+        for t, ut in sorted(found, key=lambda pair: pair[0]):    # the least that verifies
+            miss = _miss(_reintegrated(self.params, x0, ut, t, (), 0.0), xf)
+            if miss <= VERIFIED:
+                return t, miss
+        return None, None
 
     def _smooth_random(self, modes: int = 4) -> np.ndarray:
         t = np.linspace(0.0, 1.0, self.n)
@@ -331,11 +332,21 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
 
+    from ptlum.errors import UsageError
     from ptlum.experiments.paper import paper_case
     from ptlum.experiments.robustness import DURATION
     from ptlum.plant.imperfect import random_pulses
 
-    paper = paper_case(args.case)
+    try:
+        profiles = _profiles(args.profiles)
+    except ValueError:
+        parser.error(f"--profiles: expected numbers and ranges such as 0-49,60, got "
+                     f"{args.profiles!r}")
+    try:
+        paper = paper_case(args.case)
+    except UsageError as exc:
+        print(f"study_pulse_oracle: {exc}", file=sys.stderr)
+        return 2
     config, bound = paper.config, paper.tau_bound
     if config.system.passive != 1:
         print(f"study_pulse_oracle: {args.case} is not a Pendubot case (the Acrobot's bound "
@@ -365,7 +376,7 @@ def main(argv=None) -> int:
     unpushed = ()
     if args.study == "non-causal":
         unpushed = (oracle.unpushed(np.array([*config.q0, 0.0, 0.0]), xf, DURATION),)
-    for profile in _profiles(args.profiles):
+    for profile in profiles:
         pulses = random_pulses(profile, bound, 7.0)
         last = max((p for p in pulses if p.joint == 2), key=lambda p: p.center)
         jump = last.impulse() / d
