@@ -267,6 +267,7 @@ class Oracle:
         return None, None
 
     def substeps(self, horizon: float) -> int:
+        """RK4 substeps per interval: none longer than ``max_substep``."""
         return max(2, math.ceil(horizon / self.n / self.max_substep))
 
     def unpushed(self, x0, xf, horizon):
@@ -280,19 +281,17 @@ class Oracle:
     def least_time(self, x0, xf, horizons):
         """The least T (s) found that lands within the bound, warm-started from the
         least-peak landings of ``horizons``, and its verification miss."""
-        m = max(2, math.ceil(max(horizons) / self.n / self.max_substep))
+        m = self.substeps(max(horizons))
+        still, s = np.zeros((2, self.n * (2 * m + 1))), np.linspace(0.0, 1.0, self.n + 1)
         found = []
         for horizon in horizons:
-            peak_landing = self.landing(m)
-            s = np.linspace(0.0, 1.0, self.n + 1)
-            x, u, _, landed = peak_landing.solve(x0, xf, horizon, np.zeros((2, self.n * (
-                2 * m + 1))), np.outer(x0, 1 - s) + np.outer(xf, s), np.zeros(self.n))
+            x, u, _, landed = self.landing(m).solve(
+                x0, xf, horizon, still, np.outer(x0, 1 - s) + np.outer(xf, s), np.zeros(self.n))
             if not landed:
                 continue
             for scale in (1.0, 0.8, 0.6):
-                xt, ut, t, ok = self.landing(m, "time").solve(
-                    x0, xf, horizon * scale, np.zeros((2, self.n * (2 * m + 1))), x,
-                    np.clip(u, -self.bound, self.bound))
+                _, ut, t, ok = self.landing(m, "time").solve(
+                    x0, xf, horizon * scale, still, x, np.clip(u, -self.bound, self.bound))
                 if ok and np.abs(ut).max() <= self.bound * (1 + 1e-6):
                     found.append((t, ut))
         for t, ut in sorted(found, key=lambda pair: pair[0]):    # the least that verifies
