@@ -124,14 +124,13 @@ class Landing:
 
 def _interval(ca, coefficients, m: int):
     """x_{k+1} = F(x_k, u_k, h, D_k): RK4 over m substeps of h, D_k (2, 2m + 1) the pulses
-    at the stage times t_k + j h / 2 (the model of ptlum.plant.dynamics, a, b, d form)."""
-    a, b, d = coefficients
+    at the stage times t_k + j h / 2 (M and H from ptlum.plant.dynamics.model_entries,
+    evaluated on casadi's symbols)."""
+    from ptlum.plant.dynamics import model_entries
 
     def f(x, tau1, tau2):
-        c2, bs2 = ca.cos(x[1]), b * ca.sin(x[1])
-        m11, m12, m22 = a + 2 * b * c2, d + b * c2, d
-        r1 = tau1 + bs2 * (x[3] * x[3] + 2 * x[2] * x[3])
-        r2 = tau2 - bs2 * x[2] * x[2]
+        m11, m12, m22, h1, h2 = model_entries(coefficients, x[1], x[2], x[3], ca.cos, ca.sin)
+        r1, r2 = tau1 - h1, tau2 - h2
         det = m11 * m22 - m12 * m12
         return ca.vertcat(x[2], x[3], (m22 * r1 - m12 * r2) / det,
                           (m11 * r2 - m12 * r1) / det)
@@ -153,46 +152,47 @@ def _miss(end, xf) -> float:
     return float(np.abs(np.asarray(end) - np.asarray(xf)).max())
 
 
-def _pulse_torque(pulses, t):
-    """The pulses' torque on both joints at times t (shape t.shape + (2,))."""
-    t = np.asarray(t, dtype=float)
-    out = np.zeros(t.shape + (2,))
-    for p in pulses:
-        out[..., p.joint - 1] += p.amplitude * np.exp(-0.5 * ((t - p.center) / p.sigma) ** 2)
-    return out
+def _pushed(pulses):
+    """The pulses as the benchmark's plant applies them (Imperfections.pulse_torque)."""
+    from ptlum.plant.imperfect import Imperfections
+
+    return Imperfections(pulses=tuple(pulses))
 
 
 def _stage_pulses(pulses, horizon, n, m, t0):
     j = np.arange(2 * m + 1)[None, :]
     t = t0 + np.arange(n)[:, None] * (horizon / n) + j * horizon / (n * m) / 2
-    return _pulse_torque(pulses, t).reshape(n * (2 * m + 1), 2).T
+    return _pushed(pulses).pulse_profile(t.ravel()).T
+
+
+def _rhs(params, pulses):
+    """d/dt (q, dq) under a held active torque and the pulses: f(t, y, torque)."""
+    from ptlum.plant.dynamics import forward_dynamics
+
+    pushed = _pushed(pulses)
+
+    def f(t, y, torque):
+        tau = np.array([torque, 0.0]) + pushed.pulse_torque(t)
+        return np.concatenate([y[2:], forward_dynamics(params, y[:2], y[2:], tau)])
+    return f
 
 
 def _reintegrated(params, x0, u, horizon, pulses, t0):
     """The end state of the torques ``u`` re-integrated by DOP853, interval by interval."""
     from scipy.integrate import solve_ivp
 
-    from ptlum.plant.dynamics import forward_dynamics
-
+    f = _rhs(params, pulses)
     x = np.array(x0, dtype=float)
     width = horizon / len(u)
     for k, torque in enumerate(u):
-        def rhs(t, y, torque=float(torque)):
-            tau = np.array([torque, 0.0]) + _pulse_torque(pulses, t)
-            return np.concatenate([y[2:], forward_dynamics(params, y[:2], y[2:], tau)])
-        x = solve_ivp(rhs, (t0 + k * width, t0 + (k + 1) * width), x, method="DOP853",
-                      rtol=1e-10, atol=1e-12, max_step=1e-3).y[:, -1]
+        x = solve_ivp(f, (t0 + k * width, t0 + (k + 1) * width), x, method="DOP853",
+                      args=(float(torque),), rtol=1e-10, atol=1e-12, max_step=1e-3).y[:, -1]
     return x
 
 
 def _rollout(params, x0, u, horizon, pulses, m, t0):
     """States at the interval ends of an RK4 roll-out of ``u`` (a start's states)."""
-    from ptlum.plant.dynamics import forward_dynamics
-
-    def f(t, y, torque):
-        tau = np.array([torque, 0.0]) + _pulse_torque(pulses, t)
-        return np.concatenate([y[2:], forward_dynamics(params, y[:2], y[2:], tau)])
-
+    f = _rhs(params, pulses)
     h, t, x = horizon / (len(u) * m), t0, np.array(x0, dtype=float)
     states = [x]
     for torque in u:
