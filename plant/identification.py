@@ -411,9 +411,11 @@ class MomentumIdentifier:
             own = (1, 2, 4, 6) if passive == 1 else (0, 1, 2, 3, 5)
             for cols in subsets:
                 positions = [i for i, column in enumerate(cols) if column in own]
-                self._passive_columns[cols] = (
-                    positions, [k for k, i in enumerate(positions) if cols[i] < 3],
-                    [i for i, column in enumerate(cols) if column not in own])
+                inertia = [k for k, i in enumerate(positions) if cols[i] < 3]
+                others = [i for i, column in enumerate(cols) if column not in own]
+                self._passive_columns[cols] = tuple(
+                    np.array(indices, dtype=np.int64) for indices in (positions, inertia,
+                                                                      others))
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running
         # integrals since the start (of the applied torque, exact under a zero-order
@@ -605,23 +607,13 @@ class MomentumIdentifier:
         moments = np.column_stack([state[at["moment"]],
                                    state[at["lag_moment"]].reshape(self.lags, n).T]) \
             if self.lags else state[at["moment"]][:, None]
-        if not self._well_conditioned(corrected):
-            if n == 3 or not self._well_conditioned(corrected[:3, :3]):
-                return None
-            normal, corrected, moments = normal[:3, :3], corrected[:3, :3], moments[:3]
         squares = np.concatenate([state[at["square"]], state[at["lag_square"]]])
-        x = np.linalg.solve(corrected, moments)
-        residuals = np.maximum(squares - 2.0 * np.sum(x * moments, axis=0) +
-                               np.sum(x * (normal @ x), axis=0), 0.0)
+        residuals = _lag_residuals(np.ascontiguousarray(normal), corrected,
+                                   np.ascontiguousarray(moments), squares, self.max_condition)
+        if residuals is None:
+            return None
         residuals[int(state[at["samples"]][0]) // 4 + 1:] = math.inf
         return residuals
-
-    def _well_conditioned(self, normal) -> bool:
-        """The normal equations determine their unknowns: positive definite, with a
-        condition number at most ``max_condition``."""
-        eigenvalues = np.linalg.eigvalsh(normal)
-        return bool(eigenvalues[0] > 0 and
-                    eigenvalues[-1] <= self.max_condition * eigenvalues[0])
 
     def _estimate_from(self, normal, moment, square, rows, noise3, samples,
                        alone=None) -> Estimate:
@@ -679,56 +671,22 @@ class MomentumIdentifier:
         sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
         squares), not out of the residual, which the noise does scatter. With ``alone``
         (the passive identity's normal equations and noise share) the values of an
-        identified fit are :meth:`_ratio_fit`'s; the rest is the fit of both
-        identities'."""
-        m = moment.size
-        columns = tuple(range(m)) if columns is None else columns
+        identified fit are the passive identity's ratios (:func:`_solved_fit`) where
+        they differ from the fit of both's; the rest is the fit of both identities'."""
+        columns = tuple(range(moment.size)) if columns is None else columns
         scale, outer = self._scales[columns]
-        raw, normal = normal, normal - noise
-        eigenvalues = np.linalg.eigvalsh(normal)
-        condition = (float(eigenvalues[-1] / eigenvalues[0]) if eigenvalues[0] > 0
-                     else math.inf)
-        if rows <= m or condition > self.max_condition:
-            return (np.full(m, np.nan), np.full((m, m), np.inf), np.full(m, np.inf),
-                    condition, False)
-        x = np.linalg.solve(normal, moment)                      # scaled unknowns
-        residual = max(square - 2.0 * x @ moment + x @ raw @ x, 0.0)
-        covariance_scaled = residual / (rows - m) * np.linalg.inv(normal)
-        relative = np.sqrt(np.diag(covariance_scaled))
-        identified = bool(np.all(relative <= self.max_relative_error))
-        # The values of a fit that is not identified are never taken (the nominal model
-        # or the fallback to (a, b, d) is), so its ratio fit would be wasted: with
-        # friction, the seven-parameter fit is rarely identified under sensor noise.
-        if alone is not None and identified:
-            ratio = self._ratio_fit(normal, moment, *alone, columns)
-            if ratio is not None and _ratio_gap(ratio, x) > _RATIO_CONSISTENCY:
-                x = ratio
-        return (x * scale, covariance_scaled * outer, relative, condition, identified)
-
-    def _ratio_fit(self, normal, moment, alone, alone_noise, key):
-        """The scaled unknowns with the passive identity's ratios: the direction of its
-        columns that leaves its own rows least (its smallest eigenvector, noise taken
-        out; the identity is homogeneous), then that direction's scale and the other
-        columns from the active identity, whose normal equations are both's less the
-        passive's (``normal`` has the noise taken out already). None when the passive
-        identity does not single out a direction."""
-        m = moment.size
-        columns, inertia, others = self._passive_columns[key]
-        own = (alone - alone_noise)[np.ix_(columns, columns)]
-        eigenvalues, vectors = np.linalg.eigh(own)
-        if not eigenvalues[1] > 0 or eigenvalues[-1] > self.max_condition * eigenvalues[1]:
-            return None
-        direction = vectors[:, 0]
-        direction = direction * math.copysign(1.0, direction[inertia].sum())
-        basis = np.zeros((m, 1 + len(others)))
-        basis[columns, 0] = direction
-        basis[others, 1 + np.arange(len(others))] = 1.0
-        active = normal - (alone - alone_noise)
-        try:
-            z = np.linalg.solve(basis.T @ active @ basis, basis.T @ moment)
-        except np.linalg.LinAlgError:
-            return None
-        return basis @ z
+        if alone is None:
+            own, own_noise = _NO_BLOCK, _NO_BLOCK
+            positions, inertia, others = _NO_COLUMNS, _NO_COLUMNS, _NO_COLUMNS
+        else:
+            own, own_noise = (np.ascontiguousarray(block) for block in alone)
+            positions, inertia, others = self._passive_columns[columns]
+        values, covariance, relative, condition, identified = _solved_fit(
+            np.ascontiguousarray(normal), np.ascontiguousarray(noise),
+            np.ascontiguousarray(moment), float(square), int(rows), self.max_condition,
+            self.max_relative_error, alone is not None, own, own_noise, positions,
+            inertia, others)
+        return values * scale, covariance * outer, relative, condition, identified
 
     def _result(self, values, covariance, relative, condition, identified, samples,
                 friction_identified: bool = False) -> Estimate:
@@ -744,14 +702,125 @@ class MomentumIdentifier:
 #: agree to about 0.1 % and the fit of both is the less noisy; unseen torque moves the
 #: fit of both's by 0.1-2 %, the passive identity's not at all.
 _RATIO_CONSISTENCY = 1.5e-3
+#: _solved_fit's arguments when there is no passive identity to take ratios from.
+_NO_BLOCK = np.zeros((0, 0))
+_NO_COLUMNS = np.zeros(0, dtype=np.int64)
 
 
+@numba.njit(cache=True)
+def _solved_fit(raw, noise, moment, square, rows, max_condition, max_relative_error,
+                with_ratio, alone, alone_noise, positions, inertia, others):
+    """The fit of :meth:`MomentumIdentifier._fit` in the scaled unknowns: (values,
+    covariance, relative errors, condition, identified); NaN values and inf covariance
+    when the normal equations do not determine the unknowns.
+
+    Why compiled: the closed loop asks for the estimate every 10 ms, each up to three
+    fits, and on these 3x3 to 7x7 systems numpy's per-call checks cost ten times its
+    LAPACK (about 250 us an estimate, a sixth of a replan run, against 30). The LAPACK
+    calls are the same routines (numpy's inv is a solve against the identity, so it is
+    one here) and the sums run in numpy's order: every result is bit for bit numpy's.
+
+    With ``with_ratio`` and an identified fit, the values are those with the passive
+    identity's ratios (``alone``, its normal equations, less ``alone_noise``) where these
+    differ from the fit of both's by more than _RATIO_CONSISTENCY: the direction of its
+    columns (``positions``; ``inertia`` among them are a, b, d) that leaves its own rows
+    least (its smallest eigenvector, the identity being homogeneous), then that
+    direction's scale and the other columns (``others``) from the active identity,
+    whose normal equations are both's less the passive's. When the passive identity
+    singles out no direction, the fit of both's."""
+    m = moment.size
+    normal = raw - noise
+    eigenvalues = np.linalg.eigvalsh(normal)
+    condition = eigenvalues[-1] / eigenvalues[0] if eigenvalues[0] > 0 else np.inf
+    if rows <= m or condition > max_condition:
+        return (np.full(m, np.nan), np.full((m, m), np.inf), np.full(m, np.inf),
+                condition, False)
+    x = np.linalg.solve(normal, moment)
+    residual = square - (2.0 * x) @ moment + (x @ raw) @ x
+    residual = 0.0 if 0.0 > residual else residual   # Python's max(residual, 0.0)
+    covariance = residual / (rows - m) * np.linalg.solve(normal, np.eye(m))
+    relative = np.sqrt(np.diag(covariance))
+    identified = bool(np.all(relative <= max_relative_error))
+    # The values of a fit that is not identified are never taken (the nominal model or
+    # the fallback to (a, b, d) is), so its ratio fit would be wasted: with friction, the
+    # seven-parameter fit is rarely identified under sensor noise.
+    if not (with_ratio and identified):
+        return x, covariance, relative, condition, identified
+    own_all = alone - alone_noise
+    k = positions.size
+    own = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            own[i, j] = own_all[positions[i], positions[j]]
+    values, vectors = np.linalg.eigh(own)
+    if not values[1] > 0 or values[-1] > max_condition * values[1]:
+        return x, covariance, relative, condition, identified
+    direction = vectors[:, 0].copy()
+    lean = 0.0
+    for i in inertia:
+        lean += direction[i]
+    direction = direction * math.copysign(1.0, lean)
+    basis = np.zeros((m, 1 + others.size))
+    for i in range(k):
+        basis[positions[i], 0] = direction[i]
+    for i in range(others.size):
+        basis[others[i], 1 + i] = 1.0
+    active = normal - own_all
+    try:
+        z = np.linalg.solve(basis.T @ active @ basis, basis.T @ moment)
+    except Exception:  # numba's LinAlgError (a singular system): catchable only so
+        return x, covariance, relative, condition, identified
+    ratio = basis @ z
+    if _ratio_gap(ratio, x) > _RATIO_CONSISTENCY:
+        x = ratio
+    return x, covariance, relative, condition, identified
+
+
+@numba.njit(cache=True)
 def _ratio_gap(x, y) -> float:
     """The largest relative difference of b / d and a / d between two scaled fits."""
     if not (x[2] > 0 and y[2] > 0):
         return math.inf
-    return max(abs((x[i] / x[2]) / (y[i] / y[2]) - 1.0) if y[i] != 0 else math.inf
-               for i in (0, 1))
+    if y[0] == 0 or y[1] == 0:
+        return math.inf
+    first = abs((x[0] / x[2]) / (y[0] / y[2]) - 1.0)
+    second = abs((x[1] / x[2]) / (y[1] / y[2]) - 1.0)
+    return second if second > first else first      # Python's max, NaN included
+
+
+@numba.njit(cache=True)
+def _well_conditioned(normal, max_condition) -> bool:
+    """Normal equations that determine their unknowns: positive definite, with a
+    condition number at most ``max_condition``."""
+    eigenvalues = np.linalg.eigvalsh(normal)
+    return eigenvalues[0] > 0 and eigenvalues[-1] <= max_condition * eigenvalues[0]
+
+
+@numba.njit(cache=True)
+def _lag_residuals(normal, corrected, moments, squares, max_condition):
+    """The residual sums of squares of :meth:`MomentumIdentifier.delay_residuals`, one
+    per column of ``moments`` (the right-hand sides of the lags; ``squares`` their sums
+    of squares), solved with ``corrected`` (``normal`` less the velocity noise's share),
+    or with their (a, b, d) block when the whole do not determine their unknowns; None
+    when neither does. Compiled for the reason :func:`_solved_fit` is (every 10 ms of
+    a closed loop), summed in numpy's order: bit for bit numpy's."""
+    if not _well_conditioned(corrected, max_condition):
+        if normal.shape[0] == 3 or not _well_conditioned(corrected[:3, :3].copy(),
+                                                           max_condition):
+            return None
+        normal, corrected = normal[:3, :3].copy(), corrected[:3, :3].copy()
+        moments = moments[:3].copy()
+    x = np.linalg.solve(corrected, moments)
+    fitted = normal @ x
+    residuals = np.empty(squares.size)
+    for j in range(squares.size):
+        along, back = x[0, j] * moments[0, j], x[0, j] * fitted[0, j]
+        for i in range(1, x.shape[0]):
+            along += x[i, j] * moments[i, j]
+            back += x[i, j] * fitted[i, j]
+        value = squares[j] - 2.0 * along + back
+        residuals[j] = 0.0 if value < 0.0 else value   # np.maximum(value, 0.0)
+    return residuals
 
 
 @intrinsic

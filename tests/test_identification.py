@@ -458,3 +458,62 @@ def test_the_active_joints_friction_is_taken_before_the_seven_are_determined():
     assert estimate.theta == pytest.approx(inertia_coefficients(config.params), rel=1e-5)
     # Without the passive joint it cannot tell whose pair is safe to fit: (a, b, d) alone.
     assert plain.estimate().identified and not plain.estimate().friction_identified
+
+
+def _numpy_fit(raw, noise, moment, square, rows):
+    """The fit of both identities as the identifier computed it before it was compiled."""
+    normal = raw - noise
+    x = np.linalg.solve(normal, moment)
+    residual = max(square - 2.0 * x @ moment + x @ raw @ x, 0.0)
+    covariance = residual / (rows - moment.size) * np.linalg.inv(normal)
+    return x, covariance
+
+
+@pytest.mark.parametrize("n", [3, 5, 7])
+def test_the_compiled_fit_is_the_least_squares_fit(n):
+    """The compiled fit against numpy's formulation of it, on random normal equations
+    with a noise share taken out: the same LAPACK routines, so any difference beyond
+    rounding (1e-12 relative, the systems' condition being below 1e6) would be a changed
+    formula. Not identified when the relative errors exceed the bound, and ill-posed
+    (NaN values, inf covariance) when the rows do not outnumber the unknowns."""
+    from ptlum.plant.identification import _NO_BLOCK, _NO_COLUMNS, _solved_fit
+
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        rows = rng.normal(size=(40, n)) * rng.uniform(0.5, 2.0, size=n)
+        truth = rng.normal(size=n)
+        rhs = rows @ truth + 1e-3 * rng.normal(size=40)
+        raw, moment = rows.T @ rows, rows.T @ rhs
+        noise = 1e-3 * np.eye(n)
+        square = float(rhs @ rhs)
+        x, covariance, relative, condition, identified = _solved_fit(
+            raw, noise, moment, square, 40, 1e8, 0.01, False, _NO_BLOCK, _NO_BLOCK,
+            _NO_COLUMNS, _NO_COLUMNS, _NO_COLUMNS)
+        x_ref, covariance_ref = _numpy_fit(raw, noise, moment, square, 40)
+        np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(covariance, covariance_ref, rtol=1e-12, atol=1e-20)
+        np.testing.assert_allclose(relative, np.sqrt(np.diag(covariance_ref)), rtol=1e-12)
+        assert identified == bool(np.all(relative <= 0.01))
+        np.testing.assert_allclose(x, truth, atol=1e-2)
+    x, covariance, relative, _, identified = _solved_fit(
+        raw, noise, moment, square, n, 1e8, 0.01, False, _NO_BLOCK, _NO_BLOCK, _NO_COLUMNS,
+        _NO_COLUMNS, _NO_COLUMNS)
+    assert not identified and np.all(np.isnan(x)) and np.all(np.isinf(covariance))
+
+
+def test_a_ratio_fit_with_no_active_rows_keeps_the_fit_of_both():
+    """The passive identity's ratios need the active identity for their scale: with all
+    rows the passive joint's, its system is singular (numba's LinAlgError), and the fit
+    is that of both identities."""
+    from ptlum.plant.identification import _solved_fit
+
+    rng = np.random.default_rng(0)
+    rows = rng.normal(size=(40, 3))
+    rhs = rows @ np.array([0.05, 0.02, 0.03])
+    raw, moment = rows.T @ rows, rows.T @ rhs
+    zero = np.zeros((3, 3))
+    columns = np.array([1, 2], dtype=np.int64)
+    fit = _solved_fit(raw, zero, moment, float(rhs @ rhs), 40, 1e8, 1.0, True, raw, zero,
+                      columns, np.array([0, 1], dtype=np.int64), np.array([0], dtype=np.int64))
+    np.testing.assert_allclose(fit[0], np.linalg.solve(raw, moment), rtol=1e-12)
+    assert fit[4]
