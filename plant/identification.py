@@ -715,10 +715,11 @@ def _solved_fit(raw, noise, moment, square, rows, max_condition, max_relative_er
     when the normal equations do not determine the unknowns.
 
     Why compiled: the closed loop asks for the estimate every 10 ms, each up to three
-    fits, and on these 3x3 to 7x7 systems numpy's per-call checks cost ten times its
-    LAPACK (about 250 us an estimate, a sixth of a replan run, against 30). The LAPACK
-    calls are the same routines (numpy's inv is a solve against the identity, so it is
-    one here) and the sums run in numpy's order: every result is bit for bit numpy's.
+    fits, and on these 3x3 to 7x7 systems numpy's per-call checks are most of a fit's
+    cost: 22-25 us a fit against 7-10 compiled (the Python wrapper included), an
+    estimate 147 us against 81. The LAPACK calls are the same routines (numpy's inv is a
+    solve against the identity, so it is one here) and the sums run in numpy's order:
+    every result is bit for bit numpy's.
 
     With ``with_ratio`` and an identified fit, the values are those with the passive
     identity's ratios (``alone``, its normal equations, less ``alone_noise``) where these
