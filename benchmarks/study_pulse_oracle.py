@@ -26,6 +26,12 @@ does not, the problem is solved again with twice, then four times the substeps. 
     For each profile: from the start at rest, every pulse known in advance, over the
     whole 8 s. An upper bound on any controller's perturbation score. Its peak is the
     first start's that lands within tau_max, not the least.
+``solve-time``
+    What the search would cost in a loop: from the target at rest with the elbow at v
+    (``--speeds``, default 0.6,1.2), the least peak to land in 1.5 and 2 s, with 24 and
+    40 intervals; one solve from a straight line, then one from its solution with the
+    state moved (0.01 rad, 0.02 rad/s) and 0.1 s less, as a re-solve 0.1 s later would.
+    The peak is not held to tau_max.
 
 A "feasible" verdict is a proof (a verified trajectory); "no" is not: the problem is
 nonconvex and only a few starts are tried (a linear guess, a zero-torque rollout and
@@ -36,6 +42,7 @@ pulses). Needs the ``oracle`` extra (casadi)::
     .venv/bin/python benchmarks/study_pulse_oracle.py speeds [--case sim1_pp]
     .venv/bin/python benchmarks/study_pulse_oracle.py after-elbow|semi-causal|non-causal \\
         [--case sim1_pp] [--profiles 0-49] [--random 2]
+    .venv/bin/python benchmarks/study_pulse_oracle.py solve-time [--case sim1_pp]
 """
 
 from __future__ import annotations
@@ -318,9 +325,11 @@ def _profiles(text: str) -> list[int]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study", choices=("speeds", "after-elbow", "semi-causal",
-                                          "non-causal"))
+                                          "non-causal", "solve-time"))
     parser.add_argument("--case", default="sim1_pp")
-    parser.add_argument("--speeds", default="0.1,0.3,0.6,1.2,2.0,3.0")
+    parser.add_argument("--speeds", default=None,
+                        help="elbow speeds (rad/s); default 0.1,0.3,0.6,1.2,2.0,3.0 for "
+                        "speeds, 0.6,1.2 for solve-time")
     parser.add_argument("--profiles", default="0-49")
     parser.add_argument("--random", type=int, default=2, help="random starts per problem")
     args = parser.parse_args(argv)
@@ -353,13 +362,22 @@ def main(argv=None) -> int:
         return 2
     xf = np.array([*config.qd, 0.0, 0.0])
     d = _elbow_inertia(config.params)
+    speeds = args.speeds or ("0.6,1.2" if args.study == "solve-time" else
+                             "0.1,0.3,0.6,1.2,2.0,3.0")
+    try:
+        speeds = [float(v) for v in speeds.split(",")]
+    except ValueError:
+        parser.error(f"--speeds: expected numbers such as 0.6,1.2, got {args.speeds!r}")
     started = time.perf_counter()
+    if args.study == "solve-time":
+        _solve_times(config.params, bound, xf, speeds, args.case)
+        return 0
     if args.study == "speeds":
         oracle = Oracle(config.params, bound, 100, 0.01, args.random, 0)
         print(f"\n{args.case}: the least time to land from the target at rest with the elbow "
               f"at dq2, |tau_a| <= {bound:g} N m\n")
         print("| dq2 (rad/s) | least time (s) | re-integration miss |\n|---|---|---|")
-        for v in (float(s) for s in args.speeds.split(",")):
+        for v in speeds:
             t, miss = oracle.least_time(xf + [0.0, 0.0, 0.0, v], xf, (1.5, 2.0, 3.0))
             print(f"| {v:g} | {'not found' if t is None else f'{t:.3f}'} | "
                   f"{'' if miss is None else f'{miss:.1e}'} |", flush=True)
@@ -398,6 +416,35 @@ def main(argv=None) -> int:
     print(f"\n{args.case}, {args.study}: {feasible} of {total} profiles land within "
           f"{bound:g} N m ({time.perf_counter() - started:.0f} s)")
     return 0
+
+
+def _solve_times(params, bound: float, xf, speeds, case: str) -> None:
+    """The ``solve-time`` study's table (module docstring)."""
+    print(f"\n{case}: one solve of the least-peak landing from a straight line, then a "
+          f"re-solve from its solution (tau_max {bound:g} N m, not imposed)\n")
+    print("| intervals | dq2 (rad/s) | T (s) | first solve | lands | peak (N m) | re-solve | "
+          "lands | peak (N m) |\n|---|---|---|---|---|---|---|---|---|")
+    moved = np.array([0.0, 0.01, 0.0, 0.02])
+    for n, max_substep in ((24, 0.02), (40, 0.0125)):
+        oracle = Oracle(params, bound, n, max_substep, 0, 0)
+        s = np.linspace(0.0, 1.0, n + 1)
+        for v in speeds:
+            x0 = xf + [0.0, 0.0, 0.0, v]
+            for horizon in (1.5, 2.0):
+                m = oracle.substeps(horizon)
+                landing, still = oracle.landing(m), np.zeros((2, n * (2 * m + 1)))
+                started = time.perf_counter()
+                x, u, _, landed = landing.solve(x0, xf, horizon, still,
+                                                np.outer(x0, 1 - s) + np.outer(xf, s),
+                                                np.zeros(n))
+                first = time.perf_counter() - started
+                started = time.perf_counter()
+                _, u2, _, landed2 = landing.solve(x0 + moved, xf, horizon - 0.1, still, x, u)
+                again = time.perf_counter() - started
+                print(f"| {n} | {v:g} | {horizon:g} | {first * 1e3:.0f} ms | "
+                      f"{'yes' if landed else 'no'} | {np.abs(u).max():.2f} | "
+                      f"{again * 1e3:.0f} ms | {'yes' if landed2 else 'no'} | "
+                      f"{np.abs(u2).max():.2f} |", flush=True)
 
 
 def _elbow_inertia(params) -> float:
