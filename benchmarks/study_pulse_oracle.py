@@ -155,6 +155,17 @@ def _interval(ca, coefficients, m: int):
     return ca.Function("F", [x, u, h, pulses], [y])
 
 
+def _straight(x0, xf, n: int) -> np.ndarray:
+    """The states on the straight line from x0 to xf at the n + 1 nodes: a start."""
+    s = np.linspace(0.0, 1.0, n + 1)
+    return np.outer(x0, 1 - s) + np.outer(xf, s)
+
+
+def _no_pulses(n: int, m: int) -> np.ndarray:
+    """The stage pulses of a problem without any (n intervals of m substeps)."""
+    return np.zeros((2, n * (2 * m + 1)))
+
+
 def _miss(end, xf) -> float:
     return float(np.abs(np.asarray(end) - np.asarray(xf)).max())
 
@@ -242,9 +253,8 @@ class Oracle:
         ``starts``: (states, torques) tried first."""
         n = self.n
         m = self.substeps(horizon)
-        s = np.linspace(0.0, 1.0, n + 1)
-        blend = np.clip((s - 0.3) / 0.7, 0.0, 1.0)
-        guesses = [*starts, (np.outer(x0, 1 - s) + np.outer(xf, s), np.zeros(n))]
+        blend = np.clip((np.linspace(0.0, 1.0, n + 1) - 0.3) / 0.7, 0.0, 1.0)
+        guesses = [*starts, (_straight(x0, xf, n), np.zeros(n))]
         for k in range(self.starts + 1):
             u = np.zeros(n) if k == 0 else self._smooth_random()
             rolled = _rollout(self.params, x0, u, horizon, pulses, m, t0)
@@ -277,23 +287,26 @@ class Oracle:
         """RK4 substeps per interval: none longer than ``max_substep``."""
         return max(2, math.ceil(horizon / self.n / self.max_substep))
 
+    def from_line(self, x0, xf, horizon, m: int):
+        """One least-peak solve without pulses, from the straight line and zero torque,
+        with ``m`` substeps: (states, torques, T, landed by its own RK4)."""
+        return self.landing(m).solve(x0, xf, horizon, _no_pulses(self.n, m),
+                                     _straight(x0, xf, self.n), np.zeros(self.n))
+
     def unpushed(self, x0, xf, horizon):
         """The least-peak landing without pulses from a linear start, as (states,
         torques): the non-causal study's first start (the plan the pulses disturb)."""
-        m, s = self.substeps(horizon), np.linspace(0.0, 1.0, self.n + 1)
-        x, u, _, _ = self.landing(m).solve(x0, xf, horizon, np.zeros((2, self.n * (
-            2 * m + 1))), np.outer(x0, 1 - s) + np.outer(xf, s), np.zeros(self.n))
+        x, u, _, _ = self.from_line(x0, xf, horizon, self.substeps(horizon))
         return x, u
 
     def least_time(self, x0, xf, horizons):
         """The least T (s) found that lands within the bound, warm-started from the
         least-peak landings of ``horizons``, and its verification miss."""
         m = self.substeps(max(horizons))
-        still, s = np.zeros((2, self.n * (2 * m + 1))), np.linspace(0.0, 1.0, self.n + 1)
+        still = _no_pulses(self.n, m)
         found = []
         for horizon in horizons:
-            x, u, _, landed = self.landing(m).solve(
-                x0, xf, horizon, still, np.outer(x0, 1 - s) + np.outer(xf, s), np.zeros(self.n))
+            x, u, _, landed = self.from_line(x0, xf, horizon, m)
             if not landed:
                 continue
             for scale in (1.0, 0.8, 0.6):
@@ -427,19 +440,16 @@ def _solve_times(params, bound: float, xf, speeds, case: str) -> None:
     moved = np.array([0.0, 0.01, 0.0, 0.02])
     for n, max_substep in ((24, 0.02), (40, 0.0125)):
         oracle = Oracle(params, bound, n, max_substep, 0, 0)
-        s = np.linspace(0.0, 1.0, n + 1)
         for v in speeds:
             x0 = xf + [0.0, 0.0, 0.0, v]
             for horizon in (1.5, 2.0):
                 m = oracle.substeps(horizon)
-                landing, still = oracle.landing(m), np.zeros((2, n * (2 * m + 1)))
                 started = time.perf_counter()
-                x, u, _, landed = landing.solve(x0, xf, horizon, still,
-                                                np.outer(x0, 1 - s) + np.outer(xf, s),
-                                                np.zeros(n))
+                x, u, _, landed = oracle.from_line(x0, xf, horizon, m)
                 first = time.perf_counter() - started
                 started = time.perf_counter()
-                _, u2, _, landed2 = landing.solve(x0 + moved, xf, horizon - 0.1, still, x, u)
+                _, u2, _, landed2 = oracle.landing(m).solve(x0 + moved, xf, horizon - 0.1,
+                                                            _no_pulses(n, m), x, u)
                 again = time.perf_counter() - started
                 print(f"| {n} | {v:g} | {horizon:g} | {first * 1e3:.0f} ms | "
                       f"{'yes' if landed else 'no'} | {np.abs(u).max():.2f} | "
