@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ptlum.plant import (
     PARAMETER_NAMES,
     STATE_NAMES,
@@ -17,7 +19,7 @@ from ptlum.plant import (
 from ptlum.plant.dynamics import inertia_coefficients
 from ptlum.plant.identification import FRICTION_PARAMETER_NAMES
 
-from .law import SMCGains, sliding_mode_terms, surface_slope, switching_gain
+from .law import SMCGains, _controller_output
 
 if TYPE_CHECKING:
     import control
@@ -111,35 +113,22 @@ def controller_system(system: System | str, model: PlantParams, gains: SMCGains,
     active = system.active
     cache: dict = {}
 
-    def constants(p) -> tuple:
+    def constants(p) -> np.ndarray:
         # Rebuilding (and validating) PlantParams and SMCGains on every call would cost
         # more than the law itself; the model only changes when the parameters do.
         key = tuple([p[k] for k in keys]) + (p.get(prefix + "hold"), p.get(prefix + "hold_mu"))
         if key not in cache:
             cache.clear()
-            cache[key] = (inertia_coefficients(PlantParams(*key[4:-2])),
-                          SMCGains(*key[:4], hold=key[-2], hold_mu=key[-1]))
+            held = SMCGains(*key[:4], hold=key[-2], hold_mu=key[-1])
+            cache[key] = np.array([held.mu, held.phi, held.eps, held.zeta,
+                                   math.nan if held.hold is None else held.hold,
+                                   math.nan if held.hold_mu is None else held.hold_mu,
+                                   *inertia_coefficients(PlantParams(*key[4:-2]))])
         return cache[key]
 
     def outfcn(t, x, u, p):
-        coefficients, held = constants(p)
-        mu, phi, eps, zeta = held.mu, held.phi, held.eps, held.zeta
-        if held.hold is not None:
-            eps = switching_gain(held, t, float(u[1]), float(u[2]),
-                                 *((float(u[-2]), float(u[-1])) if hold_input else ()))
-            mu = surface_slope(held, t, float(u[1]), float(u[2]))
-        friction = None
-        if model_inputs:
-            coefficients = (float(u[7]), float(u[8]), float(u[9]))
-            if friction_inputs:
-                friction = (float(u[10]), float(u[11]), float(u[12]), float(u[13]))
-        tau_a, s, e, de = sliding_mode_terms(
-            coefficients, active, float(u[3]), float(u[4]), float(u[5]), float(u[6]),
-            float(u[0]), float(u[1]), float(u[2]), mu, phi, eps, zeta,
-            cos=math.cos, sin=math.sin, absolute=abs, friction=friction)
-        out = [0.0, 0.0, s, e, de]
-        out[active] = tau_a
-        return out
+        return _controller_output(float(t), np.asarray(u, dtype=float), constants(p), active,
+                                  model_inputs, friction_inputs, hold_input)
 
     params = {k: getattr(gains, g) for k, g in zip(gain_keys, GAIN_NAMES, strict=True)}
     for name in ("hold", "hold_mu"):

@@ -18,11 +18,17 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
 from ptlum.plant.friction import joint_friction
+
+# The compiled twins of model_entries and joint_friction, the native stepper's (one
+# compilation, one cache), for the per-step law (_controller_output).
+from ptlum.plant.stepper import _cos, _entries, _joint_friction, _sin
 
 __all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms",
            "switching_gain", "surface_slope"]
@@ -100,6 +106,7 @@ class ControlOutput(NamedTuple):
     de: np.ndarray
 
 
+@register_jitable
 def holding_share(velocity_gain: float) -> float:
     """The share g of the deadbeat slope that leaves the held velocity the least variance
     when the estimate takes ``velocity_gain`` (K) of each change at once: r g^2 + g - 1 = 0
@@ -191,11 +198,19 @@ def switching_gain(gains: SMCGains, t, dq_ref, ddq_ref, scale=1.0, velocity_gain
     holding = _holds(t, dq_ref, ddq_ref)
     if holding is False:
         return gains.eps            # (first: the per-step controller calls it on floats)
-    full = (gains.hold - gains.phi) * gains.zeta
-    holding_eps = scale * max(holding_share(velocity_gain) * full, min(gains.eps, full))
+    holding_eps = _holding_eps(gains.hold, gains.phi, gains.zeta, gains.eps, scale,
+                               velocity_gain)
     if holding is True:
         return holding_eps
     return np.where(holding, holding_eps, gains.eps)
+
+
+@register_jitable
+def _holding_eps(hold, phi, zeta, eps, scale, velocity_gain):
+    """The switching term's gain while the law holds (:func:`switching_gain`), on floats;
+    also what the compiled law takes (:func:`_controller_output`)."""
+    full = (hold - phi) * zeta
+    return scale * max(holding_share(velocity_gain) * full, min(eps, full))
 
 
 def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref,
@@ -236,6 +251,14 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
         # The friction torque opposes the motion; in the bias it is subtracted.
         h1 = h1 - joint_friction(dq1, b1, cf1)
         h2 = h2 - joint_friction(dq2, b2, cf2)
+    return _law_terms(m11, m12, m22, h1, h2, active, q1, q2, dq1, dq2, q_ref, dq_ref,
+                      ddq_ref, mu, phi, eps, zeta, absolute)
+
+
+def _law_terms(m11, m12, m22, h1, h2, active, q1, q2, dq1, dq2, q_ref, dq_ref, ddq_ref, mu,
+               phi, eps, zeta, absolute):
+    """:func:`sliding_mode_terms` from the model's entries on: the one place the law's
+    arithmetic is written (compiled too, :func:`_controller_output`)."""
     det = m11 * m22 - m12 * m12
     if active == 0:
         e, de = q1 - q_ref, dq1 - dq_ref
@@ -247,6 +270,50 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
     reaching = -phi * s - eps * s / (absolute(s) + zeta)
     tau_a = ((reaching - mu * de + ddq_ref) * det - f_active) / m_passive
     return tau_a, s, e, de
+
+
+_law_terms_compiled = numba.njit(cache=True)(_law_terms)
+
+
+@numba.njit(cache=True)
+def _abs(x):
+    return abs(x)
+
+
+@numba.njit(cache=True)
+def _controller_output(t, u, constants, active, model_inputs, friction_inputs, hold_input):
+    """The controller's outputs [tau1, tau2, S, e, de] at one sample, compiled: the law of
+    :func:`sliding_mode_terms` with the hold of :func:`switching_gain` and
+    :func:`surface_slope`, on the inputs ``u`` of :func:`ptlum.smc.controller_system`.
+
+    Why compiled: the closed loop evaluates the law at every control step, and on Python
+    floats it cost about 8 us a step of a replan run's 110 (the operations, and so the
+    torques, are the same, bit for bit).
+
+    ``constants``: mu, phi, eps, zeta, hold and hold_mu (NaN for None), then the model's
+    (a, b, d), used unless ``model_inputs``."""
+    mu, phi, eps, zeta = constants[0], constants[1], constants[2], constants[3]
+    hold, hold_mu = constants[4], constants[5]
+    a, b, d = constants[6], constants[7], constants[8]
+    q_ref, dq_ref, ddq_ref = u[0], u[1], u[2]
+    q1, q2, dq1, dq2 = u[3], u[4], u[5], u[6]
+    if not math.isnan(hold) and t > 0 and dq_ref == 0.0 and ddq_ref == 0.0:
+        scale, gain = (u[u.size - 2], u[u.size - 1]) if hold_input else (1.0, 1.0)
+        eps = _holding_eps(hold, phi, zeta, eps, scale, gain)
+        if not math.isnan(hold_mu):
+            mu = hold_mu
+    if model_inputs:
+        a, b, d = u[7], u[8], u[9]
+    m11, m12, m22, h1, h2 = _entries((a, b, d), q2, dq1, dq2, _cos, _sin)
+    if friction_inputs and (u[10] != 0.0 or u[11] != 0.0 or u[12] != 0.0 or u[13] != 0.0):
+        h1 = h1 - _joint_friction(dq1, u[10], u[12])
+        h2 = h2 - _joint_friction(dq2, u[11], u[13])
+    tau_a, s, e, de = _law_terms_compiled(m11, m12, m22, h1, h2, active, q1, q2, dq1, dq2,
+                                          q_ref, dq_ref, ddq_ref, mu, phi, eps, zeta, _abs)
+    out = np.zeros(5)
+    out[active] = tau_a
+    out[2], out[3], out[4] = s, e, de
+    return out
 
 
 def sliding_mode_control(system: System | str, model: PlantParams, gains: SMCGains, state,

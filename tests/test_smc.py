@@ -303,3 +303,39 @@ def test_holding_the_target_leaves_torque_noise_one_step_s_kick():
         run = simulate(noisy, plan)
         jitter = run.state[run.time >= 4.0, 2:].std(axis=0) / kick
         assert np.all((low < jitter) & (jitter < high)), (hold, jitter)
+
+
+@pytest.mark.parametrize("name", ["sim1_pp", "sim2_pa"])
+def test_the_compiled_law_is_the_law_on_floats_bit_for_bit(name):
+    """The controller system evaluates the law compiled (smc.law._controller_output);
+    the law written once on Python floats (sliding_mode_terms with math's functions,
+    switching_gain and surface_slope) gives the same torque and S, bit for bit, with the
+    model, its friction and the hold's inputs taken as inputs, moving and held."""
+    from dataclasses import replace
+
+    from ptlum.plant.dynamics import inertia_coefficients
+    from ptlum.smc import sliding_mode_terms, surface_slope, switching_gain
+
+    case = paper_case(name)
+    gains = replace(case.gains, hold=601.0, hold_mu=2.0)
+    smc = controller_system(case.system, case.params, gains, model_inputs=True,
+                            friction_inputs=True, hold_input=True)
+    rng = np.random.default_rng(11)
+    theta = np.array(inertia_coefficients(case.params))
+    for k in range(200):
+        state = rng.normal(size=4)
+        reference = rng.normal(size=3) if k % 2 else np.array([rng.normal(), 0.0, 0.0])
+        model = theta * rng.uniform(0.9, 1.1, size=3)
+        friction = rng.uniform(0.0, 0.02, size=4) if k % 3 else np.zeros(4)
+        hold = rng.uniform(0.1, 1.0, size=2)
+        t = float(k % 5) * 0.3
+        y = smc.output(t, [], np.concatenate([reference, state, model, friction, hold]))
+        q_ref, dq_ref, ddq_ref = (float(v) for v in reference)
+        mu = surface_slope(gains, t, dq_ref, ddq_ref)
+        eps = switching_gain(gains, t, dq_ref, ddq_ref, float(hold[0]), float(hold[1]))
+        tau_a, s, e, de = sliding_mode_terms(
+            tuple(float(v) for v in model), case.system.active, *(float(v) for v in state),
+            q_ref, dq_ref, ddq_ref, mu, gains.phi, eps, gains.zeta, cos=math.cos,
+            sin=math.sin, absolute=abs, friction=tuple(float(v) for v in friction))
+        assert y[case.system.active] == tau_a and y[case.system.passive] == 0.0
+        assert (y[2], y[3], y[4]) == (s, e, de)
