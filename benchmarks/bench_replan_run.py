@@ -104,13 +104,16 @@ def main(argv=None) -> int:
         from ptlum.plant.identification import MomentumIdentifier
         from ptlum.plant.imperfect import ImperfectPlant
         from ptlum.plant.observer import KalmanObserver
-        from ptlum.smc import replan
+        from ptlum.smc import iosys, replan, routine
 
         timers = _Timers()
         timers.wrap(ImperfectPlant, "step", "plant step")
-        timers.wrap(KalmanObserver, "advanced", "observer")
+        timers.wrap(iosys, "_controller_output", "controller law (compiled)")
+        timers.wrap(routine, "step", "supervisor routine (compiled: identifier sample, "
+                    "observer step, line at rest, hold test)")
+        timers.wrap(routine, "output", "supervisor output (compiled)")
+        timers.wrap(KalmanObserver, "refresh", "observer gains and levels")
         timers.wrap(KalmanObserver, "_solved", "  of which gains (Riccati equation, scipy)")
-        timers.wrap(MomentumIdentifier, "advanced", "identifier sample")
         timers.wrap(MomentumIdentifier, "estimate_of", "identifier estimate")
         timers.wrap(replan, "plan_task", "re-plan searches")
         by_category = collections.defaultdict(lambda: ([], []))
@@ -142,7 +145,7 @@ def main(argv=None) -> int:
     print("\n| part of a replan run | share | us per step |")
     print("|---|---|---|")
     parts = {label: timers.seconds[label] for label in timers.labels}
-    parts["rest (supervisor and controller in Python, the loop)"] = replan_total - sum(
+    parts["rest (the supervisor's and controller's Python, the loop)"] = replan_total - sum(
         v for k, v in parts.items() if not k.startswith(" "))
     for label, seconds in parts.items():
         print(f"| {label} | {seconds / replan_total:.0%} | {seconds / steps * 1e6:.1f} |")

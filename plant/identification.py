@@ -477,19 +477,28 @@ class MomentumIdentifier:
             raise ValueError(f"h must be a finite number > 0, got {h!r}")
         state = np.asarray(state, dtype=float)
         dq1, dq2 = float(dq[0]), float(dq[1])
-        squares = (0.0, 0.0)
-        if self.bias_compensated:
-            # The squared second differences of the velocities, here: Python's x ** 2 is
-            # libm's pow, which rounds about 1 square in 1300 otherwise than x * x does,
-            # and the compiled code cannot call it (LLVM makes it x * x). So the memory
-            # stays bit for bit what it was, and with it every closed-loop result.
-            older1, older2, old1, old2 = state[self._history].tolist()
-            squares = ((dq1 - 2.0 * old1 + older1) ** 2, (dq2 - 2.0 * old2 + older2) ** 2)
-        return _accumulated(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
-                            float(tau[0]), float(tau[1]), *squares, self._scale, self._q01,
-                            self._q02, self._starts, self.friction, self.bias_compensated,
-                            self.window, -1 if self.passive is None else self.passive,
-                            self.lags)
+        return add_sample(state, float(h), float(q[0]), float(q[1]), dq1, dq2,
+                          float(tau[0]), float(tau[1]), *self.squares_of(state, dq1, dq2),
+                          *self.sample_constants)
+
+    def squares_of(self, state, dq1: float, dq2: float) -> tuple[float, float]:
+        """The squared second differences of the velocities that :func:`add_sample` takes
+        with the sample ``dq1, dq2`` (zeros unless :attr:`bias_compensated`).
+
+        Here, in Python: its x ** 2 is libm's pow, which rounds about 1 square in 1300
+        otherwise than x * x does, and compiled code cannot call it (LLVM makes it x * x).
+        So the memory stays bit for bit what it was, and with it every closed-loop result."""
+        if not self.bias_compensated:
+            return 0.0, 0.0
+        older1, older2, old1, old2 = state[self._history].tolist()
+        return (dq1 - 2.0 * old1 + older1) ** 2, (dq2 - 2.0 * old2 + older2) ** 2
+
+    @property
+    def sample_constants(self) -> tuple:
+        """What :func:`add_sample` takes after the squares: the identifier's settings."""
+        return (self._scale, self._q01, self._q02, self._starts, self.friction,
+                self.bias_compensated, self.window, -1 if self.passive is None else
+                self.passive, self.lags)
 
     def _velocity_noise(self, state) -> np.ndarray:
         """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
@@ -838,7 +847,7 @@ def _fused_multiply_add(typingctx, a, b, c):
 
 
 _coulomb_shape = numba.njit(cache=True)(coulomb_shape_single)
-#: The memory's fields, in the order :func:`_accumulated` takes their offsets.
+#: The memory's fields, in the order :func:`add_sample` takes their offsets.
 _KERNEL_FIELDS = ("torque", "s", "coulomb", "last_g", "last_shape", "normal", "moment",
                   "square", "rows", "samples", "dq_history", "second", "cos_sums",
                   "w_first", "w_sum", "w_normal", "w_moment", "w_square", "w_count",
@@ -853,9 +862,12 @@ _LAG_FIELDS = _KERNEL_FIELDS.index("t_ring")
 
 
 @numba.njit(cache=True)
-def _accumulated(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
-                 starts, friction, bias_compensated, window, passive, lags):
-    """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`).
+def add_sample(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, q01, q02,
+               starts, friction, bias_compensated, window, passive, lags):
+    """One sample added to a copy of the memory (:meth:`MomentumIdentifier.advanced`),
+    compiled: a compiled caller (the supervisor's step, :mod:`ptlum.smc.routine`) takes it
+    with :meth:`MomentumIdentifier.squares_of` and
+    :attr:`MomentumIdentifier.sample_constants`.
 
     Why compiled: the closed loop adds a sample at every control step, and on Python
     floats and small arrays this cost about 50 us of the supervisor's 220 us per step.

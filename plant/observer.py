@@ -131,6 +131,9 @@ _COUNT, _NIS, _INVERSE = _LAYOUT.count, _LAYOUT.nis.start, _LAYOUT.inverse.start
 _TRAPEZOID = _LAYOUT.trapezoid.start
 _NOW, _AHEAD, _PUSHED, _RING = _LAYOUT.now.start, _LAYOUT.ahead.start, _LAYOUT.pushed, \
     _LAYOUT.ring
+_IDENTIFIED, _CHANGED, _LEVEL, _DELAY = _LAYOUT.identified, _LAYOUT.changed.start, \
+    _LAYOUT.level.start, _LAYOUT.delay
+_EARLY_GAIN_COUNTS = tuple(sorted(_EARLY_GAINS))
 
 
 class KalmanObserver:
@@ -250,13 +253,8 @@ class KalmanObserver:
         corrected estimate takes at once: a change of the arm's velocity by 1 over a step
         moves its angle by dt / 2, so the share is k_dq,dq + k_dq,q dt / 2 of the joint's
         gain. Near 1 on clean sensors, the smaller the more the filter trusts its model
-        over the sensor; 1 before any gain. On Python floats: the supervisor asks for it
-        at every step (through numpy's reshape it cost 10 times as much)."""
-        row = _GAINS + 6 * joint + 2            # the dq row of the joint's 3 x 2 gain
-        k_q, k_dq = float(state[row]), float(state[row + 1])
-        if k_q == 0.0 and k_dq == 0.0:          # no gain yet: the measurement as it is
-            return 1.0
-        return k_dq + k_q * (0.5 * self.dt)
+        over the sensor; 1 before any gain."""
+        return velocity_gain(np.asarray(state, dtype=float), joint, self.dt)
 
     def noise_of(self, state) -> np.ndarray:
         """The sensors' measured noise: sigma of q1, q2 (rad), dq1, dq2 (rad/s).
@@ -305,18 +303,56 @@ class KalmanObserver:
             return 1.0
         return IDENTIFIED_SCALE * _ADAPT_FACTOR ** state[_LAYOUT.level][joint]
 
-    def _adapted_level(self, state, joint: int, count: int) -> int:
-        """+1, -1 or 0: the change of one joint's process noise level the innovations
-        ask for, once a window has passed since its last change."""
-        L = _LAYOUT
-        if count - state[L.changed][joint] < self._nis_steps:
-            return 0
-        nis, level = state[L.nis][joint], state[L.level][joint]
-        if nis > _NIS_HIGH and level < _ADAPT_LEVELS:
-            return 1
-        if nis < _NIS_LOW and level > 0:
-            return -1
-        return 0
+    @property
+    def step_constants(self) -> tuple[float, float, float, int]:
+        """What :func:`observe` takes after the friction: dt, the innovations' and the
+        noise's running-mean weights, and :attr:`max_delay_steps`."""
+        return self.dt, self._nis_alpha, self._alpha, self.max_delay_steps
+
+    def refreshes(self, state, identified: bool) -> bool:
+        """Whether :meth:`advanced` solves a gain or changes a process noise level at this
+        step (:meth:`refresh`): at the scheduled counts, when ``identified`` changes, and
+        when an identified model's innovations ask for another level. Most steps do
+        neither, and go straight to the compiled step."""
+        return _refreshes(state, bool(identified), self.adaptive, self._nis_steps)
+
+    def refresh(self, state, measured, identified: bool) -> bool:
+        """In place: the process noise levels and the gains :meth:`refreshes` asks for, by
+        the measurement ``measured``. Returns whether the noise's running means already
+        took it (a gain needs them first); :func:`observe` then leaves them."""
+        s, L = state, _LAYOUT
+        count = int(s[L.count])
+        was_identified = bool(s[L.identified])
+        scheduled = (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
+                     was_identified != identified)
+        adapting = identified and self.adaptive and count % _ADAPT_EVERY == 0
+        refresh = [scheduled] * 2
+        if was_identified != identified:
+            s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
+        if adapting:
+            for joint in (0, 1):
+                step = _level_step(s, joint, count, self._nis_steps)
+                if step:
+                    s[L.level][joint] += step
+                    s[L.nis][joint], s[L.changed][joint] = 1.0, count
+                    refresh[joint] = True
+        s[L.identified] = float(identified)
+        if not any(refresh):
+            return False
+        variance_taken = count >= 2
+        if variance_taken:
+            _update_variance(s, np.asarray(measured, dtype=float), self._alpha, self.dt)
+        sigma = self.noise_of(s)
+        for joint in (0, 1):
+            if not refresh[joint]:
+                continue
+            gain, spread, inverse = self._solved(
+                sigma[joint], sigma[2 + joint], self._scale(s, joint, identified))
+            s[L.gains][6 * joint: 6 * joint + 6] = gain.ravel()
+            s[L.spread][[joint, 2 + joint]] = spread
+            s[L.inverse][3 * joint: 3 * joint + 3] = (inverse[0, 0], inverse[0, 1],
+                                                      inverse[1, 1])
+        return variance_taken
 
     def advanced(self, state, theta, measured, torque, identified: bool = False,
                  friction: Friction | None = None, delay: int = 0) -> np.ndarray:
@@ -336,83 +372,89 @@ class KalmanObserver:
         off at the end without it in the prediction, 1.3e-4 rad with it)."""
         s = np.array(state, dtype=float)
         y = np.array(measured, dtype=float)
-        count = int(s[_LAYOUT.count])
-        L = _LAYOUT
         if delay and not 0 < delay <= self.max_delay_steps:
             raise ValueError(f"KalmanObserver: delay must be in [0, {self.max_delay_steps}] "
                              f"steps (max_delay), got {delay!r}")
-        if self.max_delay_steps:
-            torque = _pushed(s, float(torque[0]), float(torque[1]), self.max_delay_steps,
-                             delay, y)
-        # The second differences' running mean, taken in the compiled step unless a gain
-        # is solved at this one (the gain needs it first).
-        variance_pending = count >= 2
-        was_identified = bool(s[L.identified])
-        scheduled = (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
-                     was_identified != identified)
-        adapting = identified and self.adaptive and count % _ADAPT_EVERY == 0
-        # Most steps solve nothing and change no level: those go straight to the
-        # compiled step (the checks below cost a fifth of the observer's Python).
-        if count > 0 and (scheduled or adapting):
-            refresh = [scheduled] * 2
-            if was_identified != identified:
-                s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
-            if adapting:
-                for joint in (0, 1):
-                    step = self._adapted_level(s, joint, count)
-                    if step:
-                        s[L.level][joint] += step
-                        s[L.nis][joint], s[L.changed][joint] = 1.0, count
-                        refresh[joint] = True
-            s[L.identified] = float(identified)
-            if any(refresh):
-                if variance_pending:
-                    _update_variance(s, y, self._alpha, self.dt)
-                    variance_pending = False
-                sigma = self.noise_of(s)
-                for joint in (0, 1):
-                    if not refresh[joint]:
-                        continue
-                    gain, spread, inverse = self._solved(
-                        sigma[joint], sigma[2 + joint], self._scale(s, joint, identified))
-                    s[L.gains][6 * joint: 6 * joint + 6] = gain.ravel()
-                    s[L.spread][[joint, 2 + joint]] = spread
-                    s[L.inverse][3 * joint: 3 * joint + 3] = (inverse[0, 0], inverse[0, 1],
-                                                              inverse[1, 1])
-        _correct_and_predict(s, y, float(torque[0]), float(torque[1]),
-                             np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
-                             self._nis_alpha, self._alpha, variance_pending)
-        if delay:
-            _predict_to_now(s, np.asarray(theta, dtype=float), _friction_array(friction),
-                            self.dt, self.max_delay_steps, delay)
+        refreshed = self.refreshes(s, identified) and self.refresh(s, y, identified)
+        observe(s, y, float(torque[0]), float(torque[1]), np.asarray(theta, dtype=float),
+                _friction_array(friction), *self.step_constants, refreshed, delay)
         return s
-
-
-def _pushed(s, tau1: float, tau2: float, max_steps: int, delay: int, y) -> tuple:
-    """Push this step's torque into the ring; return the torque applied when the
-    measurement ``y`` was taken, ``delay`` steps ago (zero before the start: at rest).
-    A changed delay restarts the late prior from the measurement: it was the state at
-    another time."""
-    size = max_steps + 1
-    pushed = int(s[_LAYOUT.pushed])
-    ring = _LAYOUT.ring
-    s[ring + 2 * (pushed % size)] = tau1
-    s[ring + 2 * (pushed % size) + 1] = tau2
-    s[_LAYOUT.pushed] = pushed + 1
-    if delay != int(s[_LAYOUT.delay]):
-        s[_LAYOUT.delay] = delay
-        if int(s[_LAYOUT.count]) > 0:
-            s[_LAYOUT.estimate] = y
-    if delay > pushed:
-        return (0.0, 0.0)
-    late = ring + 2 * ((pushed - delay) % size)
-    return (s[late], s[late + 1])
 
 
 # Compiled (numba), because the closed loop corrects and predicts at every control step:
 # on Python floats the step cost about 8 times as much (30 us against 4, measured side by
 # side), in the same arithmetic, which this keeps bit for bit. The model's acceleration is
 # the native stepper's compiled one, not a second copy of the formulas.
+
+
+@numba.njit(cache=True)
+def observe(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor, max_steps,
+            refreshed, delay):
+    """In place, the compiled part of :meth:`KalmanObserver.advanced` (all of a step
+    :meth:`KalmanObserver.refreshes` says nothing of): the torque pushed into the ring, the
+    correction by the measurement ``y`` and the prediction, across a ``delay`` too.
+    ``refreshed``: :meth:`KalmanObserver.refresh` ran at this step and took the noise's
+    running means. A compiled caller (the supervisor's step) takes it with
+    :attr:`KalmanObserver.step_constants`."""
+    if max_steps:
+        tau1, tau2 = _pushed(s, tau1, tau2, max_steps, delay, y)
+    _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
+                         int(s[_COUNT]) >= 2 and not refreshed)
+    if delay:
+        _predict_to_now(s, theta, friction, dt, max_steps, delay)
+
+
+@numba.njit(cache=True)
+def _pushed(s, tau1, tau2, max_steps, delay, y):
+    """Push this step's torque into the ring; return the torque applied when the
+    measurement ``y`` was taken, ``delay`` steps ago (zero before the start: at rest).
+    A changed delay restarts the late prior from the measurement: it was the state at
+    another time."""
+    size = max_steps + 1
+    pushed = int(s[_PUSHED])
+    s[_RING + 2 * (pushed % size)] = tau1
+    s[_RING + 2 * (pushed % size) + 1] = tau2
+    s[_PUSHED] = pushed + 1
+    if delay != int(s[_DELAY]):
+        s[_DELAY] = delay
+        if int(s[_COUNT]) > 0:
+            s[_ESTIMATE: _ESTIMATE + 4] = y
+    if delay > pushed:
+        return 0.0, 0.0
+    late = _RING + 2 * ((pushed - delay) % size)
+    return s[late], s[late + 1]
+
+
+@numba.njit(cache=True)
+def _level_step(s, joint, count, nis_steps):
+    """+1, -1 or 0: the change of one joint's process noise level the innovations ask
+    for, once a window has passed since its last change."""
+    if count - s[_CHANGED + joint] < nis_steps:
+        return 0
+    nis, level = s[_NIS + joint], s[_LEVEL + joint]
+    if nis > _NIS_HIGH and level < _ADAPT_LEVELS:
+        return 1
+    if nis < _NIS_LOW and level > 0:
+        return -1
+    return 0
+
+
+@numba.njit(cache=True)
+def _refreshes(s, identified, adaptive, nis_steps):
+    """:meth:`KalmanObserver.refreshes`."""
+    count = int(s[_COUNT])
+    if count == 0:
+        return False
+    if identified != (s[_IDENTIFIED] != 0.0) or count % _GAIN_EVERY == 2:
+        return True
+    for early in _EARLY_GAIN_COUNTS:
+        if count == early:
+            return True
+    if identified and adaptive and count % _ADAPT_EVERY == 0:
+        for joint in range(2):
+            if _level_step(s, joint, count, nis_steps) != 0:
+                return True
+    return False
 
 
 @numba.njit(cache=True)
@@ -528,6 +570,24 @@ def _predict_to_now(s, theta, friction, dt, max_steps, delay):
     s[_NOW: _NOW + 4] = x
     s[_AHEAD: _AHEAD + 4] = _through_ring(x, s, theta, friction, dt, max_steps, 0, 0,
                                           bias0, bias1)
+
+
+@numba.njit(cache=True)
+def velocity_gain(s, joint, dt):
+    """:meth:`KalmanObserver.velocity_gain_of`, compiled (the supervisor's output takes it
+    at every step)."""
+    row = _GAINS + 6 * joint + 2            # the dq row of the joint's 3 x 2 gain
+    k_q, k_dq = s[row], s[row + 1]
+    if k_q == 0.0 and k_dq == 0.0:          # no gain yet: the measurement as it is
+        return 1.0
+    return k_dq + k_q * (0.5 * dt)
+
+
+@numba.njit(cache=True)
+def current(s, y, theta, friction, dt, max_steps):
+    """:meth:`KalmanObserver.current_of`, compiled, for a compiled caller (the supervisor's
+    output): the delay is the state's own."""
+    return _current(s, y, theta, friction, dt, max_steps, int(s[_DELAY]) if max_steps else 0)
 
 
 @numba.njit(cache=True)

@@ -31,11 +31,12 @@ import numpy as np
 from ptlum.errors import UsageError
 from ptlum.planner import Family, Limits, PlanningError, Task, basis, kernel, plan_task
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
-from ptlum.plant.dynamics import inertia_coefficients, mass_matrix, model_entries
+from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 from ptlum.plant.friction import NO_FRICTION, Friction
 from ptlum.plant.identification import MomentumIdentifier, equivalent_params
 from ptlum.plant.observer import KalmanObserver
 
+from . import routine
 from .iosys import FRICTION_INPUT_NAMES, HOLD_INPUT_NAMES, MODEL_INPUT_NAMES, REFERENCE_NAMES
 from .law import SMCGains
 from .reference import PLANNED_PASSIVE_NAMES
@@ -531,7 +532,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # the one before and of its square, the steps it has changed sign in a row, and the
     # halvings of the hold's slope so far.
     held = slice(delay + 1, delay + 5)
-    halvings_at = held.start + 3
     alternation_alpha = min(1.0, dt / _ALTERNATION_WINDOW)
     alternation_steps = max(1, round(_ALTERNATION_WINDOW / dt))
     forget = math.exp(-dt / _REST_MEMORY)
@@ -544,6 +544,22 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     stop_lost = settings.stop_for(system)
     active, passive = system.active, system.passive
     check_steps = max(1, round(settings.check_every / dt))
+    # Where the compiled routine (ptlum.smc.routine.step) finds each part, and its constants.
+    fields = {"recovery": int(recovery), "memory": memory.start, "memory_stop": memory.stop,
+              "torque": torque.start, "primed": primed,
+              "estimated": estimated.start if observer else -1,
+              "estimated_stop": estimated.stop, "model": model.start, "delay": delay,
+              "rest": rest.start, "coupling": coupling,
+              "start": base + segment["start"].start, "tf": base + segment["tf"].start,
+              "q_pd": base + segment["q_pd"].start, "held": held.start, "passive": passive,
+              "active": active, "alternation_steps": alternation_steps,
+              "halvings_max": _HOLD_HALVINGS}
+    layout = np.array([fields[name] for name in routine.LAYOUT_FIELDS], dtype=np.int64)
+    values = {"dt": dt, "forget": forget, "target1": target[0], "target2": target[1],
+              "alternation_alpha": alternation_alpha, "alternation": _ALTERNATION}
+    constants = np.array([values[name] for name in routine.CONSTANT_FIELDS], dtype=float)
+    identifier_constants = identifier.sample_constants
+    observer_constants = observer.step_constants if observer else (dt, 0.0, 0.0, 0)
 
     def seg(x, key):
         return x[base + segment[key].start: base + segment[key].stop]
@@ -553,7 +569,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     start_at, tf_at = base + segment["start"].start, base + segment["tf"].start
 
     initial = np.zeros(size)
-    nan_state = [math.nan] * 4
     if observer is not None:
         initial[estimated] = observer.initial()
     initial[base + segment["q_a0"].start] = task.q_a0
@@ -593,36 +608,26 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         planned, active_motion = motion(x)
         k = min(max(round((t - float(x[start_at])) / dt), 0), len(active_motion) - 1)
         q_p, dq_p = planned.get(k, (math.nan, math.nan))
-        # The estimate corrected by this step's measurement: on the prediction alone the
-        # controller would act on the last step's disturbance one step late.
-        state = observer.current_of(x[estimated], x[model][:3], u[:4],
-                                    _model_friction(x)).tolist() if observer else nan_state
-        values = x[model].tolist()
-        gain = observer.velocity_gain_of(x[estimated], active) if observer else 1.0
-        return [*active_motion[k].tolist(), q_p, dq_p, *values[:-1],
-                0.5 ** x[halvings_at], gain, values[-1], *state]
+        return routine.output(x, np.asarray(u, dtype=float), active_motion[k], q_p, dq_p,
+                              layout, observer_constants)
 
     def updfcn(t, x, u, params):
         x = np.array(x, dtype=float)
-        if recovery:
-            _fit_rest(x, t, u)
-        # The identifier takes the raw measurement: the observer's estimate leans on the
+        u = np.asarray(u, dtype=float)
+        # The routine in one compiled call (ptlum.smc.routine.step), in this order: the
+        # line at rest, the identifier, the observer, the hold's oscillation test. The
+        # identifier takes the raw measurement: the observer's estimate leans on the
         # model, and fitting a model to it takes some of that model back (measured: the
         # Acrobot then "identifies" an arm with b < 0 by 0.5 s; sim1_pp at 1 mrad lands
-        # 83 % of runs against 92 % from the raw measurement).
-        if x[primed]:
-            x[memory] = identifier.advanced(x[memory], dt, u[0:2], u[2:4], x[torque])
-        if observer is not None:
-            # What a re-plan and the recovery check take as measured: the estimate at
-            # t_k.
-            x[estimated] = observer.advanced(x[estimated], x[model][:3], u[:4], u[4:6],
-                                             bool(x[model][-1]), _model_friction(x),
-                                             int(x[delay]))
-            u = [*observer.posterior_of(x[estimated]), u[4], u[5]]
-        if x[primed]:
-            _test_alternation(x, float(x[torque][active]), float(u[4 + active]))
-        x[torque] = u[4:6]
-        x[primed] = 1.0
+        # 83 % of runs against 92 % from the raw measurement). The observer's gains, the
+        # rare part of its step, are solved first, here (scipy).
+        identified = bool(x[model.stop - 1])
+        refreshed = observer is not None and observer.refreshes(x[estimated], identified) \
+            and observer.refresh(x[estimated], u[:4], identified)
+        squares = identifier.squares_of(x[memory], float(u[2]), float(u[3])) \
+            if x[primed] else (0.0, 0.0)
+        routine.step(x, float(t), u, *squares, refreshed, layout, constants,
+                     identifier_constants, observer_constants)
         step = round(t / dt)
         if step % _MODEL_EVERY == 0:
             estimate = identifier.estimate_of(x[memory], int(x[delay]))
@@ -643,35 +648,23 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         event = None
         if k < len(settings.times) and t >= settings.times[k] - 0.5 * dt:
             x[next_replan] = k + 1
-            on_track = _on_track(x, t, u[:4]) if settings.skip_on_track else None
-            event = on_track or _replan(x, t, u[:4], float(task.tf))
+            measured = _measured(x, u)
+            on_track = _on_track(x, t, measured) if settings.skip_on_track else None
+            event = on_track or _replan(x, t, measured, float(task.tf))
             if on_track is None and not event.accepted and stop_lost:
-                _stop_if_lost(x, t, u[:4], event)
+                _stop_if_lost(x, t, measured, event)
         elif recovery and k == len(settings.times) and step % check_steps == 0:
-            event = _recover(x, t, u[:4])
+            event = _recover(x, t, _measured(x, u))
         if event is not None and events is not None:
             events.append(event)
         return x
 
-    def _test_alternation(x, last: float, now: float) -> None:
-        """The held loop's oscillation test (_ALTERNATION): the running means with this
-        step's commanded torque, and a halving of the hold's slope where they show it
-        changing sign step after step, for a whole window, at an undiminished size."""
-        product, square, streak, halvings = x[held].tolist()
-        product += alternation_alpha * (now * last - product)
-        square += alternation_alpha * (now * now - square)
-        streak = streak + 1.0 if now * last < 0.0 else 0.0
-        # The streak: a transient (where a motion ends and the hold takes over behind a
-        # lagging actuator, k = 0.48) can alternate for a few steps with the means below
-        # the bound. The step's own product: after a halving that settled the loop the
-        # means still hold its decaying oscillation. (A whole window's streak also keeps
-        # two halvings a window apart: it starts again at each.)
-        if (streak >= alternation_steps and halvings < _HOLD_HALVINGS
-                and product < _ALTERNATION * square and now * last < _ALTERNATION * square):
-            # The test starts again: the oscillation at the old slope is not evidence
-            # against the new one.
-            product, square, streak, halvings = 0.0, 0.0, 0.0, halvings + 1
-        x[held] = [product, square, streak, halvings]
+    def _measured(x, u):
+        """What a re-plan and the recovery check take as measured: the observer's
+        estimate at t_k, else the measurement."""
+        if observer is None:
+            return u[:4]
+        return [*observer.posterior_of(x[estimated])]
 
     def _sensor_delay(x) -> int:
         """The sensors' delay (steps) the identities point to: the lag whose torque
@@ -691,20 +684,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             return 0
         return taken
 
-    def _fit_rest(x, t, measured) -> None:
-        """Add z of the raw measurement to the line fitted at rest (the identifier's reason
-        holds here too: the observer's estimate leans on the model)."""
-        end = _motion_end(x)
-        if t < end - 0.5 * dt:
-            return
-        if x[rest][0] == 0.0:                   # a new rest: the coupling on target
-            q2 = float(seg(x, "q_pd")[0]) if passive == 1 else target[1]
-            m11, m12, m22 = model_entries(x[model][:3], q2, 0.0, 0.0, math.cos,
-                                          math.sin)[:3]
-            x[coupling] = m12 / (m22 if passive == 1 else m11)
-        tau, z = t - end, _z(x, measured)
-        x[rest] = forget * x[rest] + [1.0, tau, z, tau * tau, tau * z, z * z]
-
     def _motion_end(x) -> float:
         """When the tracked motion ends (s): the arm is at rest from then on."""
         return float(x[start_at]) + float(x[tf_at])
@@ -712,8 +691,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     def _z(x, state) -> float:
         """z of a state (angles from the target): where the passive joint stops when the
         active joint is brought to its target at rest."""
-        return float(state[passive]) - float(seg(x, "q_pd")[0]) + float(x[coupling]) * (
-            float(state[active]) - target[active])
+        return routine.rest_coordinate(float(state[passive]), float(seg(x, "q_pd")[0]),
+                                       float(x[coupling]), float(state[active]),
+                                       target[active])
 
     def _rest_line(x, t) -> tuple[float, float, float, float] | None:
         """The line at rest at t: (z, its drift, and the standard errors of both), or None

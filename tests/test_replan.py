@@ -15,6 +15,7 @@ from ptlum.experiments.run import simulate
 from ptlum.planner import acrobot_passive_at_rest
 from ptlum.plant import PlantParams
 from ptlum.plant.dynamics import inertia_coefficients
+from ptlum.plant.friction import Friction
 from ptlum.smc.replan import (
     ACROBOT_SEARCH_STARTS,
     REPLAN_SEARCH_STARTS,
@@ -587,8 +588,7 @@ def test_under_sensor_noise_the_hold_follows_the_observer_s_velocity_gain(seed, 
     the arm in full. The true velocities over the last 2 s jitter less (measured 0.17 and
     0.73 times the deadbeat hold's, forced by a velocity gain of 1)."""
     from ptlum.plant.imperfect import Imperfections
-    from ptlum.plant.observer import KalmanObserver
-    from ptlum.smc import replan
+    from ptlum.smc import replan, routine
 
     config = paper_case("sim3_pa").config
     plan = plan_experiment(config)
@@ -600,8 +600,68 @@ def test_under_sensor_noise_the_hold_follows_the_observer_s_velocity_gain(seed, 
     jitter = {}
     for deadbeat in (False, True):
         if deadbeat:
-            monkeypatch.setattr(KalmanObserver, "velocity_gain_of",
-                                lambda self, state, joint: 1.0)
+            output, gain = routine.output, replan.SUPERVISOR_OUTPUTS.index("velocity_gain")
+
+            def deadbeat_output(*args, output=output, gain=gain):
+                y = output(*args)
+                y[gain] = 1.0
+                return y
+
+            monkeypatch.setattr(routine, "output", deadbeat_output)
         run = simulate(config, plan)
         jitter[deadbeat] = run.state[run.time >= 6.0, 2:].std(axis=0)
     assert np.all(jitter[False] < jitter[True]), jitter
+
+
+def test_the_compiled_routine_keeps_the_identifier_and_observer_it_is_built_from():
+    """The supervisor's per-step routine (ptlum.smc.routine.step) runs the identifier's and
+    the observer's compiled kernels itself. Fed the same samples, their public methods
+    (MomentumIdentifier.advanced, KalmanObserver.advanced and current_of, with the model
+    and friction the supervisor outputs) give the same memory and the same estimate, bit
+    for bit: 1.5 s of a 6 % heavier arm driven by two sines on noisy sensors, through the
+    observer's scheduled gains, the model's refreshes once identified, and the adapted
+    process noise levels."""
+    from ptlum.plant import NativePlant
+    from ptlum.plant.identification import MomentumIdentifier
+    from ptlum.plant.observer import KalmanObserver
+    from ptlum.smc.replan import ESTIMATE_NAMES
+
+    case = paper_case("sim1_pp")
+    task, dt = case.task, 1e-3
+    settings = ReplanSettings(times=(2.9,))
+    supervisor = supervisor_system(task, plan_experiment(case.config).p, settings, dt)
+    lags = round(settings.max_delay / dt)
+    identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
+                                    max_relative_error=settings.max_relative_error,
+                                    window=settings.identity_window,
+                                    passive=(task.system.passive if settings.ratio_from_passive
+                                             else None), lags=lags)
+    observer = KalmanObserver(dt, max_delay=lags * dt)
+    labels = list(SUPERVISOR_OUTPUTS)
+    theta_at, identified_at = labels.index("theta_a"), labels.index("identified")
+    estimate_at = labels.index(ESTIMATE_NAMES[0])
+    arm = NativePlant(task.system, replace(task.params, m2=task.params.m2 * 1.06))
+    arm.reset(task.q0)
+    rng = np.random.default_rng(3)
+    x, memory, estimated = supervisor.initial_state, identifier.initial_state(), \
+        observer.initial()
+    last_torque, identified = np.zeros(2), []
+    for k in range(1500):
+        t = k * dt
+        measured = arm.state + rng.normal(0.0, [1e-4, 1e-4, 1e-3, 1e-3])
+        y = supervisor.output(t, x, np.concatenate([measured, np.zeros(2)]))
+        theta, friction = y[theta_at: theta_at + 3], y[theta_at + 3: theta_at + 7]
+        model_friction = None if not friction.any() else Friction(*friction)
+        expected = observer.current_of(estimated, theta, measured, model_friction)
+        assert y[estimate_at: estimate_at + 4].tolist() == expected.tolist(), t
+        torque = np.array([0.5 * np.sin(3.0 * t) + 0.2 * np.sin(7.0 * t), 0.0])
+        x = supervisor.dynamics(t, x, np.concatenate([measured, torque]))
+        if k > 0:
+            memory = identifier.advanced(memory, dt, measured[:2], measured[2:], last_torque)
+        estimated = observer.advanced(estimated, theta, measured, torque,
+                                      bool(y[identified_at]), model_friction)
+        assert x[:identifier.state_size].tolist() == memory.tolist(), t
+        last_torque = torque
+        identified.append(bool(y[identified_at]))
+        arm.step(dt, torque)
+    assert any(identified) and not identified[0]   # the model was refreshed on the way
