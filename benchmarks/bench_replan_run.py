@@ -14,7 +14,7 @@ mean seconds per run by category, replan against open loop; then the parts, as a
 of the replan time and in microseconds per step. ``ptlum robustness`` on 2 workers takes
 about (runs x mean) / 2 / 0.78-0.87: two simulations sharing this 2-core machine each
 run slower than one alone (sim1_pp: 540 s measured for 722 runs at 1.16 s alone, 391 s
-at 0.94 s).
+at 0.94 s, 225 s at 0.49 s).
 """
 
 from __future__ import annotations

@@ -17,6 +17,9 @@ It is long because the supervisor is one system: its state layout, the scheduled
 re-plans, the sensors' delay it takes, the recovery check at rest (a line fitted to the
 passive joint's coasting), the hold's oscillation test, the stop of a lost motion and the
 re-plan itself all read and write the same state vector, so they live in one closure.
+What it does at every step (the identifier's sample, the observer's step, the line's
+sums, the oscillation test, the outputs) is compiled, in :mod:`ptlum.smc.routine`, which
+this closure tells where each part of the vector lies.
 """
 
 from __future__ import annotations
