@@ -882,7 +882,7 @@ def add_sample(state, h, q1, q2, dq1, dq2, tau1, tau2, square1, square2, scale, 
     noise1 = 0.0
     if bias_compensated:
         count = int(x[samples])
-        if count >= 2:                          # (the squares: the caller's comment)
+        if count >= 2:                # (squares_of: why they come from the caller)
             x[second] += square1
             x[second + 1] += square2
         x[history], x[history + 1] = x[history + 2], x[history + 3]

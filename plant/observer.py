@@ -32,7 +32,9 @@ the identified floor and the default.
 
 The observer is a pure function of a flat state vector (:meth:`KalmanObserver.advanced`,
 :meth:`KalmanObserver.estimate_of`) so that a discrete-time python-control system can
-hold it (:func:`ptlum.smc.replan.supervisor_system`).
+hold it (:func:`ptlum.smc.replan.supervisor_system`). ``advanced`` is two stages that also
+work in place on a copy the caller made, for a compiled caller's step: the rare one in
+Python (:meth:`KalmanObserver.refresh`, the gains) and the compiled rest (:func:`observe`).
 """
 
 from __future__ import annotations
@@ -76,7 +78,7 @@ _NOISE_FLOOR = (1e-7, 1e-6)
 #: (every 100 steps it would double the observer's cost per step). The first ones
 #: sooner, as the noise estimate settles.
 _GAIN_EVERY = 500
-_EARLY_GAINS = frozenset({2, 20, 50, 100, 200})
+_EARLY_GAINS = (2, 20, 50, 100, 200)
 #: The identified model's process noise adapts to what the innovations show, per joint,
 #: by levels of _ADAPT_FACTOR between IDENTIFIED_SCALE and the default's. A long memory
 #: is right for the identified arm alone, and wrong when something the model lacks drives
@@ -133,7 +135,6 @@ _NOW, _AHEAD, _PUSHED, _RING = _LAYOUT.now.start, _LAYOUT.ahead.start, _LAYOUT.p
     _LAYOUT.ring
 _IDENTIFIED, _CHANGED, _LEVEL, _DELAY = _LAYOUT.identified, _LAYOUT.changed.start, \
     _LAYOUT.level.start, _LAYOUT.delay
-_EARLY_GAIN_COUNTS = tuple(sorted(_EARLY_GAINS))
 
 
 class KalmanObserver:
@@ -317,15 +318,16 @@ class KalmanObserver:
         return _refreshes(state, bool(identified), self.adaptive, self._nis_steps)
 
     def refresh(self, state, measured, identified: bool) -> bool:
-        """In place: the process noise levels and the gains :meth:`refreshes` asks for, by
-        the measurement ``measured``. Returns whether the noise's running means already
-        took it (a gain needs them first); :func:`observe` then leaves them."""
+        """In place: the process noise levels and the gains due at this step
+        (:meth:`refreshes`; nothing otherwise), by the measurement ``measured``. Returns
+        whether the noise's running means took it (a gain needs them first), which
+        :func:`observe` is then told."""
+        if not self.refreshes(state, identified):
+            return False
         s, L = state, _LAYOUT
         count = int(s[L.count])
         was_identified = bool(s[L.identified])
-        scheduled = (count in _EARLY_GAINS or count % _GAIN_EVERY == 2 or
-                     was_identified != identified)
-        adapting = identified and self.adaptive and count % _ADAPT_EVERY == 0
+        scheduled, adapting = _schedule(s, bool(identified), self.adaptive)
         refresh = [scheduled] * 2
         if was_identified != identified:
             s[L.level], s[L.nis], s[L.changed] = 0.0, 1.0, count
@@ -375,9 +377,9 @@ class KalmanObserver:
         if delay and not 0 < delay <= self.max_delay_steps:
             raise ValueError(f"KalmanObserver: delay must be in [0, {self.max_delay_steps}] "
                              f"steps (max_delay), got {delay!r}")
-        refreshed = self.refreshes(s, identified) and self.refresh(s, y, identified)
+        variance_taken = self.refresh(s, y, identified)
         observe(s, y, float(torque[0]), float(torque[1]), np.asarray(theta, dtype=float),
-                _friction_array(friction), *self.step_constants, refreshed, delay)
+                _friction_array(friction), *self.step_constants, variance_taken, delay)
         return s
 
 
@@ -389,17 +391,17 @@ class KalmanObserver:
 
 @numba.njit(cache=True)
 def observe(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor, max_steps,
-            refreshed, delay):
+            variance_taken, delay):
     """In place, the compiled part of :meth:`KalmanObserver.advanced` (all of a step
     :meth:`KalmanObserver.refreshes` says nothing of): the torque pushed into the ring, the
     correction by the measurement ``y`` and the prediction, across a ``delay`` too.
-    ``refreshed``: :meth:`KalmanObserver.refresh` ran at this step and took the noise's
-    running means. A compiled caller (the supervisor's step) takes it with
+    ``variance_taken``: :meth:`KalmanObserver.refresh` took the noise's running means at
+    this step (what it returned). A compiled caller (the supervisor's step) takes it with
     :attr:`KalmanObserver.step_constants`."""
     if max_steps:
         tau1, tau2 = _pushed(s, tau1, tau2, max_steps, delay, y)
     _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
-                         int(s[_COUNT]) >= 2 and not refreshed)
+                         int(s[_COUNT]) >= 2 and not variance_taken)
     if delay:
         _predict_to_now(s, theta, friction, dt, max_steps, delay)
 
@@ -440,17 +442,28 @@ def _level_step(s, joint, count, nis_steps):
 
 
 @numba.njit(cache=True)
+def _schedule(s, identified, adaptive):
+    """(scheduled, adapting): a gain is due at this count (the early ones, then every
+    _GAIN_EVERY, and when the model's being identified changes), and the identified
+    model's levels are checked (every _ADAPT_EVERY)."""
+    count = int(s[_COUNT])
+    scheduled = identified != (s[_IDENTIFIED] != 0.0) or count % _GAIN_EVERY == 2
+    for early in _EARLY_GAINS:
+        if count == early:
+            scheduled = True
+    return scheduled, identified and adaptive and count % _ADAPT_EVERY == 0
+
+
+@numba.njit(cache=True)
 def _refreshes(s, identified, adaptive, nis_steps):
     """:meth:`KalmanObserver.refreshes`."""
     count = int(s[_COUNT])
     if count == 0:
         return False
-    if identified != (s[_IDENTIFIED] != 0.0) or count % _GAIN_EVERY == 2:
+    scheduled, adapting = _schedule(s, identified, adaptive)
+    if scheduled:
         return True
-    for early in _EARLY_GAIN_COUNTS:
-        if count == early:
-            return True
-    if identified and adaptive and count % _ADAPT_EVERY == 0:
+    if adapting:
         for joint in range(2):
             if _level_step(s, joint, count, nis_steps) != 0:
                 return True
@@ -503,9 +516,9 @@ def _corrected(s, y):
 @numba.njit(cache=True)
 def _correct_and_predict(s, y, tau1, tau2, theta, friction, dt, nis_alpha, alpha_floor,
                          update_variance):
-    """The rest of :meth:`KalmanObserver.advanced`, in place: the correction by the
-    measurement ``y`` (:func:`_corrected`), the innovations' running NIS, then the
-    prediction to the next step at the step's midpoint acceleration with the bias."""
+    """The heart of :func:`observe`, in place: the correction by the measurement ``y``
+    (:func:`_corrected`), the innovations' running NIS, then the prediction to the next
+    step at the step's midpoint acceleration with the bias."""
     count = int(s[_COUNT])
     if count > 0 and update_variance:
         _update_variance(s, y, alpha_floor, dt)

@@ -179,8 +179,11 @@ def solve_single(m11, m12, m22, h1, h2, tau1, tau2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
-_entries = numba.njit(cache=True)(model_entries)
-_joint_friction = numba.njit(cache=True)(joint_friction)
+#: The compiled twins of model_entries and joint_friction, for compiled callers here and
+#: in the controller's and the supervisor's per-step code (with compiled_cos and
+#: compiled_sin as the trigonometry model_entries takes).
+compiled_model_entries = numba.njit(cache=True)(model_entries)
+compiled_joint_friction = numba.njit(cache=True)(joint_friction)
 _solve = numba.njit(cache=True)(solve_single)
 #: No friction, for the compiled functions (which take (b1, b2, cf1, cf2) as an array).
 _NO_FRICTION_ARRAY = np.zeros(0)
@@ -194,12 +197,12 @@ def _friction_array(friction: Friction | None) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _cos(x):
+def compiled_cos(x):
     return math.cos(x)
 
 
 @numba.njit(cache=True)
-def _sin(x):
+def compiled_sin(x):
     return math.sin(x)
 
 
@@ -207,10 +210,11 @@ def _sin(x):
 def single_acceleration(a, b, d, q2, dq1, dq2, tau1, tau2, friction):
     """(ddq1, ddq2) of one state, compiled: friction (b1, b2, cf1, cf2) added to the
     torque in model.c's order, r_i = (tau_i + friction_i) - h_i, or none (empty)."""
-    m11, m12, m22, h1, h2 = _entries((a, b, d), q2, dq1, dq2, _cos, _sin)
+    m11, m12, m22, h1, h2 = compiled_model_entries((a, b, d), q2, dq1, dq2, compiled_cos,
+                                                    compiled_sin)
     if friction.size:
-        tau1 = tau1 + _joint_friction(dq1, friction[0], friction[2])
-        tau2 = tau2 + _joint_friction(dq2, friction[1], friction[3])
+        tau1 = tau1 + compiled_joint_friction(dq1, friction[0], friction[2])
+        tau2 = tau2 + compiled_joint_friction(dq2, friction[1], friction[3])
     return _solve(m11, m12, m22, h1, h2, tau1, tau2)
 
 

@@ -25,10 +25,12 @@ from numba.extending import register_jitable
 from ptlum.plant import PlantParams, System, require_params, require_system
 from ptlum.plant.dynamics import inertia_coefficients, model_entries
 from ptlum.plant.friction import joint_friction
-
-# The compiled twins of model_entries and joint_friction, the native stepper's (one
-# compilation, one cache), for the per-step law (_controller_output).
-from ptlum.plant.stepper import _cos, _entries, _joint_friction, _sin
+from ptlum.plant.stepper import (
+    compiled_cos,
+    compiled_joint_friction,
+    compiled_model_entries,
+    compiled_sin,
+)
 
 __all__ = ["SMCGains", "ControlOutput", "sliding_mode_control", "sliding_mode_terms",
            "switching_gain", "surface_slope"]
@@ -219,8 +221,8 @@ def sliding_mode_terms(coefficients, active: int, q1, q2, dq1, dq2, q_ref, dq_re
     """The law on raw numbers: (tau_a, S, e, de).
 
     Works on plain floats (pass ``math.cos``, ``math.sin``, ``abs``) and on
-    arrays alike; :func:`sliding_mode_control` and the python-control system
-    both call it, so the law is written once.
+    arrays alike; :func:`sliding_mode_control` calls it, and the python-control system
+    its compiled part (:func:`_controller_output`), so the law is written once.
 
     Parameters
     ----------
@@ -304,10 +306,11 @@ def _controller_output(t, u, constants, active, model_inputs, friction_inputs, h
             mu = hold_mu
     if model_inputs:
         a, b, d = u[7], u[8], u[9]
-    m11, m12, m22, h1, h2 = _entries((a, b, d), q2, dq1, dq2, _cos, _sin)
+    m11, m12, m22, h1, h2 = compiled_model_entries((a, b, d), q2, dq1, dq2, compiled_cos,
+                                                   compiled_sin)
     if friction_inputs and (u[10] != 0.0 or u[11] != 0.0 or u[12] != 0.0 or u[13] != 0.0):
-        h1 = h1 - _joint_friction(dq1, u[10], u[12])
-        h2 = h2 - _joint_friction(dq2, u[11], u[13])
+        h1 = h1 - compiled_joint_friction(dq1, u[10], u[12])
+        h2 = h2 - compiled_joint_friction(dq2, u[11], u[13])
     tau_a, s, e, de = _law_terms_compiled(m11, m12, m22, h1, h2, active, q1, q2, dq1, dq2,
                                           q_ref, dq_ref, ddq_ref, mu, phi, eps, zeta, _abs)
     out = np.zeros(5)

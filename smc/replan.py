@@ -581,7 +581,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     initial[base + segment["n"].start] = p.size
     initial[base + segment["p"].start: base + segment["p"].start + p.size] = p
     cache: dict = {}
-    friction_cache: dict = {}
     nominal_theta = np.array(inertia_coefficients(task.params))
     initial[model] = [*nominal_theta, *NO_FRICTION.as_dict().values(), 0.0]
 
@@ -625,11 +624,11 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         # 83 % of runs against 92 % from the raw measurement). The observer's gains, the
         # rare part of its step, are solved first, here (scipy).
         identified = bool(x[model.stop - 1])
-        refreshed = observer is not None and observer.refreshes(x[estimated], identified) \
-            and observer.refresh(x[estimated], u[:4], identified)
+        variance_taken = observer is not None and observer.refresh(x[estimated], u[:4],
+                                                                   identified)
         squares = identifier.squares_of(x[memory], float(u[2]), float(u[3])) \
             if x[primed] else (0.0, 0.0)
-        routine.step(x, float(t), u, *squares, refreshed, layout, constants,
+        routine.step(x, float(t), u, *squares, variance_taken, layout, constants,
                      identifier_constants, observer_constants)
         step = round(t / dt)
         if step % _MODEL_EVERY == 0:
@@ -715,16 +714,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         return (z, slope, math.sqrt(residual * (1.0 / w + (now - mean_t) ** 2 / var_t)),
                 math.sqrt(residual / var_t))
 
-    def _model_friction(x) -> Friction | None:
-        """The controller's friction as a Friction (None when zero, the common case),
-        built once per model refresh, not at every step."""
-        values = tuple(x[model.start + 3: model.start + 7].tolist())
-        if not any(values):
-            return None
-        if values not in friction_cache:
-            friction_cache.clear()
-            friction_cache[values] = Friction(*values)
-        return friction_cache[values]
+    def _model_friction(x) -> Friction:
+        """The controller's model's friction (zeros unless identified)."""
+        return Friction(*x[model.start + 3: model.start + 7].tolist())
 
     def _spread(x):
         """The estimate's standard deviations (zeros without an observer)."""
@@ -913,7 +905,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             return
         started = wallclock.perf_counter()
         arm = equivalent_params(task.params, x[model][:3])
-        friction = _model_friction(x) or NO_FRICTION
+        friction = _model_friction(x)
         q, dq = (float(measured[0]), float(measured[1])), (float(measured[2]),
                                                              float(measured[3]))
         # Every beta zero moves nothing; the plateaus at their least keep the vector in

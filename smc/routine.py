@@ -3,9 +3,10 @@
 At each control step the supervisor adds the sample to its identifier, corrects and
 predicts its observer, extends the line it fits to the passive joint at rest and tests the
 held loop for oscillation; the rare work (a gain to solve, the model's refresh, a re-plan)
-stays in Python. On Python floats and small arrays that routine cost about 30 us of a
-replan run's 110 per step, most of it in calls and conversions; here it is one call, in
-the same arithmetic, so that every closed-loop result stays what it was, bit for bit.
+stays in Python. On Python floats and small arrays that routine cost about 30 us a step
+of a replan run's 110-120, most of it in calls and conversions (the supervisor's update,
+the observer's and the identifier's wrappers); here it is one call of about 3 us, in the
+same arithmetic, so that every closed-loop result stays what it was, bit for bit.
 
 The supervisor's state is one flat vector; :func:`step` is told where each part lies by
 an integer array (:data:`LAYOUT_FIELDS`) and takes its constants by a float array
@@ -20,7 +21,7 @@ from numba.extending import register_jitable
 
 from ptlum.plant.identification import add_sample
 from ptlum.plant.observer import current, observe, velocity_gain
-from ptlum.plant.stepper import _cos, _entries, _sin
+from ptlum.plant.stepper import compiled_cos, compiled_model_entries, compiled_sin
 
 __all__ = ["step", "output", "rest_coordinate", "LAYOUT_FIELDS", "CONSTANT_FIELDS"]
 
@@ -65,8 +66,8 @@ def _fit_rest(x, t, u, at, constants):
     targets = (constants[_TARGET1], constants[_TARGET2])
     if x[rest] == 0.0:
         q2 = q_pd if passive == 1 else targets[1]
-        m11, m12, m22, _, _ = _entries((x[model], x[model + 1], x[model + 2]), q2, 0.0, 0.0,
-                                       _cos, _sin)
+        m11, m12, m22, _, _ = compiled_model_entries(
+            (x[model], x[model + 1], x[model + 2]), q2, 0.0, 0.0, compiled_cos, compiled_sin)
         x[at[_COUPLING]] = m12 / (m22 if passive == 1 else m11)
     tau = t - end
     z = rest_coordinate(u[passive], q_pd, x[at[_COUPLING]], u[active], targets[active])
@@ -111,13 +112,13 @@ def _model_friction(x, model):
 
 
 @numba.njit(cache=True)
-def step(x, t, u, square1, square2, refreshed, at, constants, identifier, observer):
+def step(x, t, u, square1, square2, variance_taken, at, constants, identifier, observer):
     """The supervisor's routine at step t, in place on its state ``x``, with the inputs
     ``u`` (the measured q1, q2, dq1, dq2, the torque applied from t on).
 
     ``square1, square2``: :meth:`ptlum.plant.MomentumIdentifier.squares_of` of this
-    sample; ``refreshed``: the observer's :meth:`~ptlum.plant.KalmanObserver.refresh` ran
-    (the caller runs it first, where :meth:`~ptlum.plant.KalmanObserver.refreshes`);
+    sample; ``variance_taken``: what the observer's
+    :meth:`~ptlum.plant.KalmanObserver.refresh` returned (the caller runs it first);
     ``at`` and ``constants``: the arrays of :data:`LAYOUT_FIELDS` and
     :data:`CONSTANT_FIELDS`; ``identifier``: its
     :attr:`~ptlum.plant.MomentumIdentifier.sample_constants`; ``observer``: its
@@ -139,7 +140,7 @@ def step(x, t, u, square1, square2, refreshed, at, constants, identifier, observ
         dt, nis_alpha, alpha, max_steps = observer
         s = x[estimated:at[_ESTIMATED_STOP]]
         observe(s, u[:4].copy(), u[4], u[5], x[model:model + 3], _model_friction(x, model),
-                dt, nis_alpha, alpha, max_steps, refreshed, int(x[at[_DELAY]]))
+                dt, nis_alpha, alpha, max_steps, variance_taken, int(x[at[_DELAY]]))
     active = at[_ACTIVE]
     if was_primed:
         _test_alternation(x, x[torque + active], u[4 + active], at, constants)

@@ -613,24 +613,27 @@ def test_under_sensor_noise_the_hold_follows_the_observer_s_velocity_gain(seed, 
     assert np.all(jitter[False] < jitter[True]), jitter
 
 
-def test_the_compiled_routine_keeps_the_identifier_and_observer_it_is_built_from():
+@pytest.mark.parametrize(("name", "observed"), [("sim1_pp", True), ("sim1_pa", False)])
+def test_the_compiled_routine_keeps_the_identifier_and_observer_it_is_built_from(name,
+                                                                                observed):
     """The supervisor's per-step routine (ptlum.smc.routine.step) runs the identifier's and
     the observer's compiled kernels itself. Fed the same samples, their public methods
     (MomentumIdentifier.advanced, KalmanObserver.advanced and current_of, with the model
     and friction the supervisor outputs) give the same memory and the same estimate, bit
     for bit: 1.5 s of a 6 % heavier arm driven by two sines on noisy sensors, through the
     observer's scheduled gains, the model's refreshes once identified, and the adapted
-    process noise levels."""
+    process noise levels; on the Acrobot without an observer, the memory alone (the
+    estimate outputs NaN)."""
     from ptlum.plant import NativePlant
     from ptlum.plant.identification import MomentumIdentifier
     from ptlum.plant.observer import KalmanObserver
     from ptlum.smc.replan import ESTIMATE_NAMES
 
-    case = paper_case("sim1_pp")
+    case = paper_case(name)
     task, dt = case.task, 1e-3
-    settings = ReplanSettings(times=(2.9,))
+    settings = ReplanSettings(times=(2.9,), observer=observed)
     supervisor = supervisor_system(task, plan_experiment(case.config).p, settings, dt)
-    lags = round(settings.max_delay / dt)
+    lags = round(settings.max_delay / dt) if observed else 0
     identifier = MomentumIdentifier(task.params, task.q0, friction=settings.friction,
                                     max_relative_error=settings.max_relative_error,
                                     window=settings.identity_window,
@@ -652,9 +655,13 @@ def test_the_compiled_routine_keeps_the_identifier_and_observer_it_is_built_from
         y = supervisor.output(t, x, np.concatenate([measured, np.zeros(2)]))
         theta, friction = y[theta_at: theta_at + 3], y[theta_at + 3: theta_at + 7]
         model_friction = None if not friction.any() else Friction(*friction)
-        expected = observer.current_of(estimated, theta, measured, model_friction)
-        assert y[estimate_at: estimate_at + 4].tolist() == expected.tolist(), t
-        torque = np.array([0.5 * np.sin(3.0 * t) + 0.2 * np.sin(7.0 * t), 0.0])
+        if observed:
+            expected = observer.current_of(estimated, theta, measured, model_friction)
+            assert y[estimate_at: estimate_at + 4].tolist() == expected.tolist(), t
+        else:
+            assert np.isnan(y[estimate_at: estimate_at + 4]).all()
+        torque = np.zeros(2)
+        torque[task.system.active] = 0.5 * np.sin(3.0 * t) + 0.2 * np.sin(7.0 * t)
         x = supervisor.dynamics(t, x, np.concatenate([measured, torque]))
         if k > 0:
             memory = identifier.advanced(memory, dt, measured[:2], measured[2:], last_torque)
