@@ -35,6 +35,10 @@ The observer is a pure function of a flat state vector (:meth:`KalmanObserver.ad
 hold it (:func:`ptlum.smc.replan.supervisor_system`). ``advanced`` is two stages that also
 work in place on a copy the caller made, for a compiled caller's step: the rare one in
 Python (:meth:`KalmanObserver.refresh`, the gains) and the compiled rest (:func:`observe`).
+
+Why one long module (about 600 lines): it is one concept, the filter. Its flat state's
+layout, the gains' schedule and Riccati solve, and the compiled correction, prediction
+and delay line all read the same offsets; split, each would restate the layout.
 """
 
 from __future__ import annotations
@@ -222,9 +226,9 @@ class KalmanObserver:
         the last step's disturbance: under torque noise on clean sensors a controller on
         it acts one step late (sim1_pp at rest, 0.3 N m: 4.6e-3 rad/s of jitter against
         3.5e-3 on this; ``docs/replanning.md``, "The observer")."""
-        return _current(np.asarray(state, dtype=float), np.asarray(measured, dtype=float),
-                        np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
-                        self.max_delay_steps, self.delay_of(state))
+        return current(np.asarray(state, dtype=float), np.asarray(measured, dtype=float),
+                       np.asarray(theta, dtype=float), _friction_array(friction), self.dt,
+                       self.max_delay_steps)
 
     def posterior_of(self, state) -> np.ndarray:
         """[q1, q2, dq1, dq2] at the last measurement, corrected by it; under a delay,
@@ -598,16 +602,11 @@ def velocity_gain(s, joint, dt):
 
 @numba.njit(cache=True)
 def current(s, y, theta, friction, dt, max_steps):
-    """:meth:`KalmanObserver.current_of`, compiled, for a compiled caller (the supervisor's
-    output): the delay is the state's own."""
-    return _current(s, y, theta, friction, dt, max_steps, int(s[_DELAY]) if max_steps else 0)
-
-
-@numba.njit(cache=True)
-def _current(s, y, theta, friction, dt, max_steps, delay):
-    """:meth:`KalmanObserver.current_of`: the posterior after ``y``; under a delay,
-    predicted to now with the torques applied since the measured time (the ring holds
-    them: the last pushed is the one applied up to now)."""
+    """:meth:`KalmanObserver.current_of`, compiled (also for a compiled caller, the
+    supervisor's output): the posterior after ``y``; under the state's delay, predicted to
+    now with the torques applied since the measured time (the ring holds them: the last
+    pushed is the one applied up to now)."""
+    delay = int(s[_DELAY]) if max_steps else 0
     posterior, bias, _ = _corrected(s, y)
     if delay == 0:
         return posterior

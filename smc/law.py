@@ -130,16 +130,24 @@ def holding_share(velocity_gain: float) -> float:
 _SCALARS = (int, float)
 
 
+@register_jitable
+def _holding(t, dq_ref, ddq_ref):
+    """The hold's condition, written once: after t = 0, the reference at rest (its
+    velocity and acceleration exactly 0). On floats, on arrays, and compiled
+    (:func:`_controller_output`)."""
+    return (t > 0) & (dq_ref == 0.0) & (ddq_ref == 0.0)
+
+
 def _holds(t, dq_ref, ddq_ref):
-    """Where the law holds the target: after t = 0, the reference at rest. A bool for
-    scalars, else an array."""
-    # isinstance first: the per-step controller passes floats at every step, and np.ndim
-    # costs about 1 us a call (three of them were half of switching_gain's 7 us).
+    """Where the law holds the target (:func:`_holding`). A bool for scalars, else an
+    array."""
+    # isinstance first: np.ndim costs about 1 us a call (three of them were half of
+    # switching_gain's 7 us when the per-step controller was Python).
     if (isinstance(t, _SCALARS) and isinstance(dq_ref, _SCALARS)
             and isinstance(ddq_ref, _SCALARS)) or \
             (np.ndim(t) == 0 and np.ndim(dq_ref) == 0 and np.ndim(ddq_ref) == 0):
-        return bool(t > 0 and dq_ref == 0.0 and ddq_ref == 0.0)
-    return (np.asarray(t) > 0) & (np.asarray(dq_ref) == 0.0) & (np.asarray(ddq_ref) == 0.0)
+        return bool(_holding(t, dq_ref, ddq_ref))
+    return _holding(np.asarray(t), np.asarray(dq_ref), np.asarray(ddq_ref))
 
 
 def surface_slope(gains: SMCGains, t, dq_ref, ddq_ref):
@@ -299,7 +307,7 @@ def _controller_output(t, u, constants, active, model_inputs, friction_inputs, h
     a, b, d = constants[6], constants[7], constants[8]
     q_ref, dq_ref, ddq_ref = u[0], u[1], u[2]
     q1, q2, dq1, dq2 = u[3], u[4], u[5], u[6]
-    if not math.isnan(hold) and t > 0 and dq_ref == 0.0 and ddq_ref == 0.0:
+    if not math.isnan(hold) and _holding(t, dq_ref, ddq_ref):
         scale, gain = (u[u.size - 2], u[u.size - 1]) if hold_input else (1.0, 1.0)
         eps = _holding_eps(hold, phi, zeta, eps, scale, gain)
         if not math.isnan(hold_mu):

@@ -547,13 +547,15 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     stop_lost = settings.stop_for(system)
     active, passive = system.active, system.passive
     check_steps = max(1, round(settings.check_every / dt))
+    # Where the motion's start time and length lie in x, read at every step (seg()
+    # builds its slice anew).
+    start_at, tf_at = base + segment["start"].start, base + segment["tf"].start
     # Where the compiled routine (ptlum.smc.routine.step) finds each part, and its constants.
     fields = {"recovery": int(recovery), "memory": memory.start, "memory_stop": memory.stop,
               "torque": torque.start, "primed": primed,
               "estimated": estimated.start if observer else -1,
               "estimated_stop": estimated.stop, "model": model.start, "delay": delay,
-              "rest": rest.start, "coupling": coupling,
-              "start": base + segment["start"].start, "tf": base + segment["tf"].start,
+              "rest": rest.start, "coupling": coupling, "start": start_at, "tf": tf_at,
               "q_pd": base + segment["q_pd"].start, "held": held.start, "passive": passive,
               "active": active, "alternation_steps": alternation_steps,
               "halvings_max": _HOLD_HALVINGS}
@@ -566,10 +568,6 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
 
     def seg(x, key):
         return x[base + segment[key].start: base + segment[key].stop]
-
-    # Where the motion's start time and length lie in x, read at every step (seg()
-    # builds its slice anew).
-    start_at, tf_at = base + segment["start"].start, base + segment["tf"].start
 
     initial = np.zeros(size)
     if observer is not None:

@@ -38,8 +38,7 @@ LAYOUT_FIELDS = ("recovery", "memory", "memory_stop", "torque", "primed", "estim
 #: targets of both joints (rad), the oscillation test's running-mean weight and bound.
 CONSTANT_FIELDS = ("dt", "forget", "target1", "target2", "alternation_alpha", "alternation")
 (_RECOVERY, _MEMORY, _MEMORY_STOP, _TORQUE, _PRIMED, _ESTIMATED, _ESTIMATED_STOP, _MODEL,
- _DELAY, _REST,
- _COUPLING, _START, _TF, _Q_PD, _HELD, _PASSIVE, _ACTIVE, _ALTERNATION_STEPS,
+ _DELAY, _REST, _COUPLING, _START, _TF, _Q_PD, _HELD, _PASSIVE, _ACTIVE, _ALTERNATION_STEPS,
  _HALVINGS_MAX) = range(len(LAYOUT_FIELDS))
 _DT, _FORGET, _TARGET1, _TARGET2, _ALTERNATION_ALPHA, _ALTERNATION = \
     range(len(CONSTANT_FIELDS))
