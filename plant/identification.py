@@ -65,9 +65,12 @@ FRICTION_PARAMETER_NAMES = FRICTION_NAMES
 _FRICTION_SCALES = (1e-2, 1e-2, 1e-2, 1e-2)
 #: Each joint's friction pair (b_i, cf_i) among the unknowns (a, b, d, b1, b2, cf1, cf2):
 #: 0 the shoulder, 1 the elbow.
-_PAIR_COLUMNS = {0: (3, 5), 1: (4, 6)}
+_PAIR_COLUMNS = ((3, 5), (4, 6))
 #: The inertia's columns (a, b, d).
 _INERTIA = (0, 1, 2)
+#: The columns of each joint's identity (0 the shoulder's: a, b, d, b1, cf1; 1 the
+#: elbow's: b, d, b2, cf2), the passive joint's ratios are taken from.
+_IDENTITY_COLUMNS = ((0, 1, 2, 3, 5), (1, 2, 4, 6))
 
 
 def momentum_regressor(q, dq, s, q0, coulomb=None) -> np.ndarray:
@@ -143,7 +146,8 @@ def velocity_noise_normal(var1: float, var2: float, samples: float, c_sum: float
     [[1.0, 2.0, 0.0], [2.0, 5.0, 1.0], [0.0, 1.0, 1.0]]
     """
     # The sum of velocity_noise_rows' two shares, written out: summed in this order it
-    # rounds as the identifier always has (the closed loop's results bit for bit).
+    # rounds as the identifier always has (the closed loop's results bit for bit). The
+    # identifier takes both compiled, _noise_share: the same products, held equal by a test.
     return np.array([
         [var1 * samples, 2.0 * var1 * c_sum, 0.0],
         [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
@@ -381,41 +385,6 @@ class MomentumIdentifier:
         scales = list(self._theta0) + (list(_FRICTION_SCALES) if self.friction else [])
         self._scale = np.array(scales)
         self.n = n = self._scale.size
-        # The sets of unknowns a fit may take (the columns' indices): (a, b, d), all n,
-        # and with friction and the passive joint given, (a, b, d) with the active
-        # joint's pair (b_i, cf_i). A joint that has not yet reversed leaves its own pair
-        # nearly collinear (q_i - q_i0 and the integral of its Coulomb shape both grow
-        # with the motion), which keeps all seven undetermined while the other joint's
-        # pair may be determined (MomentumIdentifier, friction). Only the active
-        # joint's: its columns are zero in the passive identity's rows, so a push on the
-        # passive joint, which the identities do not see, cannot pass for its friction.
-        # The pair's set, its columns as a list and its block's index, or None.
-        self._pair_fit = None
-        subsets = {_INERTIA, tuple(range(n))}
-        if self.friction and passive is not None:
-            cols = _INERTIA + _PAIR_COLUMNS[1 - passive]
-            self._pair_fit = (cols, list(cols), np.ix_(cols, cols))
-            subsets.add(cols)
-        # The scales and their outer products, per set: the estimate is taken every 10 ms
-        # of a closed loop, and these cost a sixth of it.
-        self._scales = {}
-        for cols in subsets:
-            scale = self._scale[list(cols)]
-            self._scales[cols] = (scale, np.outer(scale, scale))
-        # The passive identity's columns, per set of unknowns: the elbow's b, d (then b2,
-        # cf2), the shoulder's a, b, d (then b1, cf1), as positions in the set; which of
-        # them are inertia; and the set's positions it lacks. Built once: the estimate is
-        # taken every 10 ms.
-        self._passive_columns = {}
-        if passive is not None:
-            own = (1, 2, 4, 6) if passive == 1 else (0, 1, 2, 3, 5)
-            for cols in subsets:
-                positions = [i for i, column in enumerate(cols) if column in own]
-                inertia = [k for k, i in enumerate(positions) if cols[i] < 3]
-                others = [i for i, column in enumerate(cols) if column not in own]
-                self._passive_columns[cols] = tuple(
-                    np.array(indices, dtype=np.int64) for indices in (positions, inertia,
-                                                                      others))
         # The whole memory in one flat vector, so that a discrete-time python-control
         # system can hold it as its state (ptlum.smc.identifier_system): the running
         # integrals since the start (of the applied torque, exact under a zero-order
@@ -500,16 +469,6 @@ class MomentumIdentifier:
                 self.bias_compensated, self.window, -1 if self.passive is None else
                 self.passive, self.lags)
 
-    def _velocity_noise(self, state) -> np.ndarray:
-        """The velocity sensors' noise variances (rad^2/s^2), from the mean squared second
-        difference of the measured velocities (6 sigma^2 for white noise, as the observer
-        reads its sensors; a motion's own second difference at 1 ms steps is 1e-4 of that
-        at 0.01 rad/s)."""
-        count = int(state[self._slices["samples"]][0])
-        if count < 3:
-            return np.zeros(2)
-        return state[self._slices["second"]] / (SECOND_DIFFERENCE_VARIANCE * (count - 2))
-
     def estimate_of(self, state: np.ndarray, lag: int = 0) -> Estimate:
         """The estimate from the memory ``state``; pure. ``lag`` (steps, at most
         ``lags``): the measurements are that many steps late, and the
@@ -531,61 +490,23 @@ class MomentumIdentifier:
         """Both fits of the memory ``state``: the rows from the start (with the torque
         integrals ``lag`` steps older), and with a ``window`` the windowed fit (None
         without one); pure. :meth:`estimate_of` chooses between them."""
-        n, at = self.n, self._slices
-        moment, square = self._right_hand_side(state, lag)
-        samples = int(state[at["samples"]][0])
-        var1, var2 = self._velocity_noise(state)
-        c_sum, c2_sum = state[at["cos_sums"]]
-        outer = self._scales[_INERTIA][1]
-        noise = self._start_noise(state, var1, var2)
-        # For the passive identity, its row's share of the same.
-        alone = None
-        if self.passive is not None:
-            share = np.zeros((3, 3))
-            if self.bias_compensated:
-                share = velocity_noise_rows(var1, var2, samples, c_sum, c2_sum)[
-                    self.passive] * outer
-            alone = (state[at["passive_normal"]].reshape(n, n), share)
-        start = self._estimate_from(state[at["normal"]].reshape(n, n), moment, square,
-                                    int(state[at["rows"]][0]), noise, samples, alone)
-        if self.window <= 0:
-            return start, None
-        # The windows done and the current one, which the estimate may be asked for
-        # half-way through.
-        normal, moment, square, rows, shares = _window_block(state, self._starts, n)
-        normal = normal + state[at["fe_normal"]].reshape(n, n)
-        moment = moment + state[at["fe_moment"]]
-        square += float(state[at["fe_square"]][0])
-        rows += float(state[at["fe_rows"]][0])
-        noise = None
-        if self.bias_compensated:
-            total = shares + state[at["fe_noise"]]
-            noise = velocity_noise_normal(var1, var2, *total) * outer
-        return start, self._estimate_from(normal, moment, square, int(rows), noise, samples)
-
-    def _start_noise(self, state, var1: float, var2: float) -> np.ndarray | None:
-        """What white velocity noise (variances ``var1``, ``var2``) adds to the (a, b, d)
-        block of the fit from the start's normal equations, in the scaled unknowns: the
-        sum over the samples of E[N^T N], N the noise part of the rows
-        (velocity_noise_normal). None without bias compensation."""
-        if not self.bias_compensated:
-            return None
-        at = self._slices
-        c_sum, c2_sum = state[at["cos_sums"]]
-        return velocity_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
-                                     c2_sum) * self._scales[_INERTIA][1]
-
-    def _right_hand_side(self, state, lag: int) -> tuple[np.ndarray, float]:
-        """sum Y^T T and sum T^2 with the torque integrals ``lag`` steps older."""
-        at, n = self._slices, self.n
         if isinstance(lag, bool) or not isinstance(lag, int | np.integer) or \
                 not 0 <= lag <= self.lags:
             raise ValueError(f"lag must be an integer in [0, {self.lags}] (lags), got "
                              f"{lag!r}")
-        if lag == 0:
-            return state[at["moment"]], float(state[at["square"]][0])
-        moments = state[at["lag_moment"]]
-        return moments[(lag - 1) * n: lag * n], float(state[at["lag_square"]][lag - 1])
+        state = np.ascontiguousarray(state, dtype=float)
+        samples = int(state[self._slices["samples"]][0])
+        constants = self._fit_constants
+        start = self._result(*_start_fit(state, self._starts, int(lag), *constants), samples)
+        if self.window <= 0:
+            return start, None
+        return start, self._result(*_windowed_fit(state, self._starts, *constants), samples)
+
+    @property
+    def _fit_constants(self) -> tuple:
+        """What the compiled fits take after the memory: the identifier's settings."""
+        return (self._scale, self._theta0, -1 if self.passive is None else self.passive,
+                self.bias_compensated, self.max_condition, self.max_relative_error)
 
     def delay_residuals(self, state: np.ndarray) -> np.ndarray | None:
         """The fit's residual sum of squares (scaled, the velocity noise's bias taken
@@ -606,99 +527,13 @@ class MomentumIdentifier:
         inertia's rows from the first motion on, the friction's need velocity reversals
         (sim3_pp 10 ms late with friction: without this the delay was found only at the
         third re-plan)."""
-        at, n = self._slices, self.n
-        normal = state[at["normal"]].reshape(n, n)
-        noise = self._start_noise(state, *self._velocity_noise(state))
-        corrected = normal
-        if noise is not None:
-            corrected = normal.copy()
-            corrected[:3, :3] -= noise
-        moments = np.column_stack([state[at["moment"]],
-                                   state[at["lag_moment"]].reshape(self.lags, n).T]) \
-            if self.lags else state[at["moment"]][:, None]
-        squares = np.concatenate([state[at["square"]], state[at["lag_square"]]])
-        residuals = _lag_residuals(np.ascontiguousarray(normal), corrected,
-                                   np.ascontiguousarray(moments), squares, self.max_condition)
-        if residuals is None:
-            return None
-        residuals[int(state[at["samples"]][0]) // 4 + 1:] = math.inf
-        return residuals
+        return _delay_fit(np.ascontiguousarray(state, dtype=float), self._starts, self._scale,
+                          self.lags, self.bias_compensated, self.max_condition)
 
-    def _estimate_from(self, normal, moment, square, rows, noise3, samples,
-                       alone=None) -> Estimate:
-        """The estimate from normal equations (of the scaled unknowns) and the velocity
-        noise's share of their (a, b, d) block (None: none taken out); ``alone``, the
-        passive identity's own normal equations and noise share, for its ratios."""
-        n = self.n
-        noise = np.zeros((n, n))
-        if noise3 is not None:
-            noise[:3, :3] = noise3
-        if alone is not None:
-            alone_noise = np.zeros((n, n))
-            alone_noise[:3, :3] = alone[1]
-            alone = (alone[0], alone_noise)
-        nominal = np.concatenate([self._theta0, np.zeros(n - 3)])
-        values, covariance, relative, condition, identified = self._fit(
-            normal, moment, square, rows, noise, alone)
-        if identified and n > 3:
-            return self._result(values, covariance, relative, condition, True, samples,
-                                friction_identified=True)
-        if self._pair_fit is not None:
-            # The seven are not determined: (a, b, d) with the active joint's friction
-            # pair, the passive joint's taken as 0 (its relative errors inf) until the
-            # data tell its viscous and Coulomb parts apart.
-            cols, listed, index = self._pair_fit
-            fit, block, spread, _, determined = self._fit(
-                normal[index], moment[listed], square, rows, noise[index],
-                None if alone is None else (alone[0][index], alone[1][index]), cols)
-            if determined:
-                values = np.zeros(n)
-                values[listed] = fit
-                covariance, errors = np.full((n, n), np.inf), np.full(n, np.inf)
-                covariance[index] = block
-                errors[listed] = spread
-                return self._result(values, covariance, errors, condition, True, samples,
-                                    friction_identified=True)
-        if n > 3:
-            # Neither: (a, b, d) alone, from the leading block.
-            theta, block, spread, _, determined = self._fit(
-                normal[:3, :3], moment[:3], square, rows, noise[:3, :3],
-                None if alone is None else (alone[0][:3, :3], alone[1][:3, :3]))
-            if determined:
-                covariance = np.full((n, n), np.inf)
-                covariance[:3, :3] = block
-                return self._result(np.concatenate([theta, np.zeros(n - 3)]), covariance,
-                                    np.concatenate([spread, relative[3:]]), condition,
-                                    True, samples)
-        return self._result(values if identified else nominal, covariance, relative,
-                            condition, identified, samples)
-
-    def _fit(self, normal, moment, square, rows, noise, alone=None, columns=None):
-        """The least-squares fit of the unknowns ``columns`` (their indices, the leading
-        ``len(moment)`` by default), whose normal equations these are: (values,
-        covariance, relative errors, condition, identified). ``noise`` is what the
-        sensors' noise adds to ``normal``: taken out of the solve (bias-compensated least
-        squares), not out of the residual, which the noise does scatter. With ``alone``
-        (the passive identity's normal equations and noise share) the values of an
-        identified fit are the passive identity's ratios (:func:`_solved_fit`) where
-        they differ from the fit of both's; the rest is the fit of both identities'."""
-        columns = tuple(range(moment.size)) if columns is None else columns
-        scale, outer = self._scales[columns]
-        if alone is None:
-            own, own_noise = _NO_BLOCK, _NO_BLOCK
-            positions, inertia, others = _NO_COLUMNS, _NO_COLUMNS, _NO_COLUMNS
-        else:
-            own, own_noise = (np.ascontiguousarray(block) for block in alone)
-            positions, inertia, others = self._passive_columns[columns]
-        values, covariance, relative, condition, identified = _solved_fit(
-            np.ascontiguousarray(normal), np.ascontiguousarray(noise),
-            np.ascontiguousarray(moment), float(square), int(rows), self.max_condition,
-            self.max_relative_error, alone is not None, own, own_noise, positions,
-            inertia, others)
-        return values * scale, covariance * outer, relative, condition, identified
-
-    def _result(self, values, covariance, relative, condition, identified, samples,
-                friction_identified: bool = False) -> Estimate:
+    def _result(self, values, covariance, relative, condition, identified,
+                friction_identified, samples) -> Estimate:
+        """The Estimate of a compiled fit's (values, covariance, relative errors,
+        condition, identified, friction identified), its samples ``samples``."""
         return Estimate(theta=np.array(values[:3]),
                         friction=np.array(values[3:]) if self.friction else None,
                         covariance=covariance, relative_error=relative,
@@ -719,7 +554,7 @@ _NO_COLUMNS = np.zeros(0, dtype=np.int64)
 @numba.njit(cache=True)
 def _solved_fit(raw, noise, moment, square, rows, max_condition, max_relative_error,
                 with_ratio, alone, alone_noise, positions, inertia, others):
-    """The fit of :meth:`MomentumIdentifier._fit` in the scaled unknowns: (values,
+    """The fit of :func:`_fit_columns` in the scaled unknowns: (values,
     covariance, relative errors, condition, identified); NaN values and inf covariance
     when the normal equations do not determine the unknowns.
 
@@ -830,6 +665,256 @@ def _lag_residuals(normal, corrected, moments, squares, max_condition):
             back += x[i, j] * fitted[i, j]
         value = squares[j] - 2.0 * along + back
         residuals[j] = 0.0 if value < 0.0 else value   # np.maximum(value, 0.0)
+    return residuals
+
+
+@numba.njit(cache=True)
+def _noise_share(var1, var2, samples, c_sum, c2_sum, outer, joint):
+    """:func:`velocity_noise_normal` (``joint`` -1) or joint ``joint``'s share of it
+    (:func:`velocity_noise_rows`), times ``outer`` (the (a, b, d) scales' outer product):
+    compiled, each entry the same products in the same order, bit for bit."""
+    share = np.zeros((3, 3))
+    if joint == -1:
+        share[0, 0] = var1 * samples
+        share[0, 1] = share[1, 0] = 2.0 * var1 * c_sum
+        share[1, 1] = (5.0 * var1 + var2) * c2_sum
+        share[1, 2] = share[2, 1] = (var1 + var2) * c_sum
+        share[2, 2] = (var1 + 2.0 * var2) * samples
+    elif joint == 0:
+        share[0, 0] = var1 * samples
+        share[0, 1] = share[1, 0] = 2.0 * var1 * c_sum
+        share[1, 1] = (4.0 * var1 + var2) * c2_sum
+        share[1, 2] = share[2, 1] = var2 * c_sum
+        share[2, 2] = var2 * samples
+    else:
+        share[1, 1] = var1 * c2_sum
+        share[1, 2] = share[2, 1] = var1 * c_sum
+        share[2, 2] = (var1 + var2) * samples
+    return share * outer
+
+
+@numba.njit(cache=True)
+def _noise_inputs(state, starts, scale):
+    """What :func:`_noise_share` takes from the memory ``state``: the velocity sensors'
+    noise variances (rad^2/s^2), from the mean squared second difference of the measured
+    velocities (6 sigma^2 for white noise, as the observer reads its sensors; a motion's
+    own second difference at 1 ms steps is 1e-4 of that at 0.01 rad/s), the samples, the
+    sums of cos q2 and cos^2 q2 over them, and the (a, b, d) scales' outer product."""
+    (_, _, _, _, _, normal_at, moment_at, square_at, rows_at, samples_at, _, second,
+     cos_sums) = starts[:_WINDOW_FIELDS]
+    samples = int(state[samples_at])
+    var1 = var2 = 0.0
+    if samples >= 3:
+        spread = SECOND_DIFFERENCE_VARIANCE * (samples - 2)
+        var1, var2 = state[second] / spread, state[second + 1] / spread
+    return (var1, var2, samples, state[cos_sums], state[cos_sums + 1],
+            np.outer(scale[:3], scale[:3]))
+
+
+@numba.njit(cache=True)
+def _start_fit(state, starts, lag, scale, theta0, passive, bias_compensated, max_condition,
+               max_relative_error):
+    """The fit from the start of :meth:`MomentumIdentifier.fits_of`, from the memory
+    ``state`` (its fields at ``starts``) with the torque integrals ``lag`` steps older:
+    (values, covariance, relative errors, condition, identified, friction identified),
+    in the unknowns' units (:func:`_estimate_fit`).
+
+    Why compiled: the closed loop asks for the estimate every 10 ms, and in Python the
+    slicing, noise shares and sub-blocks around the compiled fits cost twice the fits:
+    an estimate took 45 us, 16 of them in the fits, and takes 20 compiled (sim1_pp's
+    memories; in a closed loop, caches cold, 66 us against 30). Every step is the
+    Python's, in its order: the results are its, bit for bit
+    (``tests/test_identification_compiled.py``)."""
+    n = scale.size
+    (_, _, _, _, _, normal_at, moment_at, square_at, rows_at, samples_at, _, second,
+     cos_sums) = starts[:_WINDOW_FIELDS]
+    _, lag_moment, lag_square = starts[_LAG_FIELDS:]
+    normal = state[normal_at: normal_at + n * n].reshape((n, n))
+    if lag == 0:
+        moment, square = state[moment_at: moment_at + n], state[square_at]
+    else:
+        at = lag_moment + (lag - 1) * n
+        moment, square = state[at: at + n], state[lag_square + lag - 1]
+    noise = np.zeros((3, 3))
+    share = np.zeros((3, 3))
+    alone = normal        # unread without a passive identity, as is share
+    if bias_compensated:
+        var1, var2, samples, c_sum, c2_sum, outer = _noise_inputs(state, starts, scale)
+        noise = _noise_share(var1, var2, samples, c_sum, c2_sum, outer, -1)
+        if passive >= 0:  # for the passive identity, its row's share of the same
+            share = _noise_share(var1, var2, samples, c_sum, c2_sum, outer, passive)
+    if passive >= 0:
+        at = starts[_PASSIVE_FIELD]
+        alone = state[at: at + n * n].reshape((n, n))
+    return _estimate_fit(normal, moment, square, int(state[rows_at]), noise, alone, share,
+                         passive >= 0, scale, theta0, passive, max_condition,
+                         max_relative_error)
+
+
+@numba.njit(cache=True)
+def _windowed_fit(state, starts, scale, theta0, passive, bias_compensated, max_condition,
+                  max_relative_error):
+    """The windowed fit of :meth:`MomentumIdentifier.fits_of`, as :func:`_start_fit`
+    returns it: the windows done and the current one, which the estimate may be asked
+    for half-way through."""
+    n = scale.size
+    fe_normal, fe_moment, fe_square, fe_rows, fe_noise = starts[
+        _WINDOW_DONE_FIELDS:_PASSIVE_FIELD]
+    normal, moment, square, rows, shares = _window_block(state, starts, n)
+    normal = normal + state[fe_normal: fe_normal + n * n].reshape((n, n))
+    moment = moment + state[fe_moment: fe_moment + n]
+    square += state[fe_square]
+    rows += state[fe_rows]
+    noise = np.zeros((3, 3))
+    if bias_compensated:
+        var1, var2, _, _, _, outer = _noise_inputs(state, starts, scale)
+        total = shares + state[fe_noise: fe_noise + 3]
+        noise = _noise_share(var1, var2, total[0], total[1], total[2], outer, -1)
+    # No passive identity: the two blocks after noise are unread.
+    return _estimate_fit(normal, moment, square, int(rows), noise, normal, noise, False,
+                         scale, theta0, passive, max_condition, max_relative_error)
+
+
+@numba.njit(cache=True)
+def _estimate_fit(normal, moment, square, rows, noise3, alone, alone3, with_alone, scale,
+                  theta0, passive, max_condition, max_relative_error):
+    """The estimate from normal equations (of the scaled unknowns) and the velocity
+    noise's share of their (a, b, d) block; with ``with_alone``, the passive identity's
+    own normal equations ``alone`` and noise share ``alone3``, for its ratios: (values,
+    covariance, relative errors, condition, identified, friction identified), values
+    the nominal model's while not identified.
+
+    The sets of unknowns it may fit (the columns' indices): all n; with friction and the
+    passive joint given (``passive`` >= 0), (a, b, d) with the active joint's pair (b_i,
+    cf_i); with friction, (a, b, d). A joint that has not yet reversed leaves its own
+    pair nearly collinear (q_i - q_i0 and the integral of its Coulomb shape both grow
+    with the motion), which keeps all seven undetermined while the other joint's pair
+    may be determined (MomentumIdentifier, friction). Only the active joint's: its
+    columns are zero in the passive identity's rows, so a push on the passive joint,
+    which the identities do not see, cannot pass for its friction."""
+    n = moment.size
+    noise = np.zeros((n, n))
+    noise[:3, :3] = noise3
+    alone_noise = np.zeros((n, n))
+    alone_noise[:3, :3] = alone3
+    values, covariance, relative, condition, identified = _fit_columns(
+        normal, moment, square, rows, noise, alone, alone_noise, with_alone, np.arange(n),
+        scale, passive, max_condition, max_relative_error)
+    if identified and n > 3:
+        return values, covariance, relative, condition, True, True
+    if n > 3 and passive >= 0:
+        # The seven are not determined: (a, b, d) with the active joint's friction
+        # pair, the passive joint's taken as 0 (its relative errors inf) until the
+        # data tell its viscous and Coulomb parts apart.
+        columns = np.array(_INERTIA + _PAIR_COLUMNS[1 - passive])
+        fit, block, spread, _, determined = _fit_columns(
+            normal, moment, square, rows, noise, alone, alone_noise, with_alone, columns,
+            scale, passive, max_condition, max_relative_error)
+        if determined:
+            values = np.zeros(n)
+            covariance, errors = np.full((n, n), np.inf), np.full(n, np.inf)
+            for i in range(columns.size):
+                values[columns[i]] = fit[i]
+                errors[columns[i]] = spread[i]
+                for j in range(columns.size):
+                    covariance[columns[i], columns[j]] = block[i, j]
+            return values, covariance, errors, condition, True, True
+    if n > 3:
+        # Neither: (a, b, d) alone, from the leading block.
+        theta, block, spread, _, determined = _fit_columns(
+            normal, moment, square, rows, noise, alone, alone_noise, with_alone,
+            np.array(_INERTIA), scale, passive, max_condition, max_relative_error)
+        if determined:
+            covariance = np.full((n, n), np.inf)
+            covariance[:3, :3] = block
+            values = np.zeros(n)
+            values[:3] = theta
+            errors = relative.copy()
+            errors[:3] = spread
+            return values, covariance, errors, condition, True, False
+    if not identified:
+        values = np.zeros(n)
+        values[:3] = theta0
+    return values, covariance, relative, condition, identified, False
+
+
+@numba.njit(cache=True)
+def _fit_columns(normal, moment, square, rows, noise, alone, alone_noise, with_alone,
+                 columns, scale, passive, max_condition, max_relative_error):
+    """The least-squares fit of the unknowns ``columns`` (their indices) from the normal
+    equations of all n: (values, covariance, relative errors, condition, identified), in
+    the unknowns' units. ``noise`` is what the sensors' noise adds to ``normal``: taken
+    out of the solve (bias-compensated least squares), not out of the residual, which
+    the noise does scatter. With ``with_alone`` (the passive identity's normal equations
+    ``alone`` and noise share) the values of an identified fit are the passive
+    identity's ratios (:func:`_solved_fit`) where they differ from the fit of both's;
+    the rest is the fit of both identities'."""
+    m = columns.size
+    if m == moment.size:       # all of them: the blocks as they are
+        raw, own_noise, rhs, own = normal, noise, moment, alone
+        share = alone_noise
+    else:
+        raw, own_noise = np.empty((m, m)), np.empty((m, m))
+        own, share = np.empty((m, m)), np.empty((m, m))
+        rhs = np.empty(m)
+        for i in range(m):
+            rhs[i] = moment[columns[i]]
+            for j in range(m):
+                raw[i, j] = normal[columns[i], columns[j]]
+                own_noise[i, j] = noise[columns[i], columns[j]]
+                own[i, j] = alone[columns[i], columns[j]]
+                share[i, j] = alone_noise[columns[i], columns[j]]
+    # The passive identity's columns: the elbow's b, d (then b2, cf2), the shoulder's a,
+    # b, d (then b1, cf1), as positions in the set; which of them are inertia; and the
+    # set's positions it lacks.
+    positions = inertia = others = np.zeros(0, dtype=np.int64)
+    if with_alone:
+        identity = np.array(_IDENTITY_COLUMNS[1]) if passive == 1 else \
+            np.array(_IDENTITY_COLUMNS[0])
+        inside = np.zeros(m, dtype=np.bool_)
+        for i in range(m):
+            for column in identity:
+                inside[i] = inside[i] or columns[i] == column
+        positions = np.flatnonzero(inside)
+        inertia = np.flatnonzero(columns[positions] < 3)
+        others = np.flatnonzero(~inside)
+    else:
+        own = share = np.zeros((0, 0))
+    values, covariance, relative, condition, identified = _solved_fit(
+        raw, own_noise, rhs, square, rows, max_condition, max_relative_error, with_alone,
+        own, share, positions, inertia, others)
+    scales = scale[columns]
+    return values * scales, covariance * np.outer(scales, scales), relative, condition, \
+        identified
+
+
+@numba.njit(cache=True)
+def _delay_fit(state, starts, scale, lags, bias_compensated, max_condition):
+    """:meth:`MomentumIdentifier.delay_residuals` of the memory ``state`` (its fields at
+    ``starts``): the residuals per lag 0 .. ``lags`` (:func:`_lag_residuals`), inf for
+    the lags not yet old enough, or None. Compiled for the reason :func:`_start_fit`
+    is: 20 us, 7 of them in _lag_residuals, against 10 (in a closed loop 29 against
+    12)."""
+    n = scale.size
+    (_, _, _, _, _, normal_at, moment_at, square_at, rows_at, samples_at, _, second,
+     cos_sums) = starts[:_WINDOW_FIELDS]
+    _, lag_moment, lag_square = starts[_LAG_FIELDS:]
+    normal = state[normal_at: normal_at + n * n].reshape((n, n))
+    corrected = normal.copy()
+    if bias_compensated:
+        var1, var2, samples, c_sum, c2_sum, outer = _noise_inputs(state, starts, scale)
+        corrected[:3, :3] -= _noise_share(var1, var2, samples, c_sum, c2_sum, outer, -1)
+    moments = np.empty((n, lags + 1))
+    squares = np.empty(lags + 1)
+    moments[:, 0] = state[moment_at: moment_at + n]
+    squares[0] = state[square_at]
+    for lag in range(lags):
+        moments[:, 1 + lag] = state[lag_moment + lag * n: lag_moment + (lag + 1) * n]
+        squares[1 + lag] = state[lag_square + lag]
+    residuals = _lag_residuals(normal, corrected, moments, squares, max_condition)
+    if residuals is None:
+        return None
+    residuals[int(state[samples_at]) // 4 + 1:] = np.inf
     return residuals
 
 

@@ -40,12 +40,13 @@ def _rk4_with_friction(x, tau, b, cf):
 
 def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=None,
               bias_compensated=True, window=0.0, unseen_torque=0.0, passive=None, delay=0,
-              lags=0):
+              lags=0, snapshots=None):
     """Drive the true arm with a two-tone torque on its active joint, feeding the
     identifier each 1 ms sample; return the identifier. ``rough``: whether the true arm has
     FRICTION (default: when friction is identified); ``unseen_torque``: the sigma (N m) of
     white noise the actuator adds to the torque the identifier is told of; ``delay``: the
-    steps the measurement is late (the start state until then)."""
+    steps the measurement is late (the start state until then); ``snapshots``, a list:
+    receives a copy of the memory every 50 samples."""
     rough = friction if rough is None else rough
     active = 0 if system == "pendubot" else 1
     rng = np.random.default_rng(seed)
@@ -69,6 +70,8 @@ def _identify(system, friction=False, noise=None, seconds=3.0, seed=0, rough=Non
             q = q + noise[0] * rng.standard_normal(2)
             dq = dq + noise[1] * rng.standard_normal(2)
         identifier.update(STEP, q, dq, tau)
+        if snapshots is not None and k % 50 == 0:
+            snapshots.append(identifier.state.copy())
     return identifier
 
 
