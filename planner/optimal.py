@@ -62,6 +62,7 @@ __all__ = [
     "OPTIMAL_SETTINGS",
     "Optimum",
     "optimal_search",
+    "improve",
     "speed_up",
     "embed",
 ]
@@ -466,15 +467,7 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     >>> best.starts, 0.339 < best.value < 0.339 * 1.5
     (8, True)
     """
-    if objective not in OBJECTIVES[1:]:
-        raise ValueError(f"unknown objective {objective!r}; expected one of "
-                         f"{', '.join(OBJECTIVES[1:])}")
-    limits = limits or Limits()
-    if objective == "time" and limits.tau_max is None:
-        raise ValueError('objective "time" needs tau_max, the torque it is timed against')
-    if objective == "time" and task.moving:
-        # The speed-up that times a motion scales the bases, not the measured start.
-        raise ValueError('objective "time" plans from rest; this task starts moving')
+    limits = _checked_objective(task, objective, limits)
     merged = check_settings("default", settings or {}, objective)
     polish_settings = {k: v for k, v in merged.items() if k not in OPTIMAL_SETTINGS}
     progress = Progress(callback)
@@ -518,6 +511,100 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
     x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
     return Optimum(x, tf, float(value), success, message, len(starts), progress.evaluations,
                    progress.history)
+
+
+def improve(task: Task, objective: str, p, family: basis.Family = basis.PAPER_FAMILY,
+            limits: Limits | None = None, iterations: int = OPTIMAL_SETTINGS["local_iterations"],
+            h_tol: float | None = None) -> Optimum:
+    """One local search for the optimum from a given vector: :func:`optimal_search` without
+    its multistart.
+
+    SLSQP on the objective with the landing as equalities, from ``p``, then the landing
+    made exact on the accurate grid. ``p`` need not land: a vector that landed a nearby
+    task (a start moved a little, a slightly other tf) is the intended start, which is how
+    a family of tasks is followed by continuation (``benchmarks/study_recovery_library.py``
+    follows the least-peak recovery from rest as the passive joint's start velocity grows).
+
+    Parameters
+    ----------
+    task : Task
+    objective : {"peak_torque", "effort", "time"}
+    p : array_like, shape (family.n_params,)
+        The start.
+    family : basis.Family, default the paper's
+    limits : Limits, optional
+        ``tau_max`` is required for "time".
+    iterations : int, default OPTIMAL_SETTINGS["local_iterations"]
+        SLSQP's iteration cap.
+    h_tol : float, optional
+        The landing's tolerance (default the polish's, ``DEFAULT_SETTINGS``).
+
+    Returns
+    -------
+    Optimum
+        ``starts`` is 1. When the search ends away from a landing (h above 1e-4 on its
+        grid, or above ``h_tol`` once landed) ``value`` is inf, ``converged`` False and
+        ``message`` says how far it came; ``p`` is then the nearest point.
+
+    Raises
+    ------
+    ValueError
+        An unknown objective, "time" without ``tau_max`` or from a moving start, or a
+        ``p`` not of the family's size.
+
+    Examples
+    --------
+    The least peak near the paper's own plan of sim1_pp, from its Table 3 vector (whose
+    peak is 2.45 N m): a local optimum, above the multistart's 0.49 N m (:func:`optimal_search`):
+
+    >>> from ptlum.plant import PlantParams
+    >>> arm = PlantParams(0.2, 0.5, 0.5, 0.8, 0.0042, 0.0267)
+    >>> task = Task("pendubot", arm, (2.8, 1.9), (2.01, 0.94), 3.0)
+    >>> table3 = [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]
+    >>> best = improve(task, "peak_torque", table3)
+    >>> best.converged, round(best.value, 2)
+    (True, 0.75)
+    """
+    limits = _checked_objective(task, objective, limits)
+    p = np.asarray(p, dtype=float)
+    if p.shape != (family.n_params,):
+        raise ValueError(f"p must have the family's {family.n_params} parameters, got shape "
+                         f"{p.shape}")
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations must be an integer >= 1, got {iterations!r}")
+    progress = Progress(None)
+    local = _Local(task, family, objective, limits, progress)
+    x, value, success, message, z, h = local.solve(local.start(p), iterations)
+    if h > _NEAR_LANDED:
+        return Optimum(x, task.tf, math.inf, False, f"did not land: h = {h:.3g} ({message})",
+                       1, progress.evaluations, progress.history)
+    tf = task.tf
+    if objective == "time":
+        x, tf = speed_up(x, z[-1], task.tf)
+    h_tol = float(DEFAULT_SETTINGS["polish"]["h_tol"] if h_tol is None else h_tol)
+    x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
+    # h as the landing measures it (the residuals at tf, the sensitivities' grid).
+    timed = replace(task, tf=tf)
+    landed = float(np.abs(kernel.evaluate_sensitivities(timed, x, np.array([tf])).residuals).sum())
+    if not landed <= h_tol:
+        return Optimum(x, tf, math.inf, False, f"did not land: h = {landed:.3g} after the "
+                       f"landing ({message})", 1, progress.evaluations, progress.history)
+    return Optimum(x, tf, float(value), success, message, 1, progress.evaluations,
+                   progress.history)
+
+
+def _checked_objective(task: Task, objective: str, limits: Limits | None) -> Limits:
+    """The limits (default none), or ValueError for an objective the task cannot have."""
+    if objective not in OBJECTIVES[1:]:
+        raise ValueError(f"unknown objective {objective!r}; expected one of "
+                         f"{', '.join(OBJECTIVES[1:])}")
+    limits = limits or Limits()
+    if objective == "time" and limits.tau_max is None:
+        raise ValueError('objective "time" needs tau_max, the torque it is timed against')
+    if objective == "time" and task.moving:
+        # The speed-up that times a motion scales the bases, not the measured start.
+        raise ValueError('objective "time" plans from rest; this task starts moving')
+    return limits
 
 
 def _first_family(family: basis.Family, objective: str, tf: float) -> basis.Family:

@@ -8,8 +8,8 @@ import pytest
 
 from ptlum.errors import UsageError
 from ptlum.experiments.paper import paper_case
-from ptlum.planner import Family, PlanningError, kernel, plan_task
-from ptlum.planner.optimal import embed, optimal_search, speed_up
+from ptlum.planner import Family, Limits, PlanningError, Task, kernel, plan_task
+from ptlum.planner.optimal import embed, improve, optimal_search, speed_up
 from ptlum.planner.replay import replay
 
 CASE = paper_case("sim1_pp")
@@ -112,6 +112,58 @@ def test_the_same_seed_gives_the_same_optimum_bit_for_bit():
     first = optimal_search(CASE.task, "effort", seed=5, settings=QUICK)
     again = optimal_search(CASE.task, "effort", seed=5, settings=QUICK)
     assert np.array_equal(first.p, again.p) and first.value == again.value
+
+
+def test_improve_lowers_a_landed_plans_peak_and_lands(landed):
+    best = improve(CASE.task, "peak_torque", landed.p)
+    assert best.converged and best.starts == 1
+    motion = replay(CASE.task, best.p)
+    # Landed as tightly as the multistart's optima (the polish's h_tol, 1e-9), by a check
+    # that shares no code with the kernel (its own integration error is ~1e-8).
+    assert motion.h < 1e-6
+    assert best.value < landed.peak_abs_tau_a
+    assert motion.peak_abs_tau_a == pytest.approx(best.value, rel=1e-2)
+
+
+def test_improve_follows_a_recovery_from_rest_as_the_push_grows():
+    # The continuation of benchmarks/study_recovery_library.py: the least-peak recovery
+    # from the target at rest with the elbow at 0.1 rad/s, the start of one at 0.15 rad/s.
+    family, limits = Family(4, 0.1, 8.0), Limits(tau_max=3.0)
+    qd = CASE.task.qd
+
+    def at(v):
+        return Task("pendubot", CASE.task.params, qd, qd, 2.0, dq0=(0.0, v))
+
+    first = optimal_search(at(0.1), "peak_torque", family=family, limits=limits,
+                           settings=QUICK)
+    nearby = improve(at(0.15), "peak_torque", first.p, family, limits)
+    assert first.value <= 3.0 and nearby.value <= 3.0
+    motion = replay(at(0.15), nearby.p)
+    assert np.abs(motion.residuals).max() < 1e-6
+    assert np.abs(motion.dq[0]).tolist() == pytest.approx([0.0, 0.15])
+
+
+def test_improve_reports_a_start_that_does_not_land():
+    # From rest with every beta zero nothing moves, and in 5 SLSQP iterations the arm
+    # cannot be brought 1.9 - 0.94 rad: not landed, said so, value inf.
+    p = np.zeros(9)
+    p[:3] = 0.05
+    best = improve(CASE.task, "peak_torque", p, iterations=5)
+    assert not best.converged and best.value == np.inf
+    assert best.message.startswith("did not land: h = ")
+
+
+@pytest.mark.parametrize(("kwargs", "culprit"), [
+    ({"objective": "least"}, "unknown objective 'least'"),
+    ({"objective": "time"}, "needs tau_max"),
+    ({"p": np.zeros(5)}, "the family's 9 parameters"),
+    ({"iterations": 0}, "iterations must be an integer >= 1"),
+])
+def test_improve_refuses_bad_arguments(kwargs, culprit):
+    arguments = {"task": CASE.task, "objective": "peak_torque",
+                 "p": [1.428, 0.86, 0.01, 1.206, -2.67, -2.211, 0.742, 2.005, 1.804]}
+    with pytest.raises(ValueError, match=culprit):
+        improve(**{**arguments, **kwargs})
 
 
 def test_a_richer_family_plans_and_its_plan_file_holds_it(tmp_path):
