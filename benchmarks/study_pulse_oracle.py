@@ -327,7 +327,8 @@ class Oracle:
         return self.bound * self.rng.uniform(0.3, 1.0) * u / max(np.abs(u).max(), 1e-9)
 
 
-def _profiles(text: str) -> list[int]:
+def parse_profiles(text: str) -> list[int]:
+    """Profile numbers from "0-49,60": numbers and ranges (ValueError otherwise)."""
     out = []
     for part in text.split(","):
         low, _, high = part.partition("-")
@@ -359,7 +360,7 @@ def main(argv=None) -> int:
     from ptlum.plant.imperfect import random_pulses
 
     try:
-        profiles = _profiles(args.profiles)
+        profiles = parse_profiles(args.profiles)
     except ValueError:
         parser.error(f"--profiles: expected numbers and ranges such as 0-49,60, got "
                      f"{args.profiles!r}")
