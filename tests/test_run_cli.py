@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from terminal import popen_as_from_a_terminal
 
 from ptlum.experiments import cli, run
 from ptlum.experiments.logs import read_run_log
@@ -186,10 +187,10 @@ def test_sigterm_stops_a_run_with_130_and_no_summary(tmp_path):
     # A long run (1000 s simulated) killed while it co-simulates.
     config = _config(tmp_path, **{"duration = 5.0": "duration = 1000.0"})
     out = tmp_path / "out"
-    child = subprocess.Popen([sys.executable, "-m", "ptlum", "run", str(config),
-                              "--out", str(out), "--no-continuous", "--quiet"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    child = popen_as_from_a_terminal([sys.executable, "-m", "ptlum", "run", str(config),
+                                      "--out", str(out), "--no-continuous", "--quiet"],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
     time.sleep(4.0)
     assert child.poll() is None, child.communicate()
     child.send_signal(signal.SIGTERM)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from terminal import popen_as_from_a_terminal
 
 from ptlum.experiments import cli
 from ptlum.experiments.sweeps.config import load_sweep
@@ -104,8 +105,9 @@ def test_resume_after_ctrl_c_runs_only_the_missing_samples(client, tmp_path):
     results = out / "results.csv"
     command = [sys.executable, "-m", "ptlum", "sweep", str(sweep_file),
                "--workers", "1", "--out", str(out), "--quiet"]
-    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = popen_as_from_a_terminal(command, cwd=ROOT, stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True,
+                                       start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while not (results.exists() and results.read_text().count("\n") >= 4):
