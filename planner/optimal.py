@@ -28,7 +28,7 @@ The least time uses no search of its own over tf: without gravity, running a mot
 ``w`` its torque, ramps, betas and velocities allow, is the fastest of its shape. SLSQP
 then searches the shape and ``w`` together.
 
-Why the module is long (about 600 lines): it is one concept, the search for an optimum.
+Why the module is long (about 700 lines): it is one concept, the search for an optimum.
 The three objectives share one SLSQP problem (:class:`_Local`: the unit box, the landing
 equalities, the sampled torque and speed bounds, each with its Jacobian from the
 sensitivities) and one multistart and finish, which split would each be written thrice.
@@ -504,11 +504,8 @@ def optimal_search(task: Task, objective: str, family: basis.Family = basis.PAPE
         _report(progress, finished[-1][1])
     # The best that landed, or failing that the nearest to landing.
     x, value, success, message, z = min(finished, key=lambda e: (e[5] > _NEAR_LANDED, e[1]))[:5]
-    tf = task.tf
-    if objective == "time":
-        x, tf = speed_up(x, z[-1], task.tf)
-    h_tol = float(merged["h_tol"])
-    x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
+    x, tf, value = _finish(task, family, objective, limits, x, z, value,
+                           float(merged["h_tol"]), progress)
     return Optimum(x, tf, float(value), success, message, len(starts), progress.evaluations,
                    progress.history)
 
@@ -578,11 +575,8 @@ def improve(task: Task, objective: str, p, family: basis.Family = basis.PAPER_FA
     if h > _NEAR_LANDED:
         return Optimum(x, task.tf, math.inf, False, f"did not land: h = {h:.3g} ({message})",
                        1, progress.evaluations, progress.history)
-    tf = task.tf
-    if objective == "time":
-        x, tf = speed_up(x, z[-1], task.tf)
     h_tol = float(DEFAULT_SETTINGS["polish"]["h_tol"] if h_tol is None else h_tol)
-    x, tf, value = _finish(task, family, objective, limits, x, tf, value, h_tol, progress)
+    x, tf, value = _finish(task, family, objective, limits, x, z, value, h_tol, progress)
     # h as the landing measures it (the residuals at tf, the sensitivities' grid).
     timed = replace(task, tf=tf)
     landed = float(np.abs(kernel.evaluate_sensitivities(timed, x, np.array([tf])).residuals).sum())
@@ -624,10 +618,15 @@ def _first_family(family: basis.Family, objective: str, tf: float) -> basis.Fami
     return first
 
 
-def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x, tf: float,
+def _finish(task: Task, family: basis.Family, objective: str, limits: Limits, x, z,
             value: float, h_tol: float, progress: Progress):
-    """Land the optimum within the polish's h_tol (SLSQP stops near it, not on it) and,
-    for the least time, slow it down to keep the torque bound on the reference grid."""
+    """The optimum of a local search (its vector ``x`` and search point ``z``) as a
+    motion: for the least time sped up to the time ``z`` found, then landed within the
+    polish's h_tol (SLSQP stops near it, not on it) and, for the least time, slowed down
+    to keep the torque bound on the reference grid. Returns (x, tf, value)."""
+    tf = task.tf
+    if objective == "time":
+        x, tf = speed_up(x, z[-1], task.tf)
     timed = replace(task, tf=tf)
     x = _land(timed, family, x, h_tol, progress)
     if objective == "time":
