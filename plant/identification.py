@@ -145,13 +145,8 @@ def velocity_noise_normal(var1: float, var2: float, samples: float, c_sum: float
     >>> velocity_noise_normal(1.0, 0.0, 1.0, 1.0, 1.0).tolist()
     [[1.0, 2.0, 0.0], [2.0, 5.0, 1.0], [0.0, 1.0, 1.0]]
     """
-    # The sum of velocity_noise_rows' two shares, written out: summed in this order it
-    # rounds as the identifier always has (the closed loop's results bit for bit). The
-    # identifier takes both compiled, _noise_share: the same products, held equal by a test.
-    return np.array([
-        [var1 * samples, 2.0 * var1 * c_sum, 0.0],
-        [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
-        [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
+    return _noise_share(float(var1), float(var2), float(samples), float(c_sum),
+                        float(c2_sum), _UNIT_OUTER, -1)
 
 
 def velocity_noise_rows(var1: float, var2: float, samples: float, c_sum: float,
@@ -165,13 +160,8 @@ def velocity_noise_rows(var1: float, var2: float, samples: float, c_sum: float,
     >>> second.tolist()
     [[0.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
     """
-    first = np.array([[var1 * samples, 2.0 * var1 * c_sum, 0.0],
-                      [2.0 * var1 * c_sum, (4.0 * var1 + var2) * c2_sum, var2 * c_sum],
-                      [0.0, var2 * c_sum, var2 * samples]])
-    second = np.array([[0.0, 0.0, 0.0],
-                       [0.0, var1 * c2_sum, var1 * c_sum],
-                       [0.0, var1 * c_sum, (var1 + var2) * samples]])
-    return first, second
+    args = (float(var1), float(var2), float(samples), float(c_sum), float(c2_sum))
+    return _noise_share(*args, _UNIT_OUTER, 0), _noise_share(*args, _UNIT_OUTER, 1)
 
 
 def equivalent_params(nominal: PlantParams, theta) -> PlantParams:
@@ -668,11 +658,19 @@ def _lag_residuals(normal, corrected, moments, squares, max_condition):
     return residuals
 
 
+#: ``outer`` for the shares unscaled (times 1.0 is exact).
+_UNIT_OUTER = np.ones((3, 3))
+
+
 @numba.njit(cache=True)
 def _noise_share(var1, var2, samples, c_sum, c2_sum, outer, joint):
     """:func:`velocity_noise_normal` (``joint`` -1) or joint ``joint``'s share of it
-    (:func:`velocity_noise_rows`), times ``outer`` (the (a, b, d) scales' outer product):
-    compiled, each entry the same products in the same order, bit for bit."""
+    (:func:`velocity_noise_rows`), times ``outer`` (the (a, b, d) scales' outer product).
+
+    The one place these formulas are written; the public functions call it with a unit
+    ``outer``. The whole share is written out, not summed from the rows': in this order
+    it rounds as the identifier always has, so the closed loop's results stay bit for bit
+    (a test holds it to the formulas as first written)."""
     share = np.zeros((3, 3))
     if joint == -1:
         share[0, 0] = var1 * samples

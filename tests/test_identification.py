@@ -371,6 +371,31 @@ def test_under_sensor_noise_the_fit_of_both_identities_is_kept(system, bound):
     assert np.array_equal(noisy.theta, both.theta)
 
 
+def test_the_velocity_noise_share_is_the_expected_square_of_the_rows_noise():
+    # Each sample's rows carry the noise n = (n1, n2) as N1 = A1 n, A1 = [[1, 0], [2c, c],
+    # [0, 1]] (the row [n1, c (2 n1 + n2), n2] as a column) and N2 = A2 n, A2 = [[0, 0],
+    # [c, 0], [1, 1]]; independent n1, n2 give E[Ni Ni^T] = Ai diag(var) Ai^T. Summed over
+    # samples of random cos q2, that is the share, to rounding.
+    from ptlum.plant.identification import velocity_noise_normal, velocity_noise_rows
+
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        var = rng.uniform(1e-6, 1e-3, 2)
+        cosines = np.cos(rng.uniform(-np.pi, np.pi, 500))
+        first = second = np.zeros((3, 3))
+        for c in cosines:
+            a1 = np.array([[1.0, 0.0], [2.0 * c, c], [0.0, 1.0]])
+            a2 = np.array([[0.0, 0.0], [c, 0.0], [1.0, 1.0]])
+            first = first + a1 @ np.diag(var) @ a1.T
+            second = second + a2 @ np.diag(var) @ a2.T
+        args = (*var, cosines.size, cosines.sum(), (cosines ** 2).sum())
+        rows = velocity_noise_rows(*args)
+        scale = np.abs(first + second).max()
+        assert np.abs(rows[0] - first).max() <= 1e-12 * scale
+        assert np.abs(rows[1] - second).max() <= 1e-12 * scale
+        assert np.abs(velocity_noise_normal(*args) - (first + second)).max() <= 1e-12 * scale
+
+
 def test_the_rows_noise_shares_add_up_to_the_normal_equations_share():
     # velocity_noise_normal is written out for its rounding; its two rows' shares must
     # still be its parts.

@@ -24,6 +24,26 @@ from ptlum.plant.identification import (
 )
 
 
+def _written_noise_normal(var1, var2, samples, c_sum, c2_sum):
+    # velocity_noise_normal as first written in Python (before the compiled _noise_share
+    # became its one source): the reference for its rounding, entry by entry.
+    return np.array([
+        [var1 * samples, 2.0 * var1 * c_sum, 0.0],
+        [2.0 * var1 * c_sum, (5.0 * var1 + var2) * c2_sum, (var1 + var2) * c_sum],
+        [0.0, (var1 + var2) * c_sum, (var1 + 2.0 * var2) * samples]])
+
+
+def _written_noise_rows(var1, var2, samples, c_sum, c2_sum):
+    # velocity_noise_rows as first written, likewise.
+    first = np.array([[var1 * samples, 2.0 * var1 * c_sum, 0.0],
+                      [2.0 * var1 * c_sum, (4.0 * var1 + var2) * c2_sum, var2 * c_sum],
+                      [0.0, var2 * c_sum, var2 * samples]])
+    second = np.array([[0.0, 0.0, 0.0],
+                       [0.0, var1 * c2_sum, var1 * c_sum],
+                       [0.0, var1 * c_sum, (var1 + var2) * samples]])
+    return first, second
+
+
 class _PythonFits:
     """MomentumIdentifier's fits as numpy glue around the compiled _solved_fit and
     _lag_residuals, as they were written before the glue was compiled (commit e336051)."""
@@ -64,7 +84,7 @@ class _PythonFits:
             return None
         at = self.id._slices
         c_sum, c2_sum = state[at["cos_sums"]]
-        return velocity_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
+        return _written_noise_normal(var1, var2, int(state[at["samples"]][0]), c_sum,
                                      c2_sum) * self.scales[_INERTIA][1]
 
     def right_hand_side(self, state, lag):
@@ -102,7 +122,7 @@ class _PythonFits:
         noise = None
         if ident.bias_compensated:
             total = shares + state[at["fe_noise"]]
-            noise = velocity_noise_normal(var1, var2, *total) * outer
+            noise = _written_noise_normal(var1, var2, *total) * outer
         return start, self.estimate_from(normal, moment, square, int(rows), noise, samples)
 
     def estimate_from(self, normal, moment, square, rows, noise3, samples, alone=None):
@@ -234,9 +254,9 @@ def test_the_compiled_fits_are_the_python_fits_bit_for_bit(case):
             assert residuals.tobytes() == residuals_py.tobytes()
 
 
-def test_the_compiled_noise_shares_are_velocity_noise_normal_and_rows():
+def test_the_compiled_noise_shares_round_as_the_formulas_first_written():
     # The fit from the start takes them with whole samples, the windowed fit with the
-    # windows' (1 - 1/K)-weighted counts.
+    # windows' (1 - 1/K)-weighted counts; the public functions are the unscaled shares.
     from ptlum.plant.identification import _noise_share
 
     rng = np.random.default_rng(0)
@@ -248,7 +268,11 @@ def test_the_compiled_noise_shares_are_velocity_noise_normal_and_rows():
         args = (*rng.uniform(0.0, 1e-3, 2), samples, rng.uniform(-1.0, 1.0) * samples,
                 rng.uniform(0.0, 1.0) * samples)
         assert _noise_share(*args, outer, -1).tobytes() == \
-            (velocity_noise_normal(*args) * outer).tobytes()
+            (_written_noise_normal(*args) * outer).tobytes()
+        assert velocity_noise_normal(*args).tobytes() == \
+            _written_noise_normal(*args).tobytes()
         for joint in (0, 1):
             assert _noise_share(*args, outer, joint).tobytes() == \
-                (velocity_noise_rows(*args)[joint] * outer).tobytes()
+                (_written_noise_rows(*args)[joint] * outer).tobytes()
+            assert velocity_noise_rows(*args)[joint].tobytes() == \
+                _written_noise_rows(*args)[joint].tobytes()
