@@ -266,6 +266,8 @@ class ResolvedMapping:
     parameters : tuple of (name, reference, type, value)
     states : int
         Number of continuous states (Model Exchange).
+    description : object
+        fmpy's model description of the FMU (not compared).
     """
 
     fmi_version: str

@@ -324,6 +324,10 @@ class MomentumIdentifier:
         than 0.15 % (b / d or a / d): under sensor noise alone they agree, and the fit
         of both is the less noisy. None: both identities fitted together. Either way
         whether theta is identified, and its covariance, are those of the fit of both.
+    lags : int, default 0
+        Also keep the torque integrals of 1 .. ``lags`` steps ago, for
+        :meth:`delay_residuals` and the estimate paired with a late sensor
+        (``docs/identification.md``, "A late sensor"); 0 keeps none.
 
     Examples
     --------

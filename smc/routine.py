@@ -47,7 +47,7 @@ _DT, _FORGET, _TARGET1, _TARGET2, _ALTERNATION_ALPHA, _ALTERNATION = \
 @register_jitable
 def rest_coordinate(q_passive, q_pd, coupling, q_active, target_active):
     """z of a state: where the passive joint stops (from its target) when the active one is
-    brought to its target at rest (``docs/replanning.md``, "Recovery at rest")."""
+    brought to its target at rest (``docs/replanning.md``, "Recovery re-plans")."""
     return q_passive - q_pd + coupling * (q_active - target_active)
 
 
@@ -115,13 +115,13 @@ def step(x, t, u, square1, square2, variance_taken, at, constants, identifier, o
     """The supervisor's routine at step t, in place on its state ``x``, with the inputs
     ``u`` (the measured q1, q2, dq1, dq2, the torque applied from t on).
 
-    ``square1, square2``: :meth:`ptlum.plant.MomentumIdentifier.squares_of` of this
+    ``square1, square2``: :meth:`ptlum.plant.identification.MomentumIdentifier.squares_of` of this
     sample; ``variance_taken``: what the observer's
-    :meth:`~ptlum.plant.KalmanObserver.refresh` returned (the caller runs it first);
+    :meth:`~ptlum.plant.observer.KalmanObserver.refresh` returned (the caller runs it first);
     ``at`` and ``constants``: the arrays of :data:`LAYOUT_FIELDS` and
     :data:`CONSTANT_FIELDS`; ``identifier``: its
-    :attr:`~ptlum.plant.MomentumIdentifier.sample_constants`; ``observer``: its
-    :attr:`~ptlum.plant.KalmanObserver.step_constants` (ignored without one).
+    :attr:`~ptlum.plant.identification.MomentumIdentifier.sample_constants`; ``observer``: its
+    :attr:`~ptlum.plant.observer.KalmanObserver.step_constants` (ignored without one).
     """
     if at[_RECOVERY]:
         _fit_rest(x, t, u, at, constants)
@@ -153,7 +153,7 @@ def output(x, u, reference, q_p, dq_p, at, observer):
     from its state ``x``, the measurement ``u`` (q1, q2, dq1, dq2: only the estimate
     depends on it), the tracked motion's ``reference`` row (q_a, dq_a, ddq_a) and planned
     passive ``q_p, dq_p`` (looked up by the caller), ``at`` (:data:`LAYOUT_FIELDS`) and
-    the observer's :attr:`~ptlum.plant.KalmanObserver.step_constants`.
+    the observer's :attr:`~ptlum.plant.observer.KalmanObserver.step_constants`.
 
     The estimate is corrected by this step's measurement: on the prediction alone the
     controller would act on the last step's disturbance one step late."""

@@ -34,7 +34,7 @@ COMMANDS: dict[str, str] = {
     "sweep": "Monte Carlo robustness sweep on Dask",
     "robustness": "the robustness benchmark of a config: six categories, a score each",
     "config": "a config's JSON Schema, a starter config, or a check",
-    "fmu": "build the plant FMU",
+    "fmu": "build the plant FMU, or inspect any FMU",
 }
 
 

@@ -145,7 +145,7 @@ class CoSimulation:
 
     Parameters
     ----------
-    plant, controller, reference, q0, step, duration, dq0, disturbance
+    plant, controller, reference, q0, step, duration, dq0, disturbance, supervisor
         As for :func:`cosimulate`.
 
     Attributes

@@ -72,7 +72,7 @@ METADATA_KEYS: dict[str, str] = {
     "system": "'pendubot' or 'acrobot'",
     "visual_rate_hz": "JSON number, rate of /joint_states and /tf (written by the writer)",
     "scene_rate_hz": "JSON number, rate of /arm (written by the writer)",
-    "plant_implementation": "'native', 'fmu-cs' or 'fmu-me' (from the caller)",
+    "plant_implementation": "'native', 'fmu-cs', 'fmu-me' or 'fmu' (from the caller)",
     "case": "name of the case or preset, e.g. 'sim1_pp' (from the caller)",
     "config": "the experiment config's TOML text (from the caller; also attached)",
     "seed": "random seed of the planner (from the caller)",
