@@ -52,7 +52,7 @@ __all__ = ["ReplanSettings", "ReplanEvent", "supervisor_system", "replan_gains",
            "CONTROLLER_FEED_OUTPUTS",
            "REPLAN_FAMILY", "ESTIMATE_NAMES", "DEFAULT_REPLAN_FRACTIONS",
            "REPLAN_SEARCH_STARTS", "ACROBOT_SEARCH_STARTS", "DEFAULT_MAX_DELAY",
-           "RECOVERY_TOLERANCE", "HOLD_MU"]
+           "RECOVERY_TOLERANCE", "RECOVERY_REPLANS", "HOLD_MU"]
 
 #: The re-plans' default family: the paper's orders, ramps down to 0.1 s, so that a
 #: motion as short as 0.63 s can still be planned (the paper's family needs 1.53 s).
@@ -88,7 +88,7 @@ _REST_SPAN = 0.5
 _LONGER_RECOVERY = 4.0 / 3.0
 #: How far off (rad), or how fast drifting (rad/s), the passive joint at rest must be
 #: for a recovery. A recovery from rest is a swing of about a radian whatever the
-#: correction (docs/replanning.md, "Recovery at rest"), and under torque noise such a
+#: correction (docs/replanning.md, "Recovery re-plans"), and under torque noise such a
 #: swing lands a few 1e-3 rad off: from sim1_pp at rest 2.4e-3 rad off, drifting 1.1e-3
 #: rad/s (torque noise 0.24 N m), one landed 5e-2 rad off. Measured on sim1_pp's
 #: robustness grid (success within 1e-2 rad and rad/s): torque noise 0.76 at 2e-3, 0.90
@@ -97,6 +97,14 @@ _LONGER_RECOVERY = 4.0 / 3.0
 #: and 0.81 at 5e-3, sim2_pp's 0.62 and 0.95 (docs/replanning.md, "How far off is worth
 #: a swing").
 RECOVERY_TOLERANCE = (5e-3, 5e-3)
+#: When a recovery motion is planned again from the measured, moving state, to the same
+#: end, as fractions of its time: the swing a recovery is (about a radian, whatever the
+#: correction) carries the torque noise it meets into its landing, which no later check
+#: sees until the arm is at rest again; a motion the passive joint still follows is kept.
+#: Measured on sim1_pp's torque-noise levels 0.42, 0.51 and 0.6 N m (10 repeats each): 5,
+#: 7 and 3 of 10 land without, 8, 6 and 6 with a re-plan at half the recovery, 6, 5 and 4
+#: with two at 1/3 and 2/3 (docs/replanning.md, "A recovery's mid-course re-plan").
+RECOVERY_REPLANS = (0.5,)
 #: The sliding surface's slope while the controller holds the target (1/s;
 #: :func:`ptlum.smc.law.surface_slope`): what a motion leaves of the active joint's error
 #: decays like exp(-2 t) at rest, not exp(-0.2 t) (the paper's mu). Measured on the
@@ -283,6 +291,12 @@ class ReplanSettings:
         moving when the run ends leaves the arm worse off than the small drift that
         triggered it. None: no such limit; :func:`ptlum.experiments.run.simulate` gives
         the run's duration.
+    recovery_replans : tuple of float, default RECOVERY_REPLANS
+        When a recovery motion is planned again, from the measured moving state with the
+        identified model to the same end, as increasing fractions of its time inside (0,
+        1); () for none. The motion is kept when the passive joint follows it within
+        ``tolerance`` (and 4 standard deviations of the estimate), and when the re-plan
+        fails.
     """
 
     times: tuple[float, ...]
@@ -307,6 +321,7 @@ class ReplanSettings:
     skip_on_track: bool = False
     search_starts: int | None = None
     settle_by: float | None = None
+    recovery_replans: tuple[float, ...] = RECOVERY_REPLANS
 
     def __post_init__(self) -> None:
         if not 0 < self.torque_margin <= 1:
@@ -342,6 +357,12 @@ class ReplanSettings:
             value = getattr(self, label)
             if len(value) != 2 or not all(math.isfinite(v) and v > 0 for v in value):
                 raise ValueError(f"{label} must be two numbers > 0, got {value!r}")
+        fractions = tuple(float(f) for f in self.recovery_replans)
+        if not all(0.0 < f < 1.0 for f in fractions) or \
+                any(b <= a for a, b in zip(fractions, fractions[1:], strict=False)):
+            raise ValueError(f"recovery_replans must be increasing fractions inside (0, 1), "
+                             f"got {list(self.recovery_replans)}")
+        object.__setattr__(self, "recovery_replans", fractions)
 
     def search_starts_for(self, system: System) -> int:
         """The polish's ``starts`` of ``system``'s re-plans: ``search_starts``, or by
@@ -540,7 +561,10 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     forget = math.exp(-dt / _REST_MEMORY)
     # The weight of _REST_SPAN of samples: the line is fitted from that much on.
     enough_rest = (1.0 - math.exp(-_REST_SPAN / _REST_MEMORY)) / (1.0 - forget)
-    base = held.stop
+    # A recovery's mid-course re-plans: how many of them are done, and the recovery's
+    # start and end (s), which the re-plans keep.
+    midcourse = slice(held.stop, held.stop + 3)
+    base = midcourse.stop
     size = base + segment["p"].stop
     system, target = task.system, task.qd
     recovery = settings.recovery_for(system)
@@ -653,6 +677,8 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             event = on_track or _replan(x, t, measured, float(task.tf))
             if on_track is None and not event.accepted and stop_lost:
                 _stop_if_lost(x, t, measured, event)
+        elif recovery and k == len(settings.times) and _midcourse_due(x, t):
+            event = _midcourse(x, t, _measured(x, u))
         elif recovery and k == len(settings.times) and step % check_steps == 0:
             event = _recover(x, t, _measured(x, u))
         if event is not None and events is not None:
@@ -796,8 +822,30 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             event.compute_s = spent
         x[recoveries] += 1
         x[next_check] = t + (_HOLD_OFF if event.accepted else _HOLD_OFF_REFUSED)
+        if event.accepted:                      # its mid-course re-plans from now on
+            x[midcourse] = [0.0, t, _motion_end(x)]
         event.reason = (f"passive joint off by {off_q:.2g} rad, drifting {abs(drift):.2g} "
                         f"rad/s: " + event.reason)
+        return event
+
+    def _midcourse_due(x, t) -> bool:
+        """Whether the recovery under way is due its next mid-course re-plan
+        (ReplanSettings.recovery_replans)."""
+        done, start, end = (float(v) for v in x[midcourse])
+        fractions = settings.recovery_replans
+        return end > 0.0 and done < len(fractions) and \
+            t >= start + fractions[int(done)] * (end - start) - 0.5 * dt
+
+    def _midcourse(x, t, measured) -> ReplanEvent:
+        """The recovery's motion planned again from the measured state, to its end,
+        unless the passive joint follows it within the tolerance (as _on_track)."""
+        x[midcourse.start] += 1
+        # Kept when the passive joint still follows it: from a noisy estimate of a fast
+        # swing a re-plan can only add error (sim2_pp, sensor noise of 4 mrad and 0.04
+        # rad/s: 5 of 10 repeats land re-planning always, 8 keeping a motion on track).
+        event = _on_track(x, t, measured) or _replan(x, t, measured,
+                                                     float(x[midcourse.stop - 1]))
+        event.reason = "a recovery's mid-course re-plan: " + event.reason
         return event
 
     def _replan(x, t, measured, t_end: float) -> ReplanEvent:

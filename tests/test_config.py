@@ -260,3 +260,17 @@ def test_the_lost_motion_keys_reach_the_supervisor():
     data["controller"].update(passive="open-loop", lost_velocity=None)
     with pytest.raises(UsageError, match="stop_when_lost applies to"):
         config_from_dict(data)
+
+
+def test_a_recovery_s_mid_course_re_plans_reach_the_supervisor():
+    from ptlum.smc.replan import RECOVERY_REPLANS
+
+    data = _base()
+    data["controller"]["passive"] = "replan"
+    assert config_from_dict(data).replan.recovery_replans == RECOVERY_REPLANS
+    for given in ([], [0.25, 0.75]):
+        data["controller"]["recovery_replans"] = given
+        assert config_from_dict(data).replan.recovery_replans == tuple(given)
+    data["controller"]["passive"] = "open-loop"
+    with pytest.raises(UsageError, match="recovery_replans applies to"):
+        config_from_dict(data)

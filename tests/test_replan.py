@@ -140,6 +140,9 @@ def test_the_supervisor_is_a_discrete_time_python_control_system():
     ('recovery_tolerance = [5e-3]', "controller.recovery_tolerance"),
     ('lost_velocity = -1.0', "controller.lost_velocity"),
     ('stop_when_lost = 1', "controller.stop_when_lost"),
+    ('recovery_replans = [0.6, 0.3]', "controller.recovery_replans must be increasing"),
+    ('recovery_replans = [1.0]', "controller.recovery_replans must be increasing"),
+    ('recovery_replans = 0.5', "controller.recovery_replans"),
 ])
 def test_bad_replan_keys_exit_2_naming_them(tmp_path, capsys, extra, culprit):
     status = cli.main(["run", _config(tmp_path, "replan", extra), "--out",
@@ -202,7 +205,9 @@ def test_a_push_at_rest_is_recovered_from():
     """A push on the passive joint at rest, after the landing (0.05 N m, sigma 0.05 s at
     5.6 s): without recovery the passive joint coasts away (0.14 rad off at 8 s); with it,
     the check at rest sees the observer's estimate leave the line fitted at rest and plans
-    a new motion from the moving state (measured: 1.6e-4 rad, 3.2e-4 rad/s at 8 s)."""
+    a new motion from the moving state (measured: 1.2e-4 rad, 1.7e-4 rad/s at 8 s). Half
+    way through it the passive joint follows that motion (3e-5 rad off, no noise): the
+    mid-course re-plan keeps it."""
     from ptlum.plant.imperfect import Imperfections, Pulse
 
     config = paper_case("sim1_pp").config
@@ -218,6 +223,9 @@ def test_a_push_at_rest_is_recovered_from():
     events = [e for e in recovered.replans if e["reason"].startswith("passive joint off")]
     assert events and events[0]["t"] > settings.times[-1] and events[0]["accepted"]
     assert len(events) <= settings.max_recoveries
+    midway = [e for e in recovered.replans if "mid-course" in e["reason"]]
+    assert midway and not midway[0]["accepted"] and "on track" in midway[0]["reason"]
+    assert midway[0]["t"] == pytest.approx(events[0]["t"] + 0.5 * settings.recovery_time)
     assert np.abs(recovered.state[-1, :2] - target).max() < 1e-2
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
 
@@ -312,24 +320,31 @@ def test_recoveries_at_rest_land_a_drift_that_sensor_noise_hides():
     assert np.abs(recovered.state[-1, 2:]).max() < 1e-2
 
 
-def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
-    """sim1_pp under torque noise of 0.24 N m (0.08 tau_max, a level of the robustness
-    benchmark, repeat 9): the last scheduled motion leaves the passive joint at rest about
-    2e-3 rad off. A recovery is a swing of about a radian, which under this noise can land
-    worse than that: with the old tolerance of 2e-3 one starts at 6 s (2.1e-3 rad off,
-    drifting 5.5e-4 rad/s) and ends 5.7e-2 rad off, moving at 5e-2 rad/s. Within the
-    default RECOVERY_TOLERANCE the arm is left where it is and ends within the
-    benchmark's 1e-2 (measured 3.1e-3 rad, 2.3e-3 rad/s)."""
+def _sim1_pp_under_torque_noise(level: float, seed: int):
+    """sim1_pp's 8 s robustness run under torque noise of ``level`` N m (repeat ``seed``),
+    with replan's gains: the config, its plan, the re-plan settings and the target."""
     from ptlum.plant.imperfect import Imperfections
     from ptlum.smc.replan import replan_gains
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
-    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
     config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
                      gains=replan_gains(config.gains, 1e-3),
-                     imperfections=Imperfections(torque_noise=0.24, seed=9))
-    target = np.array(plan.qd)
+                     imperfections=Imperfections(torque_noise=level, seed=seed))
+    return (config, plan, ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0),
+            np.array(plan.qd))
+
+
+def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
+    """sim1_pp under torque noise of 0.24 N m (0.08 tau_max, a level of the robustness
+    benchmark, repeat 9): the last scheduled motion leaves the passive joint at rest about
+    2e-3 rad off. A recovery is a swing of about a radian, which under this noise can land
+    worse than that: with the old tolerance of 2e-3 one starts at 6 s (2.1e-3 rad off,
+    drifting 5.5e-4 rad/s) and ends 2.7e-2 rad off, moving at 2.2e-2 rad/s, after its
+    mid-course re-plan (5.7e-2 and 5e-2 without one). Within the
+    default RECOVERY_TOLERANCE the arm is left where it is and ends within the
+    benchmark's 1e-2 (measured 3.1e-3 rad, 2.3e-3 rad/s)."""
+    config, plan, settings, target = _sim1_pp_under_torque_noise(0.24, seed=9)
     left = simulate(replace(config, replan=settings), plan)
     assert not [e for e in left.replans if e["reason"].startswith("passive joint off")]
     assert np.abs(left.state[-1, :2] - target).max() < 1e-2
@@ -338,6 +353,33 @@ def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
                      plan)
     assert [e for e in tight.replans if e["reason"].startswith("passive joint off")]
     assert np.abs(tight.state[-1, :2] - target).max() > 1e-2
+
+
+def test_a_recovery_re_planned_mid_course_lands_what_torque_noise_moved():
+    """sim1_pp under torque noise of 0.42 N m (0.14 tau_max, a level of the robustness
+    benchmark, repeat 5). A recovery is a swing of about a radian, tracked through the
+    noise: the first, from 3.5 s, lands 1.9e-2 rad off without a re-plan on the way, and
+    the second, from 5.5 s, leaves the arm 6.7e-2 rad off and moving at 4.3e-2 rad/s at
+    8 s. At half its time (the default recovery_replans) the passive joint is off its
+    motion, so each is planned again from the measured moving state: the first lands
+    6.2e-3 rad off and the run ends within the benchmark's 1e-2 (measured 7.4e-3 rad,
+    4.0e-3 rad/s)."""
+    from ptlum.smc.replan import RECOVERY_REPLANS
+
+    config, plan, settings, target = _sim1_pp_under_torque_noise(0.42, seed=5)
+    straight = simulate(replace(config, replan=replace(settings, recovery_replans=())), plan)
+    assert not [e for e in straight.replans if "mid-course" in e["reason"]]
+    assert np.abs(straight.state[-1, :2] - target).max() > 1e-2
+    assert settings.recovery_replans == RECOVERY_REPLANS == (0.5,)
+    replanned = simulate(replace(config, replan=settings), plan)
+    starts = [e["t"] for e in replanned.replans if e["reason"].startswith("passive joint off")]
+    midway = [e for e in replanned.replans if "mid-course" in e["reason"]]
+    assert starts and len(midway) == len(starts) and all(e["accepted"] for e in midway)
+    # Half of each recovery's 1.5 s (none needed the longer 2 s here).
+    assert [e["t"] for e in midway] == pytest.approx(
+        [t + 0.5 * settings.recovery_time for t in starts], abs=1e-9)
+    assert np.abs(replanned.state[-1, :2] - target).max() < 1e-2
+    assert np.abs(replanned.state[-1, 2:]).max() < 1e-2
 
 
 @pytest.mark.parametrize(("change", "culprit"), [
@@ -349,6 +391,8 @@ def test_under_torque_noise_a_small_offset_at_rest_is_left_alone():
     ({"lost_velocity": 0.0}, "lost_velocity"), ({"lost_velocity": float("inf")},
                                                 "lost_velocity"),
     ({"search_starts": -1}, "search_starts"), ({"search_starts": 2.5}, "search_starts"),
+    ({"recovery_replans": (0.0,)}, "recovery_replans"),
+    ({"recovery_replans": (0.5, 0.5)}, "recovery_replans"),
 ])
 def test_bad_recovery_settings_are_refused(change, culprit):
     with pytest.raises(ValueError, match=culprit):

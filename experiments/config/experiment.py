@@ -39,6 +39,7 @@ from ptlum.smc import SMCGains
 from ptlum.smc.replan import (
     DEFAULT_REPLAN_FRACTIONS,
     LOST_VELOCITY,
+    RECOVERY_REPLANS,
     RECOVERY_TOLERANCE,
     ReplanSettings,
     replan_gains,
@@ -287,6 +288,8 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                           recovery=controller.recovery,
                           recovery_time=controller.recovery_time,
                           recovery_tolerance=tuple(tolerance),
+                          recovery_replans=(RECOVERY_REPLANS if controller.recovery_replans
+                                            is None else tuple(controller.recovery_replans)),
                           skip_on_track=controller.skip_on_track,
                           stop_when_lost=controller.stop_when_lost,
                           lost_velocity=controller.lost_velocity or LOST_VELOCITY)

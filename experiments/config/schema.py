@@ -205,7 +205,8 @@ class PlannerSection(PlannerSettings):
 _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error",
                           "identity_window", "ratio_from_passive", "max_delay", "observer",
                           "recovery", "recovery_time", "recovery_tolerance",
-                          "skip_on_track", "stop_when_lost", "lost_velocity"})
+                          "recovery_replans", "skip_on_track", "stop_when_lost",
+                          "lost_velocity"})
 
 
 class ControllerSection(_Section):
@@ -266,6 +267,11 @@ class ControllerSection(_Section):
             "replan: [rad, rad/s], how far off or how fast drifting the passive joint at "
             "rest must be for a recovery; default [5e-3, 5e-3] (a recovery is a swing "
             "that under noise lands a few 1e-3 rad off, docs/replanning.md)"))] | None = None
+    recovery_replans: Annotated[list[float], msgspec.Meta(description=(
+        "replan: when a recovery motion is planned again from the measured moving state "
+        "to the same end (unless the passive joint still follows it), as increasing "
+        "fractions of its time inside (0, 1); [] for none; default [0.5] "
+        "(docs/replanning.md)"))] | None = None
     skip_on_track: Annotated[bool, msgspec.Meta(description=(
         "replan: keep the motion at a re-plan time when the passive joint follows it "
         "within the tolerance"))] = False
@@ -294,6 +300,11 @@ class ControllerSection(_Section):
                                                                  strict=False))):
             raise ValueError(f"controller.replan_times must be increasing and inside (0, "
                              f"task.tf = {tf:g}) s, got {times}")
+        fractions = self.recovery_replans
+        if fractions is not None and (any(not 0 < f < 1 for f in fractions) or any(
+                b <= a for a, b in zip(fractions, fractions[1:], strict=False))):
+            raise ValueError(f"controller.recovery_replans must be increasing fractions "
+                             f"inside (0, 1), got {fractions}")
 
 
 class ImperfectionsSection(_Section):

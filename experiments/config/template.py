@@ -61,14 +61,15 @@ def config_template(system: str = "pendubot") -> str:
 name = "my_{system}"
 system = "{system}"            # "pendubot" | "acrobot"
 
-[plant]                        # the true arm (and, today, the model of it)
+[plant]                        # the true arm (also the model, unless [model] is given)
 m1 = {p.m1!r}                       # link masses (kg)
 m2 = {p.m2!r}
 L1 = {p.L1!r}                       # link lengths (m); centres of mass at L/2
 L2 = {p.L2!r}
 J1 = {p.J1!r}                    # inertias about each centre of mass (kg m^2)
 J2 = {p.J2!r}
-implementation = "native"      # "native" | "fmu-cs" | "fmu-me"
+implementation = "native"      # "native" | "fmu-cs" | "fmu-me" | "fmu" (a foreign FMU:
+                               #   plant.fmu, [plant.variables])
 max_step = 1e-3                # the plant's largest internal RK4 step (s)
 
 [task]                         # rest to rest
@@ -109,6 +110,8 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # recovery_time = 1.5          # replan: the time a recovery motion is given (s)
 # recovery_tolerance = [5e-3, 5e-3]  # replan: off (rad) or drifting (rad/s) at rest,
 #                              #   beyond which a recovery starts
+# recovery_replans = [0.5]     # replan: re-plan a recovery from the moving state at these
+#                              #   fractions of its time ([] for none)
 # skip_on_track = false        # replan: keep a motion the passive joint still follows
 # stop_when_lost = true        # replan: stop the active joint when a re-plan finds nothing
 # lost_velocity = 0.25         #   and the passive joint moves this far (rad/s) off its motion
