@@ -327,8 +327,7 @@ class ReplanSettings:
         if not 0 < self.torque_margin <= 1:
             raise ValueError(f"torque_margin must be in (0, 1], got {self.torque_margin!r}")
         times = tuple(float(t) for t in self.times)
-        if not times or not all(math.isfinite(t) and t > 0 for t in times) or \
-                any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        if not times or not increasing_inside(times, 0.0, math.inf):
             raise ValueError(f"re-plan times must be finite, > 0 and increasing, got "
                              f"{list(self.times)}")
         object.__setattr__(self, "times", times)
@@ -358,8 +357,7 @@ class ReplanSettings:
             if len(value) != 2 or not all(math.isfinite(v) and v > 0 for v in value):
                 raise ValueError(f"{label} must be two numbers > 0, got {value!r}")
         fractions = tuple(float(f) for f in self.recovery_replans)
-        if not all(0.0 < f < 1.0 for f in fractions) or \
-                any(b <= a for a, b in zip(fractions, fractions[1:], strict=False)):
+        if not increasing_inside(fractions, 0.0, 1.0):
             raise ValueError(f"recovery_replans must be increasing fractions inside (0, 1), "
                              f"got {list(self.recovery_replans)}")
         object.__setattr__(self, "recovery_replans", fractions)
@@ -460,6 +458,14 @@ def _is_arm(theta) -> bool:
     d > 0 and d (a - d) > b^2 (:func:`ptlum.plant.dynamics.model_entries`)."""
     a, b, d = (float(v) for v in theta)
     return b > 0 and d > 0 and d * (a - d) > b * b
+
+
+def increasing_inside(values, low: float, high: float) -> bool:
+    """Whether each of ``values`` lies inside (low, high) (so none is NaN) and above the
+    one before: a schedule of re-plan times or fractions (the config checks its keys
+    with it too)."""
+    return all(low < v < high for v in values) and \
+        all(a < b for a, b in zip(values, values[1:], strict=False))
 
 
 def _segment_layout(n_max: int) -> dict[str, slice]:

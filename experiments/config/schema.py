@@ -30,6 +30,7 @@ from ptlum.planner.optimize import (
 )
 from ptlum.planner.reachable import SNAP_TOLERANCE
 from ptlum.plant.friction import FRICTION_NAMES
+from ptlum.smc.replan import increasing_inside
 
 __all__ = ["ExperimentFile", "MappingEntry", "SweepFile", "ANGLE_LIMIT", "SUBSTEP_LIMIT",
            "VARY_PATHS", "SETTING_NAMES", "PATTERN_RULES", "DEFAULT_THRESHOLD"]
@@ -209,6 +210,7 @@ _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error"
                           "lost_velocity"})
 
 
+
 class ControllerSection(_Section):
     mu: _positive("slope of the sliding surface S = mu e + de (1/s)")
     phi: _positive("proportional term of the reaching law (1/s)")
@@ -295,14 +297,11 @@ class ControllerSection(_Section):
                                  f'"replan"')
             return
         times = self.replan_times
-        if times is not None and (not times or any(not 0 < t < tf for t in times)
-                                  or any(b <= a for a, b in zip(times, times[1:],
-                                                                 strict=False))):
+        if times is not None and (not times or not increasing_inside(times, 0.0, tf)):
             raise ValueError(f"controller.replan_times must be increasing and inside (0, "
                              f"task.tf = {tf:g}) s, got {times}")
         fractions = self.recovery_replans
-        if fractions is not None and (any(not 0 < f < 1 for f in fractions) or any(
-                b <= a for a, b in zip(fractions, fractions[1:], strict=False))):
+        if fractions is not None and not increasing_inside(fractions, 0.0, 1.0):
             raise ValueError(f"controller.recovery_replans must be increasing fractions "
                              f"inside (0, 1), got {fractions}")
 
