@@ -4,7 +4,8 @@
 (the compiled passive-joint kernel), :mod:`~ptlum.planner.optimize` (PSO, CMA-ES, DE,
 least-squares polish), :mod:`~ptlum.planner.optimal` (the least peak torque, effort or
 time), :mod:`~ptlum.planner.reachable` (the Acrobot's reachable
-targets), :mod:`~ptlum.planner.planning` (:func:`plan_task`, the front door) and
+targets), :mod:`~ptlum.planner.brake` (a motion that brings a moving passive joint to rest),
+:mod:`~ptlum.planner.planning` (:func:`plan_task`, the front door) and
 :mod:`~ptlum.planner.plans` (plans and their file format).
 
 Examples
