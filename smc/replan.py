@@ -15,8 +15,9 @@ controller is to use (the estimate once identified).
 
 It is long because the supervisor is one system: its state layout, the scheduled
 re-plans, the sensors' delay it takes, the recovery check at rest (a line fitted to the
-passive joint's coasting), the hold's oscillation test, the stop of a lost motion and the
-re-plan itself all read and write the same state vector, so they live in one closure.
+passive joint's coasting), the hold's oscillation test, the stop or brake of a lost
+motion and the re-plan itself all read and write the same state vector, so they live in
+one closure.
 What it does at every step (the identifier's sample, the observer's step, the line's
 sums, the oscillation test, the outputs) is compiled, in :mod:`ptlum.smc.routine`, which
 this closure tells where each part of the vector lies.
@@ -33,6 +34,7 @@ import numpy as np
 
 from ptlum.errors import UsageError
 from ptlum.planner import Family, Limits, PlanningError, Task, basis, kernel, plan_task
+from ptlum.planner.brake import plan_brake
 from ptlum.plant import STATE_NAMES, TORQUE_NAMES, System
 from ptlum.plant.dynamics import inertia_coefficients, mass_matrix
 from ptlum.plant.friction import NO_FRICTION, Friction
@@ -133,6 +135,21 @@ LOST_VELOCITY = 0.25
 #: keeps the margin is taken, else the one of least peak. Its deceleration is that of
 #: basis.start_term, pi |dq_a| / (2 D) at most.
 _STOP_DURATIONS = (0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
+#: The shortest recovery after a brake (s), when less than recovery_time is left: from
+#: sim1_pp's target at rest with the elbow at 0.1 rad/s, the optimal-control oracle's
+#: least time to land within 3 N m was 0.96 s (docs/replanning.md, "What physics allows
+#: after a push").
+_SHORTEST_RECOVERY = 0.9
+#: A brake up to this much longer than the shortest (s) may be taken when it stops
+#: nearer the target (planner.brake.plan_brake's slack).
+_BRAKE_SLACK = 0.2
+#: How many times lost_velocity the passive joint must be off a motion after the
+#: scheduled re-plans for it to count as lost there: torque noise alone moves it
+#: 0.26-0.67 rad/s off a recovery's swing (sim1_pp at 0.27-0.6 N m, once 1.1), where a
+#: re-plan from that noisy state, or a brake, lost landings (torque noise 0.90 -> 0.71 at
+#: 0.25 rad/s), and a push that leaves it less off is braked at rest if the recovery
+#: finds nothing.
+_LOST_IN_MOTION = 4.0
 #: After a recovery, no new check for this long (s): a push may still be pushing.
 _HOLD_OFF = 0.3
 #: After a refused one, this long: the same state would be refused again, and a search
@@ -256,11 +273,14 @@ class ReplanSettings:
         (``skip_on_track``).
     stop_when_lost : bool, optional
         When a scheduled re-plan finds no motion and the passive joint's velocity is off
-        its planned motion's by more than ``lost_velocity`` (rad/s), bring the active joint to
-        rest within the torque margin (the shortest of a few stopping motions whose torque,
-        predicted with the controller's model, keeps it) instead of tracking a motion that
-        no longer lands; the passive joint then coasts, and the next re-plan, or a recovery
-        at rest, starts from there. False keeps the motion, whatever it does. None (the
+        its planned motion's by more than ``lost_velocity`` (rad/s), stop the motion instead
+        of tracking one that no longer lands: by a brake (``brake``) where one keeps the
+        torque margin, else by bringing the active joint to rest within it (the shortest of
+        a few stopping motions whose torque, predicted with the controller's model, keeps
+        it), after which the passive joint coasts; the next re-plan, or a recovery at rest,
+        starts from there. With ``brake``, a motion after the scheduled re-plans that
+        leaves its passive joint as far off is planned again at once, and stopped so when
+        that finds nothing. False keeps the motion, whatever it does. None (the
         default): on for the Pendubot, off for the Acrobot. On sim1_pa's robustness grid
         it kept as many perturbation runs within the bound (37 of 50; median peak 8.1
         against 8.2 N m), and with viscous friction on the passive shoulder (b1 = 0.015
@@ -268,6 +288,14 @@ class ReplanSettings:
         ended 0.11 rad off (docs/replanning.md, "A lost motion").
     lost_velocity : float, default LOST_VELOCITY
         In rad/s, > 0.
+    brake : bool, default True
+        A lost motion is stopped by a brake where one keeps the torque margin: the active
+        joint swung once so that the passive joint too ends at rest, wherever
+        (:func:`ptlum.planner.brake.plan_brake`), else as ``stop_when_lost`` says. A
+        recovery at rest that finds no motion while the passive joint drifts faster than
+        ``lost_velocity`` brakes it too. Only where lost motions are stopped; the
+        Acrobot's passive shoulder keeps its momentum, so no brake stops it
+        (docs/replanning.md, "A brake").
     max_recoveries : int, default 3
         At most this many recoveries per run, taken or refused: each costs a search
         (about 60 ms, 0.6 s when it finds nothing), and each new motion starts from a
@@ -317,6 +345,7 @@ class ReplanSettings:
     tolerance: tuple[float, float] = (2e-3, 2e-3)
     stop_when_lost: bool | None = None
     lost_velocity: float = LOST_VELOCITY
+    brake: bool = True
     max_recoveries: int = 3
     skip_on_track: bool = False
     search_starts: int | None = None
@@ -570,7 +599,14 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
     # A recovery's mid-course re-plans: how many of them are done, and the recovery's
     # start and end (s), which the re-plans keep.
     midcourse = slice(held.stop, held.stop + 3)
-    base = midcourse.stop
+    # 1 while the motion tracked is a brake (ReplanSettings.brake), whose end the
+    # recovery check takes as rest without waiting for the line.
+    braking = midcourse.stop
+    # 1 once a lost motion has been stopped with braking on: a push the identities do not
+    # know of spoils every later estimate (they integrate from the start), so the
+    # controller's model is kept from then on.
+    pushed = braking + 1
+    base = pushed + 1
     size = base + segment["p"].stop
     system, target = task.system, task.qd
     recovery = settings.recovery_for(system)
@@ -659,7 +695,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         routine.step(x, float(t), u, *squares, variance_taken, layout, constants,
                      identifier_constants, observer_constants)
         step = round(t / dt)
-        if step % _MODEL_EVERY == 0:
+        if step % _MODEL_EVERY == 0 and not x[pushed]:
             estimate = identifier.estimate_of(x[memory], int(x[delay]))
             late = _sensor_delay(x) if lags else 0
             if late != int(x[delay]):
@@ -686,7 +722,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         elif recovery and k == len(settings.times) and _midcourse_due(x, t):
             event = _midcourse(x, t, _measured(x, u))
         elif recovery and k == len(settings.times) and step % check_steps == 0:
-            event = _recover(x, t, _measured(x, u))
+            measured = _measured(x, u)
+            event = _lost_motion(x, t, measured) if t < _motion_end(x) - 0.5 * dt \
+                else _recover(x, t, measured)
         if event is not None and events is not None:
             events.append(event)
         return x
@@ -782,32 +820,45 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         Acrobot, whose q1 at rest the arm decides), and its drift are those of the line
         fitted at rest, and the re-plan starts from it; when the observer's estimate has
         left the line (a push), from the estimate. A deviation counts only beyond
-        _SIGNIFICANCE standard deviations. None during a motion: a check against the
+        _SIGNIFICANCE standard deviations. At a brake's end it starts at once, from the
+        estimate, with recovery_time, 4/3 of it, then all the time to ``settle_by``, or
+        down to _SHORTEST_RECOVERY when less than recovery_time is left; such a recovery
+        does not count against ``max_recoveries``. None during a motion: a check against the
         planned passive motion there tripped on a late sensor in motions that would have
         landed (sim1_pp's robustness delay score 0.24 at ten times the tolerance, against
         0.43 without recovery; at 25 times, a 6 ms delay still trips it). None also before
         _REST_SPAN of rest, and when the recovery could not end by ``settle_by``.
         """
-        if t < x[next_check] or x[recoveries] >= settings.max_recoveries or (
-                settings.settle_by is not None and
-                t + settings.recovery_time > settings.settle_by):
+        braked = x[braking] > 0.0 and t >= _motion_end(x) - 0.5 * dt
+        # After a brake the arm is far off, however many recoveries came before.
+        if t < x[next_check] or (x[recoveries] >= settings.max_recoveries and not braked):
             return None
+        duration = settings.recovery_time
+        left = math.inf if settings.settle_by is None else settings.settle_by - t
+        if duration > left:
+            # After a brake the arm is off by more than any drift: a shorter recovery.
+            if not (braked and left >= _SHORTEST_RECOVERY):
+                return None
+            duration = left
         line = _rest_line(x, t)
-        if line is None:
+        if line is None and not braked:
             return None                         # moving, or not yet a line at rest
-        z, drift, sigma_z, sigma_drift = line
         k, spread = float(x[coupling]), _spread(x)
         estimate_z = _z(x, measured)
         estimate_drift = float(measured[2 + passive]) + k * float(measured[2 + active])
         spread_z = math.hypot(spread[passive], k * spread[active])
         spread_drift = math.hypot(spread[2 + passive], k * spread[2 + active])
-        if _significant(abs(estimate_z - z), abs(estimate_drift - drift), 0.0, 0.0,
-                        math.hypot(sigma_z, spread_z), math.hypot(sigma_drift, spread_drift)):
+        if line is None:
+            # At a brake's end: no line yet, and no time to wait for one; the estimate.
+            z, drift, sigma_z, sigma_drift = estimate_z, estimate_drift, spread_z, spread_drift
+        elif _significant(abs(estimate_z - line[0]), abs(estimate_drift - line[1]), 0.0, 0.0,
+                          math.hypot(line[2], spread_z), math.hypot(line[3], spread_drift)):
             # The joint has left the line (a push): the observer follows it at once, the
             # line only after its memory. Judge by the estimate; fit anew.
             x[rest] = 0.0
             z, drift, sigma_z, sigma_drift = estimate_z, estimate_drift, spread_z, spread_drift
         else:
+            z, drift, sigma_z, sigma_drift = line
             # The passive joint where the line puts it, given the active joint's estimate.
             measured = list(measured)
             measured[passive] = float(seg(x, "q_pd")[0]) + z - k * (
@@ -817,21 +868,31 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if not _significant(off_q, abs(drift), *settings.recovery_tolerance, sigma_z,
                             sigma_drift):
             return None
-        event = _replan(x, t, measured, t + settings.recovery_time)
-        longer = t + _LONGER_RECOVERY * settings.recovery_time
-        if not event.accepted and (settings.settle_by is None or
-                                   longer <= settings.settle_by):
+        event = _replan(x, t, measured, t + duration)
+        longer = t + _LONGER_RECOVERY * duration
+        if not event.accepted and longer - t <= left:
             # At rest the arm can wait for a second search.
             retry = _replan(x, t, measured, longer)
             spent = event.compute_s + retry.compute_s
             event = retry if retry.accepted else event
             event.compute_s = spent
+            if not event.accepted and braked and math.isfinite(left) and t + left > longer:
+                # After a brake the arm can be far off: all the time there is.
+                last = _replan(x, t, measured, settings.settle_by)
+                event = last if last.accepted else event
+                event.compute_s = spent + last.compute_s
+        event.reason = (f"passive joint off by {off_q:.2g} rad, drifting {abs(drift):.2g} "
+                        f"rad/s: " + event.reason)
+        # A joint that drifts away fast is brought to rest for the next recovery, which
+        # from rest lands what this one could not (docs/replanning.md, "A brake"); the
+        # brake is not a recovery.
+        if not event.accepted and stop_lost and abs(drift) > settings.lost_velocity and \
+                _brake(x, t, measured, event, "; "):
+            return event
         x[recoveries] += 1
         x[next_check] = t + (_HOLD_OFF if event.accepted else _HOLD_OFF_REFUSED)
         if event.accepted:                      # its mid-course re-plans from now on
             x[midcourse] = [0.0, t, _motion_end(x)]
-        event.reason = (f"passive joint off by {off_q:.2g} rad, drifting {abs(drift):.2g} "
-                        f"rad/s: " + event.reason)
         return event
 
     def _midcourse_due(x, t) -> bool:
@@ -873,16 +934,23 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         if remaining < settings.family.min_tf:
             return refused(f"{remaining:.3f} s left, shorter than the family's shortest "
                            f"motion ({settings.family.min_tf:.3f} s)")
+        fallback = ""
         try:
-            model = estimate.params(task.params)
+            if x[pushed]:
+                raise ValueError("a push came since")
+            arm = estimate.params(task.params)
         except ValueError as exc:
-            return refused(f"no arm has the estimate: {exc}")
+            # A push the identities do not know of can leave an estimate no arm has
+            # (sim1_pp, pulse profile 37: from 1 s on); the controller's model is the
+            # last one that was.
+            arm, friction = equivalent_params(task.params, x[model][:3]), _model_friction(x)
+            fallback = f" with the controller's model (the estimate not taken: {exc})"
         q, dq = (float(measured[0]), float(measured[1])), [float(measured[2]),
                                                              float(measured[3])]
         if system is System.ACROBOT:
             # p1 = 0 from rest (tau1 = 0): a measured state that breaks it by noise or
             # model error is put back on it, else no motion could stop.
-            m = mass_matrix(model, q)
+            m = mass_matrix(arm, q)
             dq[0] = -m[0, 1] / m[0, 0] * dq[1]
         # The Pendubot's search: warm starts (a landing one saves the random pool) and the
         # sensitivity Jacobian, 31-41 ms median per re-plan (200 draws per case) against
@@ -895,9 +963,9 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         current = seg(x, "p")[:int(seg(x, "n")[0])]
         warm = current.size == settings.family.n_params
         fast = system is System.PENDUBOT and warm
-        reason = "planned"
+        reason = "planned" + fallback
         try:
-            moving = Task(system, model, q, target, remaining, dq0=tuple(dq),
+            moving = Task(system, arm, q, target, remaining, dq0=tuple(dq),
                           friction=friction)
             # The Acrobot's q1 stops where the identified arm's reachable curve puts it,
             # whatever the motion (docs/constraint.md): plan for that q1d, however far
@@ -917,7 +985,7 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
             # headroom): better than keeping a motion that misses.
             plan = exc.plan
             reason = (f"planned beyond the torque margin: peak {plan.peak_abs_tau_a:.4g} of "
-                      f"tau_max = {settings.tau_max:g} N m")
+                      f"tau_max = {settings.tau_max:g} N m{fallback}")
         except (UsageError, ValueError) as exc:
             return refused(str(exc).splitlines()[0])
         _track(x, t, replace(moving, qd=tuple(plan.qd)), plan.p)
@@ -940,26 +1008,33 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         seg(x, "p")[:] = 0.0
         seg(x, "p")[:n] = vector
         x[rest] = 0.0                           # a new motion: a new rest to fit
+        x[braking] = 0.0
         _plan_passive(x, moving, vector)
 
-    def _stop_if_lost(x, t, measured, event: ReplanEvent) -> None:
+    def _stop_if_lost(x, t, measured, event: ReplanEvent) -> bool:
         """After a scheduled re-plan that found no motion: when the passive joint's
         velocity is further off its planned motion's than ``lost_velocity``, stop the
-        active joint (ReplanSettings.stop_when_lost) and say so in ``event``.
+        motion (ReplanSettings.stop_when_lost) and say so in ``event``: by a brake
+        (_brake) where one keeps the margin, else by stopping the active joint.
 
-        The stop is a motion of the re-plans' family with every beta at zero: only the
-        start term, which takes the active joint from its measured velocity to rest with
-        zero acceleration at both ends. Its torque is predicted with the controller's own
-        model (the one it tracks with), not the identifier's latest: a push spoils the
-        latter (docs/replanning.md, "A lost motion")."""
+        The active joint's stop is a motion of the re-plans' family with every beta at
+        zero: only the start term, which takes the active joint from its measured
+        velocity to rest with zero acceleration at both ends. Its torque is predicted with
+        the controller's own model (the one it tracks with), not the identifier's latest:
+        a push spoils the latter (docs/replanning.md, "A lost motion"). True when
+        stopped."""
         off_q, off_dq = _off_motion(x, t, measured)
         if not off_dq > settings.lost_velocity:
-            return
+            return False
+        lost = (f"; the passive joint {off_q:.2g} rad, {off_dq:.2g} rad/s off its "
+                f"motion: ")
+        x[midcourse] = 0.0                      # a recovery it stops ends there
+        if settings.brake:
+            x[pushed] = 1.0
+        if _brake(x, t, measured, event, lost):
+            return True
         started = wallclock.perf_counter()
-        arm = equivalent_params(task.params, x[model][:3])
-        friction = _model_friction(x)
-        q, dq = (float(measured[0]), float(measured[1])), (float(measured[2]),
-                                                             float(measured[3]))
+        arm, friction, q, dq = _controller_start(x, measured)
         # Every beta zero moves nothing; the plateaus at their least keep the vector in
         # the family's bounds for any window, as the next re-plan's warm start.
         still = np.zeros(settings.family.n_params)
@@ -978,9 +1053,69 @@ def supervisor_system(task: Task, p, settings: ReplanSettings, dt: float, *,
         _track(x, t, stop, still)
         event.predicted_peak, event.stopped = peak, stop.tf
         event.compute_s += wallclock.perf_counter() - started
-        event.reason += (f"; the passive joint {off_q:.2g} rad, {off_dq:.2g} rad/s off its "
-                         f"motion: the active joint stopped in {stop.tf:g} s (peak "
+        event.reason += (f"{lost}the active joint stopped in {stop.tf:g} s (peak "
                          f"{peak:.3g} N m predicted)")
+        return True
+
+    def _lost_motion(x, t, measured) -> ReplanEvent | None:
+        """During a motion after the scheduled re-plans (a recovery, a brake, the first
+        motion's rest): the motion stopped as _stop_if_lost does once the passive joint
+        is lost, with braking on; else None. A push during a motion tracked open loop
+        on the passive joint goes on feeding it (sim1_pp, pulse profile 36: an elbow
+        push at 4.0 s during a brake left the elbow at 9.6 rad/s by 5 s)."""
+        if not (stop_lost and settings.brake):
+            return None
+        off_q, off_dq = _off_motion(x, t, measured)
+        if not off_dq > _LOST_IN_MOTION * settings.lost_velocity:
+            return None
+        x[pushed] = 1.0
+        if not x[braking]:
+            # A motion to the target: planned again from here first, as a scheduled
+            # re-plan is, to its end or the shortest recovery's.
+            end = max(_motion_end(x), t + _SHORTEST_RECOVERY)
+            if settings.settle_by is not None:
+                end = min(end, settings.settle_by)
+            event = _replan(x, t, measured, end)
+            if event.accepted:
+                x[midcourse] = 0.0
+                event.reason = (f"lost during a motion ({off_q:.2g} rad, {off_dq:.2g} rad/s "
+                                f"off): " + event.reason)
+                return event
+        else:
+            event = ReplanEvent(t, False, "lost during a brake", 0.0)
+        _stop_if_lost(x, t, measured, event)
+        return event
+
+    def _controller_start(x, measured):
+        """The controller's model (arm and friction) and the measured angles and
+        velocities, as a stop or a brake plans from them."""
+        return (equivalent_params(task.params, x[model][:3]), _model_friction(x),
+                (float(measured[0]), float(measured[1])),
+                (float(measured[2]), float(measured[3])))
+
+    def _brake(x, t, measured, event: ReplanEvent, why: str) -> bool:
+        """Track the shortest brake within the margin (ReplanSettings.brake), predicted
+        with the controller's model as the active joint's stop is; say so in ``event``.
+        False when braking is off or no brake keeps the margin."""
+        if not settings.brake:
+            return False
+        started = wallclock.perf_counter()
+        arm, friction, q, dq = _controller_start(x, measured)
+        found = plan_brake(Task(system, arm, q, target, 1.0, dq0=dq, friction=friction),
+                           settings.family, bound, slack=_BRAKE_SLACK)
+        event.compute_s += wallclock.perf_counter() - started
+        if found is None:
+            event.reason += f"{why}no brake within the margin"
+            return False
+        _track(x, t, found.task, found.vector)
+        x[braking] = 1.0
+        x[midcourse] = 0.0
+        x[next_check] = _motion_end(x)
+        event.predicted_peak, event.stopped = found.peak_abs_tau_a, found.task.tf
+        event.reason += (f"{why}braked to rest in {found.task.tf:g} s at q = "
+                         f"({found.q_end[0]:.3g}, {found.q_end[1]:.3g}) rad (peak "
+                         f"{found.peak_abs_tau_a:.3g} N m predicted)")
+        return True
 
     def _continuation(x, t, moving: Task) -> np.ndarray:
         """The rest of the motion being tracked as a vector of the re-plan's family: its

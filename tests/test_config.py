@@ -257,8 +257,15 @@ def test_the_lost_motion_keys_reach_the_supervisor():
                               lost_velocity=0.5)
     settings = config_from_dict(data).replan
     assert settings.stop_when_lost is False and settings.lost_velocity == 0.5
-    data["controller"].update(passive="open-loop", lost_velocity=None)
-    with pytest.raises(UsageError, match="stop_when_lost applies to"):
+    assert settings.brake is True
+    data["controller"]["brake"] = False
+    assert config_from_dict(data).replan.brake is False
+    data["controller"]["brake"] = "yes"
+    with pytest.raises(UsageError, match="brake"):
+        config_from_dict(data)
+    data["controller"].update(passive="open-loop", lost_velocity=None, stop_when_lost=None,
+                              brake=False)
+    with pytest.raises(UsageError, match="brake applies to"):
         config_from_dict(data)
 
 

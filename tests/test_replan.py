@@ -234,12 +234,14 @@ def test_a_push_at_rest_is_recovered_from():
 def lost_runs():
     """sim1_pp, its elbow pushed early in the motion (0.74 N m, sigma 0.077 s at 0.16 s,
     like the robustness benchmark's profile 4): no re-plan from 0.5 s on finds a motion
-    within the bound. Run with and without stop_when_lost, to 1.9 s."""
+    within the bound. Run with and without stop_when_lost, to 1.9 s, the brake off: the
+    stop of the active joint is what these tests are about (the brake's:
+    test_a_push_that_sets_the_elbow_coasting_is_braked)."""
     from ptlum.plant.imperfect import Imperfections, Pulse
 
     config = paper_case("sim1_pp").config
     plan = plan_experiment(config)
-    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0)
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, brake=False)
     config = replace(config, simulation=SimulationSpec(1.9, 1e-3),
                      imperfections=Imperfections(pulses=(Pulse(2, 0.16, 0.077, 0.74),)))
     return {stop: simulate(replace(config, replan=replace(settings, stop_when_lost=stop)),
@@ -716,3 +718,33 @@ def test_the_compiled_routine_keeps_the_identifier_and_observer_it_is_built_from
         identified.append(bool(y[identified_at]))
         arm.step(dt, torque)
     assert any(identified) and not identified[0]   # the model was refreshed on the way
+
+
+def test_a_push_that_sets_the_elbow_coasting_is_braked():
+    """sim1_pp, one elbow pulse of 0.9 N m (sigma 0.07 s) at 2.6 s, after the last scheduled
+    re-plan: the elbow gains about 1.5 rad/s, and with the active joint at rest a passive
+    joint of the gravity-free arm coasts at constant speed. No recovery lands from that
+    speed (the search finds nothing within the margin), so without a brake the elbow
+    turns on: measured 15.5 rad off, at 2.7 rad/s at 8 s. With one (ReplanSettings.brake)
+    the lost motion is braked, braked again while the push lasts, and a recovery that
+    finds nothing from the elbow's remaining drift brakes it once more: at 8 s the arm is
+    at rest (3.3e-3 rad/s), 4.9 rad off, where no recovery within the margin lands in the
+    2.6 s left (docs/replanning.md, "A brake")."""
+    from ptlum.plant.imperfect import Imperfections, Pulse
+    from ptlum.smc.replan import replan_gains
+
+    config = paper_case("sim1_pp").config
+    plan = plan_experiment(config)
+    config = replace(config, simulation=SimulationSpec(8.0, 1e-3),
+                     gains=replan_gains(config.gains, 1e-3),
+                     imperfections=Imperfections(pulses=(Pulse(2, 2.6, 0.07, 0.9),)))
+    settings = ReplanSettings(times=(0.5, 1.0, 1.5, 2.0), tau_max=3.0, settle_by=8.0)
+    target = np.array(plan.qd)
+    braked = simulate(replace(config, replan=settings), plan)
+    assert any("braked to rest" in e["reason"] for e in braked.replans)
+    assert np.abs(braked.state[-1, 2:]).max() < 1e-2
+    coasting = simulate(replace(config, replan=replace(settings, brake=False)), plan)
+    assert not any("braked" in e["reason"] for e in coasting.replans)
+    assert abs(coasting.state[-1, 3]) > 1.0
+    off = [np.abs(run.state[-1, :2] - target).max() for run in (braked, coasting)]
+    assert off[0] < 0.5 * off[1]

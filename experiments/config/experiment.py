@@ -292,7 +292,8 @@ def _replan_settings(spec, tau_max, dq_max) -> ReplanSettings | None:
                                             is None else tuple(controller.recovery_replans)),
                           skip_on_track=controller.skip_on_track,
                           stop_when_lost=controller.stop_when_lost,
-                          lost_velocity=controller.lost_velocity or LOST_VELOCITY)
+                          lost_velocity=controller.lost_velocity or LOST_VELOCITY,
+                          brake=controller.brake)
 
 
 def _foreign(plant, path) -> ForeignFMU | None:

@@ -207,7 +207,7 @@ _REPLAN_KEYS = frozenset({"replan_times", "identify_friction", "estimator_error"
                           "identity_window", "ratio_from_passive", "max_delay", "observer",
                           "recovery", "recovery_time", "recovery_tolerance",
                           "recovery_replans", "skip_on_track", "stop_when_lost",
-                          "lost_velocity"})
+                          "lost_velocity", "brake"})
 
 
 
@@ -285,6 +285,11 @@ class ControllerSection(_Section):
     lost_velocity: Annotated[float, msgspec.Meta(gt=0, description=(
         "replan: how far the passive joint's velocity must be off its planned motion's "
         "for stop_when_lost (rad/s); default 0.25"))] | None = None
+    brake: Annotated[bool, msgspec.Meta(description=(
+        "replan: stop a lost motion by a brake, a swing of the active joint that leaves "
+        "the passive joint at rest too, where one keeps the torque margin; a recovery "
+        "that finds nothing while the passive joint drifts faster than lost_velocity "
+        "brakes it too (docs/replanning.md)"))] = True
 
     def check_replan(self, tf: float) -> None:
         """The re-plan keys go with passive = "replan" and fit the motion."""

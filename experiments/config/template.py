@@ -116,6 +116,8 @@ zeta = {g.zeta!r}                    # boundary layer (rad/s)
 # stop_when_lost = true        # replan: stop the active joint when a re-plan finds nothing
 # lost_velocity = 0.25         #   and the passive joint moves this far (rad/s) off its motion
 #                              #   (default: true on the Pendubot, false on the Acrobot)
+# brake = true                 # replan: stop a lost motion by a swing that leaves the
+#                              #   passive joint at rest too, where one keeps the margin
 
 # [model]                      # what the planner and controller believe; default [plant]
 # m1 = 0.2 ...                 # m1, m2, L1, L2, J1, J2, as in [plant]
